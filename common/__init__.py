@@ -1,0 +1,1 @@
+"""binpick common code: messages, the bus, geometry shared by the simulator and the services."""
