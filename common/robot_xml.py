@@ -126,7 +126,8 @@ def robot_mjcf_parts(base_pos=(0.0, 0.0, 0.0), base_quat_wxyz=(1.0, 0.0, 0.0, 0.
                  f'ctrlrange="0 {_f(g.max_opening / 2)}" '
                  f'forcerange="{_f(-g.max_force_n)} {_f(g.max_force_n)}"/>')
     equality = '<joint joint1="finger_right_joint" joint2="finger_left_joint" polycoef="0 1 0 0 0"/>'
-    contact = '<exclude body1="finger_left" body2="finger_right"/>'
+    contact = ('<exclude body1="finger_left" body2="finger_right"/>'
+               '<exclude body1="base_link" body2="shoulder_link"/>')
     return MjcfParts(default, worldbody, actuator, equality, contact)
 
 
