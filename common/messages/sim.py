@@ -1,5 +1,290 @@
-"""Messages of the sim phase. Filled in by the sim issue."""
+"""Messages of the sim phase: the scene spec, reset, scan, execute, render, and the joint-state/truth streams.
+
+Frames: every pose and point is in the robot base frame (MuJoCo world frame == robot base frame, z up, the
+table top at ``TableSpec.top_z_m``). ``T_base_object`` maps model coordinates (centred, long axis on z) into
+the base frame. Joint vectors are the six UR5e joints in order, radians.
+"""
 
 from __future__ import annotations
 
-__all__: list[str] = []
+import itertools
+import math
+import re
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from common.messages.base import Float32Array, Message, Pose, Reply, Request
+
+__all__ = [
+    "BoxSpec",
+    "ContactReport",
+    "ExecuteReply",
+    "ExecuteRequest",
+    "GripperEvent",
+    "JointState",
+    "JointSweep",
+    "LRFSpec",
+    "ObjectSpec",
+    "ObjectState",
+    "PileSpec",
+    "RenderReply",
+    "RenderRequest",
+    "ResetReply",
+    "ResetRequest",
+    "ScanReply",
+    "ScanRequest",
+    "SceneSpec",
+    "TableSpec",
+    "Truth",
+]
+
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,47}$")
+Vec2 = tuple[float, float]
+Q6 = tuple[float, float, float, float, float, float]
+
+
+def _no_points() -> np.ndarray:
+    return np.zeros((0, 3), dtype=np.float32)
+
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class LRFSpec(_Spec):
+    """A 2-D line scanner (defaults: a Hokuyo URG-04LX class sensor, accuracy +-10 mm ~ 3 sigma).
+
+    Beams fan in the sensor x-z plane around the sensor +z axis; a sweep nods the fan about the sensor x axis.
+    """
+
+    fov_rad: float = Field(math.radians(60.0), gt=0.0, le=2 * math.pi, description="fan opening [rad]")
+    step_rad: float = Field(math.radians(0.36), gt=1e-4, description="angle between beams [rad]")
+    range_min_m: float = Field(0.02, ge=0.0, description="nearest valid return [m]")
+    range_max_m: float = Field(4.0, gt=0.0, description="farthest valid return [m]")
+    sigma_m: float = Field(0.003, ge=0.0, description="gaussian range noise std [m]")
+    dropout: float = Field(0.01, ge=0.0, lt=1.0, description="probability a valid return is lost")
+    grazing_cos_min: float = Field(0.05, ge=0.0, lt=1.0, description="no return below this |cos incidence|")
+    lines_per_view: int = Field(60, ge=1, le=2000, description="scan lines per view sweep")
+
+    @model_validator(mode="after")
+    def _ranges(self) -> LRFSpec:
+        if self.range_max_m <= self.range_min_m:
+            raise ValueError(f"range_max_m ({self.range_max_m}) must exceed range_min_m ({self.range_min_m})")
+        return self
+
+
+class ObjectSpec(_Spec):
+    """One object placed explicitly: a catalogue model id and its pose."""
+
+    name: str = Field(description="unique object name, e.g. 'cyl_top'")
+    model_id: str = Field(min_length=1, description="catalogue model id, e.g. 'cylinder_r30_l150'")
+    T_base_object: Pose
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not _NAME.match(v):
+            raise ValueError(f"name must match {_NAME.pattern}, got {v!r}")
+        return v
+
+
+class PileSpec(_Spec):
+    """A seeded random pile: objects dropped over a region, stacked apart, settled by physics."""
+
+    counts: dict[str, int] = Field(description="catalogue model id -> number of objects")
+    center_xy_m: Vec2 = (0.54, 0.0)
+    size_xy_m: Vec2 = Field((0.20, 0.20), description="drop region extent [m]")
+    drop_height_m: float = Field(0.10, gt=0.0, le=2.0, description="lowest drop centre above the table [m]")
+    clearance_m: float = Field(0.005, ge=0.0, le=0.5, description="vertical gap to the objects below at drop [m]")
+
+    @field_validator("counts")
+    @classmethod
+    def _counts(cls, v: dict[str, int]) -> dict[str, int]:
+        if not v or sum(v.values()) <= 0:
+            raise ValueError("counts must hold at least one object")
+        bad = {k: n for k, n in v.items() if n < 0 or n > 200}
+        if bad:
+            raise ValueError(f"counts must be in 0..200, got {bad}")
+        return v
+
+    @field_validator("size_xy_m")
+    @classmethod
+    def _size(cls, v: Vec2) -> Vec2:
+        if min(v) < 0:
+            raise ValueError(f"size_xy_m must be >= 0, got {list(v)}")
+        return v
+
+
+class BoxSpec(_Spec):
+    """An open box on the table (the bin, or the drop-off box): walls only, the table is its floor."""
+
+    center_xy_m: Vec2 = (0.54, 0.0)
+    inner_size_xy_m: Vec2 = Field((0.40, 0.40), description="inner extent along x, y [m]")
+    wall_height_m: float = Field(0.10, gt=0.0, le=1.0)
+    wall_thickness_m: float = Field(0.01, gt=0.0, le=0.2)
+    walls: tuple[Literal["near", "far", "left", "right"], ...] = ("near", "far", "left", "right")
+
+    @field_validator("inner_size_xy_m")
+    @classmethod
+    def _size(cls, v: Vec2) -> Vec2:
+        if min(v) <= 0:
+            raise ValueError(f"inner_size_xy_m must be > 0, got {list(v)}")
+        return v
+
+
+class TableSpec(_Spec):
+    """The table the robot stands on; its top is the plane z = top_z_m of the base frame."""
+
+    top_z_m: float = Field(0.0, ge=-1.0, le=1.0)
+    center_xy_m: Vec2 = (0.35, 0.0)
+    size_xy_m: Vec2 = (1.5, 1.5)
+
+
+class SceneSpec(_Spec):
+    """A scene: explicit objects and/or a random pile, table, optional bin, drop-off box, LRF settings."""
+
+    name: str = "scene"
+    seed: int = Field(0, ge=0, description="seeds the pile and the range noise")
+    objects: tuple[ObjectSpec, ...] = ()
+    pile: PileSpec | None = None
+    table: TableSpec = TableSpec()
+    bin: BoxSpec | None = None
+    dropoff: BoxSpec | None = BoxSpec(center_xy_m=(0.10, -0.45), inner_size_xy_m=(0.25, 0.25),
+                                      wall_height_m=0.08)
+    lrf: LRFSpec = LRFSpec()
+    settle_max_s: float = Field(4.0, ge=0.0, le=60.0, description="physics time allowed to settle [s]")
+
+    @model_validator(mode="after")
+    def _objects(self) -> SceneSpec:
+        if not self.objects and self.pile is None:
+            raise ValueError("a scene needs objects or a pile")
+        names = [o.name for o in self.objects]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"objects: duplicate names {dup}")
+        return self
+
+
+class ObjectState(_Spec):
+    name: str
+    model_id: str
+    T_base_object: Pose
+
+
+class ResetRequest(Request):
+    """Load a scene (None: the embedded paper scene); arm to the waiting posture, pile settled."""
+
+    scene: SceneSpec | None = None
+
+
+class ResetReply(Reply):
+    scene_name: str = ""
+    objects: tuple[ObjectState, ...] = ()
+    settled: bool = False
+    settle_time_s: float = Field(0.0, description="physics time the pile took to settle [s]")
+
+
+class JointSweep(_Spec):
+    """A scan sweep given in joint space: the arm moves linearly from q_start_rad to q_end_rad."""
+
+    name: str = "custom"
+    q_start_rad: Q6
+    q_end_rad: Q6
+
+
+class ScanRequest(Request):
+    """Scan the named viewpoints (configured in the sim, e.g. front/up/left/right) and/or explicit sweeps."""
+
+    viewpoints: tuple[str, ...] = ("front", "up", "left", "right")
+    sweeps: tuple[JointSweep, ...] = ()
+
+
+class ScanReply(Reply):
+    """Points [m, base frame] with each one's sensor origin; grouped by view, views in request order."""
+
+    points: Float32Array(3) = Field(default_factory=_no_points)
+    origins: Float32Array(3) = Field(default_factory=_no_points)
+    view_names: tuple[str, ...] = ()
+    view_counts: tuple[int, ...] = Field((), description="points per view, in view order")
+    T_base_sensor: tuple[Pose, ...] = Field((), description="sensor pose of every scan line, in order")
+    line_counts: tuple[int, ...] = Field((), description="scan lines per view")
+    compute_s: float = Field(0.0, description="wall time of ray casting and noise [s]")
+
+
+class GripperEvent(_Spec):
+    time_s: float = Field(ge=0.0, description="trajectory time of the command [s]")
+    command: Literal["open", "close"]
+
+
+class ExecuteRequest(Request):
+    """A timed joint trajectory (linear between waypoints) with gripper events, tracked in physics."""
+
+    times_s: tuple[float, ...] = Field(min_length=1, description="waypoint times from the start [s]")
+    q_rad: Float32Array(6) = Field(description="(N, 6) joint waypoints [rad]")
+    gripper: tuple[GripperEvent, ...] = ()
+    target: str | None = Field(None, description="object meant to be touched; its contacts are not reported")
+    settle_s: float = Field(0.3, ge=0.0, le=30.0, description="physics time after the last waypoint [s]")
+
+    @model_validator(mode="after")
+    def _shape(self) -> ExecuteRequest:
+        t = self.times_s
+        if len(t) != len(self.q_rad):
+            raise ValueError(f"times_s has {len(t)} entries but q_rad has {len(self.q_rad)} rows")
+        if t[0] < 0 or any(b <= a for a, b in itertools.pairwise(t)):
+            raise ValueError("times_s must start >= 0 and increase strictly")
+        if t[-1] > 600:
+            raise ValueError(f"times_s ends at {t[-1]} s; at most 600 s")
+        return self
+
+
+class ContactReport(_Spec):
+    robot_part: str = Field(description="robot geom (or body) name")
+    other: str = Field(description="object name, 'table', 'bin_<wall>', 'dropoff_<wall>'")
+    first_time_s: float
+    max_depth_m: float
+
+
+class ExecuteReply(Reply):
+    completed: bool = False
+    duration_s: float = Field(0.0, description="physics time executed [s]")
+    tracking_error_max_rad: float = 0.0
+    tracking_error_final_rad: float = 0.0
+    contacts: tuple[ContactReport, ...] = ()
+    held: str | None = Field(None, description="object between the closed fingers at the end")
+    lifted_m: float = Field(0.0, description="rise of the held object since the start [m]")
+    q_final_rad: Q6 = (0.0,) * 6
+    gripper_opening_m: float = 0.0
+    objects: tuple[ObjectState, ...] = ()
+    wall_time_s: float = 0.0
+
+
+class JointState(Message):
+    t_sim_s: float
+    q_rad: Q6
+    qd_rad_s: Q6
+    gripper_opening_m: float
+
+
+class Truth(Message):
+    """Ground-truth object poses (evaluation and viewing only)."""
+
+    t_sim_s: float
+    objects: tuple[ObjectState, ...]
+    held: str | None = None
+
+
+class RenderRequest(Request):
+    width: int = Field(640, ge=16, le=1920)
+    height: int = Field(480, ge=16, le=1080)
+    lookat_m: tuple[float, float, float] = (0.45, 0.0, 0.1)
+    distance_m: float = Field(1.6, gt=0.0)
+    azimuth_deg: float = 150.0
+    elevation_deg: float = -30.0
+
+
+class RenderReply(Reply):
+    png_b64: str = Field("", description="the image as a PNG, standard base64")
+    width: int = 0
+    height: int = 0

@@ -1,0 +1,145 @@
+"""Scene specs: the paper's embedded default, seeded random piles, JSON files, and the catalogue check.
+
+The paper's scene (Hikizu et al. 2016, section 3): three cylinders r 30 mm, L 150 mm at x ~ 540 mm in front
+of the robot. Two lie parallel on the table, their axes along the base x axis, 50 mm apart surface to surface
+(wider than a finger, so each can be picked once the top one is gone); the third lies across them.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from common.catalogue import Catalogue
+from common.errors import ConfigError
+from common.messages.base import Pose
+from common.messages.sim import BoxSpec, ObjectSpec, PileSpec, SceneSpec
+from common.se3 import make_T, quat_wxyz_to_matrix, rot_y, rot_z
+
+__all__ = [
+    "CYLINDER",
+    "PILLAR",
+    "InitialObject",
+    "check_models",
+    "initial_objects",
+    "load_scene",
+    "paper_scene",
+    "random_pile_scene",
+    "save_scene",
+    "write_random_scene",
+]
+
+CYLINDER = "cylinder_r30_l150"
+PILLAR = "pillar_s40_l150"
+
+_R, _GAP = 0.03, 0.05  # cylinder radius [m]; surface gap between the two lower cylinders [m]
+
+
+def _pose(R: np.ndarray, t: tuple[float, float, float]) -> Pose:
+    return Pose.from_matrix(make_T(R, np.asarray(t, dtype=float)))
+
+
+def paper_scene(x_m: float = 0.54, top_yaw_deg: float = 20.0, seed: int = 0) -> SceneSpec:
+    """The embedded default: two parallel lower cylinders along x, one across them (yawed by top_yaw_deg)."""
+    dy = _R + _GAP / 2
+    along_x = rot_y(math.pi / 2)
+    across = rot_z(math.radians(top_yaw_deg)) @ rot_z(math.pi / 2) @ rot_y(math.pi / 2)
+    z_low, z_top = _R + 1e-4, 3 * _R + 3e-4  # a hair above contact; the pile settles at reset
+    objects = (
+        ObjectSpec(name="cyl_left", model_id=CYLINDER, T_base_object=_pose(along_x, (x_m, dy, z_low))),
+        ObjectSpec(name="cyl_right", model_id=CYLINDER, T_base_object=_pose(along_x, (x_m, -dy, z_low))),
+        ObjectSpec(name="cyl_top", model_id=CYLINDER, T_base_object=_pose(across, (x_m, 0.0, z_top))),
+    )
+    return SceneSpec(name="paper", seed=seed, objects=objects)
+
+
+def random_pile_scene(n: int, seed: int, with_bin: bool = True) -> SceneSpec:
+    """A random pile of n objects, a seeded mix of cylinders and square pillars, in a bin by default."""
+    if not 1 <= n <= 200:
+        raise ConfigError(f"a pile needs 1..200 objects, got {n}")
+    rng = np.random.default_rng(seed)
+    n_cyl = int(rng.binomial(n, 0.5))
+    if n >= 2:
+        n_cyl = min(max(n_cyl, 1), n - 1)  # mixed: at least one of each
+    counts = {CYLINDER: n_cyl, PILLAR: n - n_cyl}
+    pile = PileSpec(counts={k: v for k, v in counts.items() if v > 0}, center_xy_m=(0.54, 0.0),
+                    size_xy_m=(0.20, 0.20))
+    box = BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.40, 0.40)) if with_bin else None
+    return SceneSpec(name=f"pile_n{n}_s{seed}", seed=seed, pile=pile, bin=box)
+
+
+def write_random_scene(n: int, seed: int, path: str | Path) -> SceneSpec:
+    """Write a random pile spec (``binpick scene --objects N --seed S -o FILE``) and return it."""
+    scene = random_pile_scene(n, seed)
+    save_scene(scene, path)
+    return scene
+
+
+def save_scene(scene: SceneSpec, path: str | Path) -> None:
+    Path(path).write_text(scene.model_dump_json(indent=2) + "\n")
+
+
+def load_scene(path: str | Path) -> SceneSpec:
+    """Read a scene spec from JSON; a bad file raises ConfigError naming the path and the fields."""
+    p = Path(path)
+    try:
+        return SceneSpec.model_validate_json(p.read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read the scene file '{p}': {exc}") from None
+    except ValueError as exc:
+        raise ConfigError(f"scene file '{p}' is not a valid SceneSpec: {exc}") from None
+
+
+def check_models(scene: SceneSpec, catalogue: Catalogue) -> str | None:
+    """None if every model id is in the catalogue, else a reason naming the field and the known ids."""
+    known = ", ".join(catalogue.ids)
+    for i, o in enumerate(scene.objects):
+        if o.model_id not in catalogue:
+            return f"scene.objects.{i}.model_id: unknown model id '{o.model_id}'; known: {known}"
+    for mid in (scene.pile.counts if scene.pile else {}):
+        if mid not in catalogue:
+            return f"scene.pile.counts: unknown model id '{mid}'; known: {known}"
+    return None
+
+
+class InitialObject:
+    """An object as it is dropped into the world: name, model id and the start transform T_base_object."""
+
+    __slots__ = ("T_base_object", "in_pile", "model_id", "name")
+
+    def __init__(self, name: str, model_id: str, T_base_object: np.ndarray, in_pile: bool = False):
+        self.name, self.model_id, self.T_base_object = name, model_id, T_base_object
+        self.in_pile = in_pile
+
+
+def _random_rotation(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    return quat_wxyz_to_matrix(q / np.linalg.norm(q))
+
+
+def initial_objects(scene: SceneSpec, catalogue: Catalogue) -> list[InitialObject]:
+    """Explicit objects first, then the pile expanded with the scene seed (deterministic).
+
+    Pile objects get a uniform random orientation and a random xy in the region, at the drop height; the
+    world builder (sim.world) then raises each until it clears those placed before it.
+    """
+    out = [InitialObject(o.name, o.model_id, o.T_base_object.to_matrix()) for o in scene.objects]
+    if scene.pile is None:
+        return out
+    p = scene.pile
+    rng = np.random.default_rng([scene.seed, 1])
+    ids = [mid for mid in sorted(p.counts) for _ in range(p.counts[mid])]
+    ids = [ids[i] for i in rng.permutation(len(ids))]
+    z0 = scene.table.top_z_m + p.drop_height_m
+    taken = {o.name for o in out}
+    for i, mid in enumerate(ids):
+        xy = np.asarray(p.center_xy_m) + (rng.random(2) - 0.5) * np.asarray(p.size_xy_m)
+        R = _random_rotation(rng)
+        name = f"{mid.split('_')[0]}_{i}"
+        while name in taken:
+            name += "_"
+        taken.add(name)
+        out.append(InitialObject(name, mid, make_T(R, np.array([xy[0], xy[1], z0])), in_pile=True))
+    return out
