@@ -86,9 +86,10 @@ BASE_MASS = 4.0  # [kg]
 T_BASE_DH0 = np.array([[-1.0, 0, 0, 0], [0, -1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]])
 TABLE_Z_M = 0.0
 
-# Waiting posture: flange pointing straight down, TCP at about (0.40, -0.13, 0.50) in ``base``, the LRF
-# looking down on the pile in front of the robot.
-Q_WAIT = np.array([0.0, -1.9, 1.9, -1.5707963267948966, -1.5707963267948966, 0.0])
+# Waiting posture: flange pointing straight down (Z_E = -z, X_E = -y, Y_E = -x of ``base``), TCP at
+# (0.450, 0.000, 0.500), the LRF at (0.450, 0.055, 0.565) looking down on the pile in front of the robot.
+# (The elbow-up, wrist-down branch of least phi_s; values rounded to 1e-4 rad.)
+Q_WAIT = np.array([-0.3007, -1.6574, 1.2959, -1.2094, -1.5708, -0.3007])
 
 
 class Shape(NamedTuple):
