@@ -18,7 +18,7 @@ from common.messages.sim import *  # noqa: F403
 from common.messages import base, cell, grasp, infra, path, recognition, sim  # noqa: E402
 
 __all__ = sorted({*base.__all__, *cell.__all__, *grasp.__all__, *infra.__all__, *path.__all__,
-                  *recognition.__all__, *sim.__all__, "REGISTRY", "wire_name"})
+                  *recognition.__all__, *sim.__all__, "REGISTRY", "register_message", "wire_name"})
 
 
 def wire_name(cls: type[Message]) -> str:
@@ -37,3 +37,9 @@ def _collect() -> dict[str, type[Message]]:
 
 
 REGISTRY: dict[str, type[Message]] = _collect()
+
+
+def register_message(cls: type[Message]) -> type[Message]:
+    """Add a model defined elsewhere (a plugin, a test) so the recorder stores its schema; usable as decorator."""
+    REGISTRY[wire_name(cls)] = cls
+    return cls

@@ -6,9 +6,9 @@ from typing import Literal
 
 from pydantic import Field
 
-from common.messages.base import Message
+from common.messages.base import Message, Reply, Request
 
-__all__ = ["ErrorReply", "LivelinessChange", "LogRecord"]
+__all__ = ["ErrorReply", "LivelinessChange", "LogRecord", "RecorderStatus", "ServiceStarted", "StatusRequest"]
 
 
 class ErrorReply(Message):
@@ -38,3 +38,26 @@ class LogRecord(Message):
     logger: str
     message: str
     pid: int = Field(ge=0)
+
+
+class ServiceStarted(Message):
+    """Published once by every service at start-up on ``binpick/config/<service>``: its resolved config."""
+
+    service: str
+    pid: int = Field(ge=0)
+    config_json: str = Field(description="the service's resolved config as JSON")
+    argv: list[str] = Field(default_factory=list)
+
+
+class StatusRequest(Request):
+    """Ask a service how it is doing."""
+
+
+class RecorderStatus(Reply):
+    """The recorder's file and counters."""
+
+    path: str
+    written: int = Field(ge=0)
+    dropped: int = Field(ge=0, description="samples lost because the writer queue was full")
+    channels: int = Field(ge=0)
+    queued: int = Field(ge=0)

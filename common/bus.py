@@ -1,0 +1,268 @@
+"""The Zenoh bus: the only module that imports zenoh.
+
+``serve`` / ``call`` carry pydantic JSON with the model's name in the encoding; every request, reply and error
+reply is copied to ``binpick/tap/<service>/<verb>/{request,reply,error}`` so the recorder sees RPC traffic
+(a subscriber never sees queries). ``publish`` / ``subscribe`` carry typed streams; ``announce`` /
+``wait_alive`` use liveliness tokens ``binpick/alive/<service>``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import zenoh
+
+from common.bus_config import BusConfig, check_endpoint
+from common.errors import BusError, CallTimeout
+from common.messages import REGISTRY, wire_name
+from common.messages.base import Message, Reply, Request
+from common.rpc import PREFIX, decode_reply, full_key, handle_request, split_service_key, tap_keys
+
+__all__ = ["ALIVE_PREFIX", "Bus", "RawSample", "inspect_zenoh_config", "zenoh_config"]
+
+log = logging.getLogger(__name__)
+M = TypeVar("M", bound=Message)
+ALIVE_PREFIX = PREFIX + "alive/"
+_BLOCK = zenoh.CongestionControl.BLOCK
+
+
+def zenoh_config(cfg: BusConfig) -> zenoh.Config:
+    """The Zenoh config for ``cfg``: its JSON5 base file, then the resolved endpoints; multicast always off."""
+    try:
+        zc = zenoh.Config.from_file(str(cfg.base_file()))
+    except Exception as exc:
+        raise BusError(f"cannot read Zenoh config '{cfg.base_file()}': {exc}") from exc
+    zc.insert_json5("mode", json.dumps(cfg.mode))
+    zc.insert_json5("scouting/multicast/enabled", "false")
+    if cfg.keep_file_endpoints:
+        info = inspect_zenoh_config(str(cfg.base_file()))
+        for ep in info["listen"] + info["connect"]:
+            check_endpoint(ep, cfg.allow_remote)
+    else:
+        listen = list(cfg.listen) or (["tcp/127.0.0.1:0"] if cfg.mode == "peer" else [])
+        zc.insert_json5("listen/endpoints", json.dumps(listen))
+        zc.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
+    if cfg.namespace:
+        zc.insert_json5("namespace", json.dumps(cfg.namespace))
+    return zc
+
+
+def inspect_zenoh_config(path: str) -> dict[str, Any]:
+    """Multicast flag and every endpoint of a JSON5 Zenoh config file (for the loopback-only test)."""
+    zc = zenoh.Config.from_file(path)
+
+    def endpoints(section: str) -> list[str]:
+        v = json.loads(zc.get_json(f"{section}/endpoints"))
+        return [e for vals in v.values() for e in vals] if isinstance(v, dict) else list(v)
+
+    return {"multicast": json.loads(zc.get_json("scouting/multicast/enabled")),
+            "mode": json.loads(zc.get_json("mode")),
+            "listen": endpoints("listen") if json.loads(zc.get_json("mode")) != "client" else [],
+            "connect": endpoints("connect")}
+
+
+class RawSample:
+    """A sample as the recorder needs it: key (namespace stripped), schema name, payload bytes, time."""
+
+    __slots__ = ("key", "payload", "schema", "stamp_ns")
+
+    def __init__(self, key: str, schema: str, payload: bytes, stamp_ns: int):
+        self.key, self.schema, self.payload, self.stamp_ns = key, schema, payload, stamp_ns
+
+
+def _encoding(cls: type[Message]) -> zenoh.Encoding:
+    return zenoh.Encoding.APPLICATION_JSON.with_schema(wire_name(cls))
+
+
+def _schema_of(encoding: zenoh.Encoding) -> str:
+    _, _, schema = str(encoding).partition(";")
+    return schema
+
+
+class Bus:
+    """A Zenoh session with binpick's contract. Use as a context manager or call ``close()``."""
+
+    def __init__(self, cfg: BusConfig, name: str = "client"):
+        self.cfg, self.name = cfg, name
+        try:
+            self._session = zenoh.open(zenoh_config(cfg))
+        except zenoh.ZError as exc:
+            raise BusError(f"cannot join the bus as {cfg.mode} (connect {list(cfg.connect)}, listen "
+                           f"{list(cfg.listen)}): {exc}. Is the router running? (`binpick up`)") from exc
+        self._lock = threading.Lock()
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._queriers: dict[tuple[str, float], zenoh.Querier] = {}
+        self._keep: list[Any] = []  # declared entities live as long as the bus
+        self._threads: list[threading.Thread] = []
+        self._closing = threading.Event()
+
+    # -- lifecycle ---------------------------------------------------------------------------------------
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._closing.is_set():
+            return
+        self._closing.set()
+        for ent in reversed(self._keep):
+            try:
+                ent.undeclare()
+            except Exception:  # already gone with the session
+                pass
+        self._session.close()
+        for t in self._threads:
+            t.join(timeout=2.0)
+
+    # -- pub/sub -----------------------------------------------------------------------------------------
+    def _publisher(self, key: str, cls: type[Message]) -> zenoh.Publisher:
+        with self._lock:
+            pub = self._publishers.get(key)
+            if pub is None:
+                pub = self._session.declare_publisher(key, encoding=_encoding(cls), congestion_control=_BLOCK)
+                self._publishers[key] = pub
+                self._keep.append(pub)
+            return pub
+
+    def publish(self, key: str, msg: Message) -> None:
+        """Publish a typed message on ``key`` (relative keys get the ``binpick/`` prefix)."""
+        self._publisher(full_key(key), type(msg)).put(msg.model_dump_json().encode())
+
+    def _put_raw(self, key: str, cls: type[Message], payload: bytes) -> None:
+        self._publisher(key, cls).put(payload)
+
+    def subscribe(self, key: str, cls: type[M], callback: Callable[[M], None]) -> None:
+        """Call ``callback(message)`` for each valid sample on ``key`` (wildcards allowed)."""
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind != zenoh.SampleKind.PUT:
+                return
+            try:
+                msg = cls.model_validate_json(sample.payload.to_bytes())
+            except Exception as exc:
+                log.warning("dropped an invalid %s on %s: %s", cls.__name__, sample.key_expr, exc)
+                return
+            callback(msg)
+
+        self._keep.append(self._session.declare_subscriber(full_key(key), on_sample))
+
+    def subscribe_raw(self, key: str, callback: Callable[[RawSample], None]) -> None:
+        """Every put on ``key`` as bytes with the schema name from its encoding (the recorder's view)."""
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind == zenoh.SampleKind.PUT:
+                callback(RawSample(str(sample.key_expr), _schema_of(sample.encoding),
+                                   sample.payload.to_bytes(), time.time_ns()))
+
+        self._keep.append(self._session.declare_subscriber(full_key(key), on_sample))
+
+    # -- RPC ---------------------------------------------------------------------------------------------
+    def serve(self, key: str, request_type: type[Request], handler: Callable[[Any], Reply],
+              capacity: int = 64) -> None:
+        """Answer queries on ``key`` one at a time in a worker thread; taps every request and reply."""
+        key = full_key(key)
+        split_service_key(key)
+        taps = tap_keys(key)
+        queryable = self._session.declare_queryable(key, zenoh.handlers.FifoChannel(capacity))
+        self._keep.append(queryable)
+
+        def work() -> None:
+            while not self._closing.is_set():
+                try:
+                    query = queryable.recv()
+                except Exception:  # the queryable was undeclared: the bus is closing
+                    return
+                payload = query.payload.to_bytes() if query.payload is not None else b""
+                out = handle_request(key, payload, request_type, handler, self.cfg.max_payload_bytes)
+                try:
+                    if out.ok:
+                        query.reply(key, out.payload, encoding=_encoding(type(out.reply)))
+                    else:
+                        query.reply_err(out.payload, encoding=_encoding(type(out.error)))
+                    query.drop()
+                    if out.request is not None:
+                        self._put_raw(taps["request"], request_type, payload)
+                    if out.ok:
+                        self._put_raw(taps["reply"], type(out.reply), out.payload)
+                    else:
+                        self._put_raw(taps["error"], type(out.error), out.payload)
+                except Exception:
+                    if not self._closing.is_set():
+                        log.exception("could not answer a query on %s", key)
+
+        t = threading.Thread(target=work, name=f"serve:{key}", daemon=True)
+        t.start()
+        self._threads.append(t)
+
+    def _querier(self, key: str, timeout_s: float) -> zenoh.Querier:
+        with self._lock:
+            q = self._queriers.get((key, timeout_s))
+            if q is None:
+                q = self._session.declare_querier(key, timeout=timeout_s, congestion_control=_BLOCK,
+                                                  target=zenoh.QueryTarget.BEST_MATCHING)
+                self._queriers[(key, timeout_s)] = q
+                self._keep.append(q)
+            return q
+
+    def call(self, key: str, request: Request, reply_type: type[M], timeout_s: float = 10.0) -> M:
+        """Send ``request`` and return the reply; ``CallTimeout`` names the key and the live services;
+        an error reply raises ``RemoteError``."""
+        key = full_key(key)
+        deadline = time.monotonic() + timeout_s
+        q = self._querier(key, timeout_s)
+        while not q.matching_status.matching:  # a get right after a queryable appears can go unanswered
+            if time.monotonic() > deadline:
+                raise CallTimeout(key, timeout_s, self.alive(timeout_s=0.5))
+            time.sleep(0.002)
+        remaining = max(deadline - time.monotonic(), 0.05)
+        replies = q.get(payload=request.model_dump_json().encode(), encoding=_encoding(type(request)))
+        for reply in replies:
+            if reply.ok is not None:
+                return decode_reply(key, True, reply.ok.payload.to_bytes(), reply_type)
+            return decode_reply(key, False, reply.err.payload.to_bytes(), reply_type)
+        raise CallTimeout(key, remaining, self.alive(timeout_s=0.5))
+
+    # -- liveliness --------------------------------------------------------------------------------------
+    def announce(self, service: str) -> None:
+        """Declare ``binpick/alive/<service>``; it vanishes when this session ends."""
+        self._keep.append(self._session.liveliness().declare_token(ALIVE_PREFIX + service))
+
+    def alive(self, timeout_s: float = 1.0) -> list[str]:
+        """The services whose liveliness tokens are present now."""
+        names = set()
+        for reply in self._session.liveliness().get(ALIVE_PREFIX + "**", timeout=timeout_s):
+            if reply.ok is not None:
+                names.add(str(reply.ok.key_expr).rsplit("alive/", 1)[-1])
+        return sorted(names)
+
+    def wait_alive(self, names: list[str] | tuple[str, ...], timeout_s: float = 30.0) -> list[str]:
+        """Block until every service in ``names`` is alive; raise ``BusError`` listing the missing ones."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            alive = self.alive(timeout_s=min(1.0, max(timeout_s, 0.1)))
+            missing = sorted(set(names) - set(alive))
+            if not missing:
+                return alive
+            if time.monotonic() > deadline:
+                raise BusError(f"services not alive after {timeout_s:g} s: {', '.join(missing)}; "
+                               f"alive: {', '.join(alive) or 'none'}")
+            time.sleep(0.05)
+
+    def on_liveliness(self, callback: Callable[[str, bool], None], history: bool = True) -> None:
+        """``callback(service, alive)`` whenever a token appears or vanishes."""
+        def on_sample(sample: zenoh.Sample) -> None:
+            service = str(sample.key_expr).rsplit("alive/", 1)[-1]
+            callback(service, sample.kind == zenoh.SampleKind.PUT)
+
+        self._keep.append(self._session.liveliness().declare_subscriber(
+            ALIVE_PREFIX + "**", on_sample, history=history))
+
+
+def schema_class(name: str) -> type[Message] | None:
+    """The message class for a wire schema name, if it is one of ours."""
+    return REGISTRY.get(name)

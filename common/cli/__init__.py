@@ -1,0 +1,1 @@
+"""The ``binpick`` command line."""

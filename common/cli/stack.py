@@ -1,0 +1,95 @@
+"""``binpick up`` / ``down`` / ``status``: the services under supervisord, checked by liveliness."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from common.bus_config import BusConfig
+from common.supervisor import SERVICES, StackSpec, Supervisor
+
+__all__ = ["add_stack_arguments", "cmd_down", "cmd_status", "cmd_up", "spec_from_args", "status_table",
+           "wait_stack_alive"]
+
+DEFAULT_RUN_DIR = Path(".binpick/run")
+
+
+def add_stack_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--run-dir", default=str(DEFAULT_RUN_DIR), help="supervisord config, socket and logs")
+    p.add_argument("--port", type=int, default=7447, help="router port on 127.0.0.1")
+    p.add_argument("--namespace", default="", help="key namespace for this stack")
+
+
+def spec_from_args(args: argparse.Namespace, services: tuple[str, ...] | None = None,
+                   session: str = "session") -> StackSpec:
+    return StackSpec(run_dir=Path(args.run_dir), port=args.port, namespace=args.namespace,
+                     services=services or tuple(SERVICES), session=session,
+                     recordings=Path(getattr(args, "recordings", "recordings")))
+
+
+def bus_for(args: argparse.Namespace) -> BusConfig:
+    return BusConfig.client(f"tcp/127.0.0.1:{args.port}", namespace=args.namespace)
+
+
+def wait_stack_alive(bus, sup: Supervisor, names: tuple[str, ...], timeout_s: float, out=sys.stderr
+                     ) -> list[str]:
+    """Wait for every liveliness token, showing progress; explain which service failed and where its log is."""
+    deadline = time.monotonic() + timeout_s
+    shown: set[str] = set()
+    while True:
+        alive = set(bus.alive(timeout_s=0.5))
+        for n in sorted(alive & set(names) - shown):
+            print(f"  {n:<12} alive", file=out, flush=True)
+            shown.add(n)
+        missing = [n for n in names if n not in alive]
+        if not missing and all(p.state == "RUNNING" for p in sup.processes() if p.name in names):
+            return sorted(alive)
+        if time.monotonic() > deadline:
+            logs = ", ".join(str(sup.run_dir / "logs" / f"{n}.log") for n in missing)
+            raise SystemExit(f"binpick: not alive after {timeout_s:g} s: {', '.join(missing)} (logs: {logs})")
+        time.sleep(0.1)
+
+
+def status_table(sup: Supervisor, alive: list[str]) -> str:
+    rows = [f"{'service':<12} {'state':<10} {'pid':>7} {'uptime':>9}  alive"]
+    for p in sup.processes():
+        rows.append(f"{p.name:<12} {p.state:<10} {p.pid:>7} {p.uptime_s:>8.0f}s  "
+                    f"{'yes' if p.name in alive else 'no'}")
+    return "\n".join(rows)
+
+
+def cmd_up(args: argparse.Namespace) -> int:
+    from common.bus import Bus
+
+    sup = Supervisor(args.run_dir)
+    spec = spec_from_args(args, session=getattr(args, "session", "session"))
+    print(f"starting {', '.join(spec.services)} under supervisord ({sup.run_dir})", file=sys.stderr)
+    sup.start(spec)
+    with Bus(bus_for(args), "cli") as bus:
+        alive = wait_stack_alive(bus, sup, spec.services, args.timeout)
+        print(status_table(sup, alive))
+    return 0
+
+
+def cmd_down(args: argparse.Namespace) -> int:
+    sup = Supervisor(args.run_dir)
+    if not sup.running():
+        print(f"no stack running in {sup.run_dir}", file=sys.stderr)
+        return 0
+    sup.stop()
+    print("stopped", file=sys.stderr)
+    return 0
+
+
+def cmd_status(args: argparse.Namespace) -> int:
+    from common.bus import Bus
+
+    sup = Supervisor(args.run_dir)
+    if not sup.running():
+        print(f"no stack running in {sup.run_dir}")
+        return 1
+    with Bus(bus_for(args), "cli") as bus:
+        print(status_table(sup, bus.alive(timeout_s=1.0)))
+    return 0

@@ -1,0 +1,113 @@
+"""The shared ``__main__`` of every service: parse flags, open the bus, register, announce, wait for SIGTERM.
+
+``python -m services.<name> [--router EP] [--namespace NS] [--config FILE.json]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+from pydantic import BaseModel
+
+from common.bus_config import BusConfig, add_bus_arguments
+from common.errors import ConfigError
+from common.messages.infra import LogRecord, ServiceStarted
+
+__all__ = ["BusLogHandler", "load_config", "main_parser", "run_service"]
+
+C = TypeVar("C", bound=BaseModel)
+log = logging.getLogger(__name__)
+
+
+class BusLogHandler(logging.Handler):
+    """Publishes log records on ``binpick/log/<service>`` so they land in the recording."""
+
+    def __init__(self, bus: Any, service: str, level: int = logging.INFO):
+        super().__init__(level)
+        self.bus, self.service = bus, service
+        self._local = threading.local()
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if getattr(self._local, "busy", False):  # a log line raised while publishing one
+            return
+        self._local.busy = True
+        try:
+            self.bus.publish(f"log/{self.service}", LogRecord(
+                service=self.service, level=record.levelname, logger=record.name,
+                message=self.format(record), pid=os.getpid()))
+        except Exception:
+            pass
+        finally:
+            self._local.busy = False
+
+
+def load_config(cfg_type: type[C], path: str | None) -> C:
+    """The service config: defaults, or a JSON file validated against ``cfg_type``."""
+    if not path:
+        return cfg_type()
+    try:
+        return cfg_type.model_validate_json(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file '{path}': {exc}") from exc
+    except ValueError as exc:
+        raise ConfigError(f"config file '{path}' is not a valid {cfg_type.__name__}: {exc}") from exc
+
+
+def main_parser(name: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=f"python -m services.{name}", description=f"binpick {name} service")
+    add_bus_arguments(p)
+    p.add_argument("--config", help="JSON file with the service config (default: built-in defaults)")
+    p.add_argument("--log-level", default=os.environ.get("BINPICK_LOG_LEVEL", "INFO"))
+    return p
+
+
+def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[BaseModel],
+                argv: list[str] | None = None) -> int:
+    """Run service ``name`` until SIGTERM/SIGINT; returns the exit code.
+
+    ``register(bus, cfg)`` wires the handlers; if it returns a callable, that is called on the way out.
+    """
+    from common.bus import Bus  # the only zenoh importer, loaded at the process boundary
+
+    args = main_parser(name).parse_args(argv)
+    logging.basicConfig(level=args.log_level, stream=sys.stderr,
+                        format=f"%(asctime)s {name} %(levelname)s %(name)s: %(message)s")
+    try:
+        cfg = load_config(cfg_type, args.config)
+        bus_cfg = BusConfig.resolve(args)
+    except ConfigError as exc:
+        log.error("%s", exc)
+        return 2
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    with Bus(bus_cfg, name) as bus:
+        handler = BusLogHandler(bus, name)
+        logging.getLogger().addHandler(handler)
+        log.info("%s config: %s", name, cfg.model_dump_json())
+        bus.publish(f"config/{name}", ServiceStarted(service=name, pid=os.getpid(),
+                                                     config_json=cfg.model_dump_json(),
+                                                     argv=list(sys.argv)))
+        on_stop = register(bus, cfg)
+        bus.announce(name)
+        log.info("%s ready (pid %d, router %s, namespace '%s')", name, os.getpid(),
+                 ",".join(bus_cfg.connect) or "-", bus_cfg.namespace)
+        stop.wait()
+        log.info("%s stopping", name)
+        if callable(on_stop):
+            on_stop()
+        logging.getLogger().removeHandler(handler)
+    return 0
+
+
+def dump_json(model: BaseModel) -> str:
+    return json.dumps(json.loads(model.model_dump_json()), indent=2)

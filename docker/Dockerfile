@@ -1,0 +1,14 @@
+# One image for every binpick service; the command picks the service (see compose.yaml).
+FROM python:3.11-slim-bookworm
+WORKDIR /opt/binpick
+COPY pyproject.toml README.md Makefile ./
+COPY docker/setup.sh docker/setup.sh
+COPY common common
+COPY services services
+COPY sim sim
+RUN bash docker/setup.sh
+ENV PATH="/opt/binpick/.venv/bin:${PATH}" \
+    MUJOCO_GL=egl \
+    PYTHONUNBUFFERED=1
+# services connect to the router named in BINPICK_ROUTER (compose sets it)
+CMD ["python", "-m", "services.router"]

@@ -1,0 +1,20 @@
+"""Recorder configuration."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["RecorderConfig"]
+
+
+class RecorderConfig(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    output_dir: Path = Field(default=Path("recordings"), description="where session files go")
+    session: str = Field(default="session", pattern=r"^[A-Za-z0-9_\-]+$", description="file name suffix")
+    keys: str = Field(default="binpick/**", description="key expression recorded")
+    flush_s: float = Field(default=1.0, gt=0, le=10, description="longest time between chunk flushes [s]; "
+                                                                   "bounds what a crash loses")
+    queue_size: int = Field(default=500_000, gt=0, description="samples buffered before drops [count]")

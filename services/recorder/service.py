@@ -1,0 +1,77 @@
+"""Recorder wiring: ``binpick/**`` and liveliness changes -> one MCAP file per session."""
+
+from __future__ import annotations
+
+import datetime as dt
+import logging
+import os
+import socket
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from common.messages import wire_name
+from common.messages.infra import LivelinessChange, RecorderStatus, ServiceStarted, StatusRequest
+from services.recorder.config import RecorderConfig
+from services.recorder.writer import McapSessionWriter
+
+__all__ = ["git_revision", "register", "session_path"]
+
+log = logging.getLogger(__name__)
+
+
+def git_revision(cwd: Path | None = None) -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd or Path(__file__).parent,
+                             capture_output=True, text=True, timeout=5)
+        rev = out.stdout.strip() or "unknown"
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=cwd or Path(__file__).parent, capture_output=True, text=True, timeout=5)
+        return rev + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def session_path(cfg: RecorderConfig, now: dt.datetime | None = None) -> Path:
+    now = now or dt.datetime.now(dt.UTC)
+    return Path(cfg.output_dir) / f"{now.strftime('%Y%m%dT%H%M%SZ')}_{cfg.session}.mcap"
+
+
+def register(bus: Any, cfg: RecorderConfig) -> Callable[[], None]:
+    path = session_path(cfg)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"session": {
+        "session": cfg.session, "git_revision": git_revision(), "command_line": " ".join(sys.argv),
+        "host": socket.gethostname(), "pid": str(os.getpid()),
+        "started_utc": dt.datetime.now(dt.UTC).isoformat(), "recorder_config": cfg.model_dump_json(),
+        "namespace": getattr(getattr(bus, "cfg", None), "namespace", ""),
+    }}
+    writer = McapSessionWriter(path, metadata=meta, queue_size=cfg.queue_size, flush_s=cfg.flush_s)
+    log.info("recording %s to %s", cfg.keys, path)
+
+    bus.subscribe_raw(cfg.keys, lambda s: writer.put(s.key, s.schema, s.payload, s.stamp_ns))
+
+    def on_alive(service: str, alive: bool) -> None:
+        msg = LivelinessChange(service=service, alive=alive)
+        writer.put(f"binpick/alive/{service}", wire_name(LivelinessChange), msg.model_dump_json().encode())
+
+    bus.on_liveliness(on_alive, history=True)
+    bus.subscribe("config/*", ServiceStarted,
+                  lambda m: writer.add_metadata(f"config/{m.service}", {"config": m.config_json,
+                                                                        "pid": str(m.pid),
+                                                                        "argv": " ".join(m.argv)}))
+
+    def status(_req: StatusRequest) -> RecorderStatus:
+        st = writer.stats()
+        return RecorderStatus(path=str(path.resolve()), written=st.written, dropped=st.dropped,
+                              channels=st.channels, queued=st.queued)
+
+    bus.serve("recorder/status", StatusRequest, status)
+
+    def finish() -> None:
+        st = writer.close()
+        log.info("recording finished: %s (%d messages, %d dropped)", path, st.written, st.dropped)
+
+    return finish
