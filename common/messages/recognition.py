@@ -1,5 +1,88 @@
-"""Messages of the recognition phase. Filled in by the recognition issue."""
+"""Messages of the recognition phase (phase 2): ``binpick/recognition/recognize``."""
 
 from __future__ import annotations
 
-__all__: list[str] = []
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from common.messages.base import Float32Array, Pose, Reply, Request
+
+__all__ = [
+    "Detection",
+    "HypothesisCounts",
+    "RecognizeReply",
+    "RecognizeRequest",
+    "Scan",
+    "StageTimings",
+]
+
+
+class _Part(BaseModel):
+    """A nested value (no stamp of its own): frozen, no unknown fields."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
+
+
+class Scan(_Part):
+    """One view: measured points and the sensor origin each was measured from, both in the base frame [m]."""
+
+    points: Float32Array(3) = Field(description="(N, 3) measured points [m], base frame")
+    origins: Float32Array(3) = Field(description="(N, 3) sensor origin of each point [m], base frame")
+
+
+class RecognizeRequest(Request):
+    """Find instances of the given models in the merged scans."""
+
+    scans: list[Scan] = Field(description="the views to merge (the paper: front, up, left, right)")
+    model_ids: list[str] = Field(min_length=1, description="model ids to look for (catalogue keys)")
+    models: dict[str, dict] = Field(
+        default_factory=dict, description="optional specs overriding the catalogue: id -> "
+        "{'shape': 'cylinder', 'radius_m', 'length_m'} | {'shape': 'square_pillar', 'side_m', 'length_m'}")
+    mode: Literal["default", "robust", "paper"] = Field(
+        "default", description="'paper': the published multi-start ICP; 'robust': ours; 'default': config")
+    max_objects: int = Field(20, ge=1, le=200, description="at most this many detections")
+    seed: int | None = Field(None, description="random seed; None: the service's configured seed")
+
+
+class Detection(_Part):
+    """One recognised object. ``T_base_object`` is in the model's canonical symmetric representative
+    (``common.objects.ObjectModel.canonical_pose``)."""
+
+    model_id: str
+    T_base_object: Pose
+    e_mm: float = Field(description="the paper's error e (Eq. 1) at the final pose [mm]")
+    n_model_points: int = Field(ge=0, description="N of Eq. 1: model points facing a viewpoint (Eq. 2)")
+    inlier_fraction: float = Field(ge=0, le=1, description="share of those N within the inlier distance")
+    n_explained: int = Field(ge=0, description="measured points explained by this object")
+    see_through: float = Field(ge=0, le=1, description="share of evidence from rays that pass through it")
+
+
+class HypothesisCounts(_Part):
+    """As the paper reports them (36 converged, 11 under the threshold)."""
+
+    tried: int = Field(0, ge=0)
+    converged: int = Field(0, ge=0)
+    under_threshold: int = Field(0, ge=0, description="converged with e below the threshold")
+
+
+class StageTimings(_Part):
+    """Wall time of each stage [s]."""
+
+    preprocess_s: float = 0.0
+    hypotheses_s: float = 0.0
+    coarse_s: float = 0.0
+    fine_s: float = 0.0
+    select_s: float = 0.0
+    total_s: float = 0.0
+
+
+class RecognizeReply(Reply):
+    """Detections ordered upper first (highest centre first), with counts and stage timings."""
+
+    detections: list[Detection] = Field(default_factory=list)
+    counts: HypothesisCounts = Field(default_factory=HypothesisCounts)
+    timings: StageTimings = Field(default_factory=StageTimings)
+    n_points_in: int = Field(0, ge=0, description="points received (all scans)")
+    n_points_used: int = Field(0, ge=0, description="points kept after preprocessing")
+    mode: str = ""

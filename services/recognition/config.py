@@ -1,0 +1,71 @@
+"""Configuration of the recognition service: frozen pydantic models with documented defaults and units."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["PreprocessConfig", "RecognitionConfig", "SearchConfig"]
+
+_FROZEN = ConfigDict(frozen=True, extra="forbid")
+
+DEFAULT_MODELS: dict[str, dict] = {
+    "cylinder": {"shape": "cylinder", "radius_m": 0.03, "length_m": 0.15},
+    "square_pillar": {"shape": "square_pillar", "side_m": 0.04, "length_m": 0.15},
+}
+"""The paper's objects (Fig. 4, Fig. 13), in the shared bench spec format (``common.objects.model_from_spec``)."""
+
+
+class PreprocessConfig(BaseModel):
+    """Merging, cropping, plane removal, outlier removal, downsampling, normals."""
+
+    model_config = _FROZEN
+
+    crop_min_m: tuple[float, float, float] | None = Field(None, description="crop box lower corner [m], base")
+    crop_max_m: tuple[float, float, float] | None = Field(None, description="crop box upper corner [m], base")
+    max_points: int = Field(200_000, gt=0, description="clouds with more points are refused")
+    outlier_radius_m: float = Field(0.010, gt=0, description="radius of the neighbour count [m]")
+    outlier_min_neighbours: int = Field(4, ge=0, description="fewer neighbours within the radius: outlier")
+    voxel_m: float = Field(0.004, gt=0, description="downsampling voxel for the search cloud [m]")
+    normal_radius_m: float = Field(0.012, gt=0, description="normal estimation radius [m]")
+    plane_dist_m: float = Field(0.006, gt=0, description="plane inlier distance for table/wall removal [m]")
+    plane_max_count: int = Field(6, ge=0, description="at most this many environment planes are removed")
+    plane_extent_factor: float = Field(
+        1.3, gt=0, description="a plane is environment (table, wall) when both of its in-plane extents exceed "
+        "this factor times the largest model's two largest extents")
+
+
+class SearchConfig(BaseModel):
+    """Hypotheses, ICP, verification and selection."""
+
+    model_config = _FROZEN
+
+    model_spacing_m: float = Field(0.005, gt=0, description="model sampling for the coarse fit [m]")
+    fine_spacing_m: float = Field(0.0025, gt=0, description="model sampling for the final fit [m]")
+    seeds_per_model: int = Field(60, gt=0, description="seed points sampled per model")
+    coarse_iterations: int = Field(12, gt=0)
+    fine_iterations: int = Field(15, gt=0)
+    inlier_dist_m: float = Field(0.006, gt=0, description="a scene point within this of the model is explained")
+    min_inliers: int = Field(60, gt=0, description="fewer explained points (search cloud): rejected")
+    min_support: float = Field(0.45, ge=0, le=1, description="least share of expected model points seen")
+    max_see_through: float = Field(0.12, ge=0, le=1, description="most share of model points seen through")
+    max_penetration: float = Field(0.12, ge=0, le=1, description="most share of model points inside another")
+    e_threshold_mm: float = Field(10.0, gt=0, description="the paper's e threshold (Eq. 1), LRF precision")
+    paper_starts: int = Field(48, gt=0, description="random starts of the paper's multi-start ICP")
+    paper_iterations: int = Field(40, gt=0)
+
+
+class RecognitionConfig(BaseModel):
+    """Top-level configuration of the recognition service."""
+
+    model_config = _FROZEN
+
+    mode: Literal["robust", "paper"] = Field(
+        "robust", description="'paper': multi-start point-to-point ICP with Eq. 2 culling, as published; "
+        "'robust': geometric seeds, point-to-plane, free-space verification, greedy selection")
+    seed: int = Field(0, description="seed of every random choice (deterministic output)")
+    models: dict[str, dict] = Field(default_factory=lambda: dict(DEFAULT_MODELS),
+                                    description="model catalogue: id -> spec (common.objects.model_from_spec)")
+    preprocess: PreprocessConfig = PreprocessConfig()
+    search: SearchConfig = SearchConfig()

@@ -1,0 +1,95 @@
+"""Recognition core: validate a RecognizeRequest, preprocess, search, report (pure, deterministic given a seed).
+
+Expected failures (empty or non-finite clouds, unknown model ids, oversize clouds) come back as
+``RecognizeReply(ok=False, reason=...)``.
+"""
+
+from __future__ import annotations
+
+import time
+from functools import lru_cache
+
+import numpy as np
+
+from common.errors import GeometryError
+from common.messages.base import Pose
+from common.messages.recognition import (
+    Detection,
+    HypothesisCounts,
+    RecognizeReply,
+    RecognizeRequest,
+    StageTimings,
+)
+from common.objects import model_from_spec
+from services.recognition.config import RecognitionConfig
+from services.recognition.icp import ModelCloud
+from services.recognition.preprocess import merge_scans, preprocess
+from services.recognition.search import search_paper, search_robust
+from services.recognition.visibility import visible_mask
+
+__all__ = ["recognize"]
+
+
+@lru_cache(maxsize=64)
+def _model_and_clouds(key: str, spec_items: tuple, coarse_m: float, fine_m: float):
+    model = model_from_spec(dict(spec_items), key)
+    return model, (ModelCloud.sample(model, coarse_m, 0), ModelCloud.sample(model, fine_m, 0))
+
+
+def _fail(reason: str, req: RecognizeRequest, **kw) -> RecognizeReply:
+    return RecognizeReply(request_id=req.request_id, ok=False, reason=reason, **kw)
+
+
+def recognize(req: RecognizeRequest, cfg: RecognitionConfig) -> RecognizeReply:
+    """Find the requested models in the request's scans; detections ordered upper first."""
+    t_start = time.perf_counter()
+    catalogue = {**cfg.models, **req.models}
+    unknown = [m for m in req.model_ids if m not in catalogue]
+    if unknown:
+        return _fail(f"unknown model id(s) {unknown}; known: {sorted(catalogue)}", req)
+    try:
+        loaded = {m: _model_and_clouds(m, tuple(sorted(catalogue[m].items())), cfg.search.model_spacing_m,
+                                       cfg.search.fine_spacing_m) for m in dict.fromkeys(req.model_ids)}
+    except (GeometryError, TypeError, ValueError) as exc:
+        return _fail(f"bad model spec: {exc}", req)
+    models = {m: v[0] for m, v in loaded.items()}
+    clouds = {m: v[1] for m, v in loaded.items()}
+    pts, org = merge_scans([(s.points, s.origins) for s in req.scans])
+    n_in = len(pts)
+    for s in req.scans:
+        if len(s.points) != len(s.origins):
+            return _fail(f"a scan has {len(s.points)} points but {len(s.origins)} origins", req, n_points_in=n_in)
+    if n_in == 0:
+        return _fail("empty cloud: no points in any scan", req)
+    if n_in > cfg.preprocess.max_points:
+        return _fail(f"cloud of {n_in} points is over the limit of {cfg.preprocess.max_points}", req,
+                     n_points_in=n_in)
+    bad = ~np.isfinite(pts).all(axis=1) | ~np.isfinite(org).all(axis=1)
+    if bad.any():
+        return _fail(f"{int(bad.sum())} of {n_in} points or origins are NaN or infinite", req, n_points_in=n_in)
+    ext = sorted(2 * np.asarray([m.half_extents_m for m in models.values()]).max(axis=0))[::-1]
+    seed = cfg.seed if req.seed is None else req.seed
+    scene = preprocess(pts, org, cfg.preprocess, (float(ext[0]), float(ext[1])), seed)
+    t_pre = time.perf_counter() - t_start
+    mode = cfg.mode if req.mode == "default" else req.mode
+    if len(scene.points) < 10:
+        return _fail(f"only {len(scene.points)} points left after preprocessing", req, n_points_in=n_in,
+                     n_points_used=len(scene.full_points), mode=mode)
+    run = search_paper if mode == "paper" else search_robust
+    out = run(scene, models, clouds, cfg.search, req.max_objects, seed)
+    dets = []
+    for c in sorted(out.chosen, key=lambda c: -c.T[2, 3]):
+        m, mf = models[c.model_id], clouds[c.model_id][1]
+        q = mf.points @ c.T[:3, :3].T + c.T[:3, 3]
+        vis = visible_mask(q, mf.normals @ c.T[:3, :3].T, scene.viewpoints)
+        _, d = scene.full_index.nearest(q[vis])
+        e_mm = float(d.mean() * 1000) if len(d) else float("inf")
+        dets.append(Detection(
+            model_id=c.model_id, T_base_object=Pose.from_matrix(m.canonical_pose(c.T)), e_mm=e_mm,
+            n_model_points=int(vis.sum()), inlier_fraction=float((d < cfg.search.inlier_dist_m).mean())
+            if len(d) else 0.0, n_explained=len(c.explained), see_through=float(c.see_through)))
+    timings = StageTimings(preprocess_s=t_pre, total_s=time.perf_counter() - t_start, **out.times)
+    return RecognizeReply(request_id=req.request_id, detections=dets, timings=timings, mode=mode,
+                          counts=HypothesisCounts(tried=out.tried, converged=out.converged,
+                                                  under_threshold=out.under_threshold),
+                          n_points_in=n_in, n_points_used=len(scene.full_points))

@@ -1,0 +1,148 @@
+"""Pose hypotheses that do not rely on luck: axis seeds from the measured normals.
+
+Every model lies along its z axis (the model-frame convention). Offsetting each measured point inward along
+its normal by the model's inradius r_in (cylinder: r; pillar: side/2) maps the points of one object onto a
+thin set around its axis: a line for a cylinder, a strip of the face width for a pillar. Local PCA of these
+offset points gives the axis direction, a refit over the points near that line gives the axis line, the
+extent of its support along the line gives the centre (or, when an end is hidden, the centre a half-length
+in from each seen end), and the measured normals around the axis give the roll for models without
+continuous symmetry. ``random_starts`` gives the paper's multi-start poses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from services.recognition.nn import Index
+
+__all__ = ["AxisModelInfo", "axis_seeds", "farthest_points", "frame_from_axis", "random_starts"]
+
+
+class AxisModelInfo:
+    """What the seeder needs of a model: inradius, lateral spread of offset points, half-length [m]."""
+
+    def __init__(self, model, spacing_m: float = 0.004):
+        hx, hy, hz = model.half_extents_m
+        self.r_in = float(min(hx, hy))
+        self.half_len = float(hz)
+        p, n = model.sample_surface(spacing_m, 0)
+        side = np.abs(np.asarray(n)[:, 2]) < 0.3
+        a = np.asarray(p)[side] - self.r_in * np.asarray(n)[side]
+        self.spread = float(np.percentile(np.hypot(a[:, 0], a[:, 1]), 95)) if side.any() else self.r_in
+        sym = model.symmetry
+        self.roll_order = 0 if sym.continuous_z else max(1, int(sym.z_order))
+
+
+def farthest_points(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Indices of ``n`` points by farthest-point sampling (first point random)."""
+    if len(points) == 0:
+        return np.zeros(0, np.int64)
+    n = min(n, len(points))
+    out = [int(rng.integers(len(points)))]
+    d = np.linalg.norm(points - points[out[0]], axis=1)
+    for _ in range(n - 1):
+        i = int(d.argmax())
+        out.append(i)
+        d = np.minimum(d, np.linalg.norm(points - points[i], axis=1))
+    return np.asarray(out, np.int64)
+
+
+def frame_from_axis(z: np.ndarray, x_hint: np.ndarray | None = None) -> np.ndarray:
+    """Rotation with third column ``z`` and first column as near ``x_hint`` as possible."""
+    z = z / np.linalg.norm(z)
+    if x_hint is None or abs(float(np.dot(x_hint, z))) > 0.99 * np.linalg.norm(x_hint):
+        x_hint = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    x = x_hint - np.dot(x_hint, z) * z
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _rolls(info: AxisModelInfo, R: np.ndarray, normals: np.ndarray) -> list[np.ndarray]:
+    """Candidate rotations about the axis: the dominant measured normal direction (mod 2 pi / order)."""
+    if info.roll_order == 0:
+        return [R]
+    z = R[:, 2]
+    nn = normals - np.outer(normals @ z, z)
+    ok = np.linalg.norm(nn, axis=1) > 0.5
+    if info.roll_order == 1 or ok.sum() < 5:
+        order = max(info.roll_order, 1)
+        n_try = 8 if order == 1 else 2
+        step = 2 * np.pi / order / n_try
+        return [R @ _rz(k * step) for k in range(n_try)]
+    ang = np.arctan2(nn[ok] @ R[:, 1], nn[ok] @ R[:, 0])
+    m = info.roll_order
+    phi = np.arctan2(np.sin(m * ang).sum(), np.cos(m * ang).sum()) / m
+    return [R @ _rz(phi)]
+
+
+def _rz(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_seeds: int,
+               rng: np.random.Generator, lateral_noise_m: float = 0.006) -> list[np.ndarray]:
+    """Hypotheses ``T_base_object`` for one model from the search cloud (points, outward normals) [m]."""
+    if len(points) < 10:
+        return []
+    A = points - info.r_in * normals
+    index = Index(A)
+    tol = info.spread + lateral_noise_m
+    radius = max(0.6 * info.half_len, 1.5 * tol)
+    seeds = farthest_points(points, n_seeds, rng)
+    nb, _ = index.radius(A[seeds], radius, 96)
+    out: list[np.ndarray] = []
+    lines: list[tuple[np.ndarray, np.ndarray]] = []
+    for s, row in zip(seeds, nb):
+        row = row[row >= 0]
+        if len(row) < 10:
+            continue
+        q = A[row] - A[row].mean(axis=0)
+        w, v = np.linalg.eigh(q.T @ q)
+        if w[1] > 0.35 * w[2]:
+            continue  # not elongated: no axis here
+        d = v[:, 2]
+        # refit on every offset point near the line through this seed's own offset point
+        rel = A - A[s]
+        t = rel @ d
+        lat = np.linalg.norm(rel - np.outer(t, d), axis=1)
+        near = (lat < tol) & (np.abs(t) < 2 * info.half_len)
+        if near.sum() < 10:
+            continue
+        c = A[near].mean(axis=0)
+        q = A[near] - c
+        d = np.linalg.eigh(q.T @ q)[1][:, 2]
+        if d[2] < 0 or (d[2] == 0 and d[0] < 0):
+            d = -d
+        if any(abs(float(d @ d2)) > np.cos(np.radians(8)) and np.linalg.norm(np.cross(c - c2, d)) < 0.006
+               and abs(float((c - c2) @ d)) < 0.02 for c2, d2 in lines):
+            continue
+        lines.append((c, d))
+        t = (A[near] - c) @ d
+        lo, hi = np.percentile(t, [2, 98])
+        centres = [c + 0.5 * (lo + hi) * d]
+        if hi - lo < 1.8 * info.half_len:
+            centres += [c + (lo + info.half_len) * d, c + (hi - info.half_len) * d]
+        R = frame_from_axis(d)
+        for Rr in _rolls(info, R, normals[near]):
+            for ctr in centres:
+                T = np.eye(4)
+                T[:3, :3], T[:3, 3] = Rr, ctr
+                out.append(T)
+    return out
+
+
+def random_starts(points: np.ndarray, n: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """The paper's multi-start: ``n`` poses at random measured points with uniformly random rotations."""
+    out = []
+    for i in rng.integers(0, len(points), size=n) if len(points) else []:
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        w, x, y, z = q
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, points[i]
+        out.append(T)
+    return out

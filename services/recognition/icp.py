@@ -1,0 +1,134 @@
+"""ICP variants. Poses are 4x4 ``T_base_object``; lengths in metres.
+
+- ``icp_paper``: the paper's fit (section 2.3) — model points to measured points, point-to-point, using only
+  the model points that face a viewpoint (Eq. 2, recomputed every iteration), scored by Eq. 1.
+- ``refine``: measured points to the model surface, point-to-plane on the model's exact normals, each
+  measured point matched only to model points that face *its own* sensor origin (Eq. 2 per point), with
+  Tukey weights on an adaptive scale and a shrinking gate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.recognition.nn import Index
+from services.recognition.visibility import visible_mask
+
+__all__ = ["FitResult", "ModelCloud", "icp_paper", "kabsch", "refine"]
+
+
+@dataclass(frozen=True)
+class ModelCloud:
+    """A model sampled in its own frame: points, outward unit normals, and their index."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    index: Index
+
+    @classmethod
+    def sample(cls, model, spacing_m: float, seed: int = 0) -> ModelCloud:
+        p, n = model.sample_surface(spacing_m, seed)
+        return cls(np.asarray(p, float), np.asarray(n, float), Index(p))
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """An ICP outcome: pose, inlier count (points inside the last gate), RMS residual [m], iterations run."""
+
+    T: np.ndarray
+    n_inliers: int
+    rms_m: float
+    iterations: int
+    converged: bool
+
+
+def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """Rigid 4x4 transform minimising sum |T src - dst|^2 (Kabsch/Umeyama without scale)."""
+    cs, cd = src.mean(axis=0), dst.mean(axis=0)
+    U, _, Vt = np.linalg.svd((src - cs).T @ (dst - cd))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ D @ U.T
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, cd - R @ cs
+    return T
+
+
+def _twist(x: np.ndarray) -> np.ndarray:
+    """4x4 transform of a small twist (omega [rad], v [m]) via Rodrigues."""
+    w, v = x[:3], x[3:]
+    th = np.linalg.norm(w)
+    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    R = np.eye(3) + K if th < 1e-12 else (np.eye(3) + np.sin(th) / th * K
+                                          + (1 - np.cos(th)) / th**2 * (K @ K))
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, v
+    return T
+
+
+def icp_paper(model: ModelCloud, scene: Index, T0: np.ndarray, viewpoints: np.ndarray,
+              iterations: int, tol_mm: float = 0.01) -> tuple[np.ndarray, float, int, bool]:
+    """The paper's multi-start unit: returns (T, e [mm] by Eq. 1, N used model points, converged)."""
+    T, e_prev, e, n_used = T0.copy(), np.inf, np.inf, 0
+    for _ in range(iterations):
+        q = model.points @ T[:3, :3].T + T[:3, 3]
+        nq = model.normals @ T[:3, :3].T
+        used = visible_mask(q, nq, viewpoints)
+        n_used = int(used.sum())
+        if n_used < 3:
+            return T, float("inf"), n_used, False
+        idx, d = scene.nearest(q[used])
+        e = float(d.mean() * 1000.0)
+        if abs(e_prev - e) < tol_mm:
+            return T, e, n_used, True
+        e_prev = e
+        T = kabsch(q[used], scene.points[idx]) @ T
+    return T, e, n_used, False
+
+
+def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.ndarray, iterations: int,
+           gate0_m: float = 0.015, gate1_m: float = 0.006, min_scale_m: float = 0.002,
+           free_roll: bool = False) -> FitResult:
+    """Point-to-plane fit of measured ``points`` (base, with their sensor ``origins``) onto ``model``.
+
+    ``free_roll``: the model is symmetric about its z axis, so the roll is left where it is (not solved).
+    """
+    T = T0.copy()
+    n_in, rms, converged, it = 0, np.inf, False, 0
+    k = min(6, len(model.points))
+    for it in range(1, iterations + 1):
+        gate = gate0_m + (gate1_m - gate0_m) * min(1.0, (it - 1) / max(1, iterations // 2))
+        R, t = T[:3, :3], T[:3, 3]
+        pm = (points - t) @ R  # into the model frame
+        om = (origins - t) @ R
+        idx, d = model.index.knn(pm, k)
+        q, n = model.points[idx], model.normals[idx]  # (P, k, 3)
+        facing = np.einsum("pkj,pkj->pk", q - om[:, None, :], n) < 0  # Eq. 2 for each point's own origin
+        d = np.where(facing, d, np.inf)
+        best = d.argmin(axis=1)
+        rows = np.arange(len(pm))
+        dmin = d[rows, best]
+        sel = dmin < gate
+        n_in = int(sel.sum())
+        if n_in < 6:
+            return FitResult(T, n_in, float("inf"), it, False)
+        p, q, n = pm[sel], q[rows, best][sel], n[rows, best][sel]
+        r = np.einsum("ij,ij->i", p - q, n)
+        scale = max(min_scale_m, 4.685 * 1.4826 * float(np.median(np.abs(r - np.median(r)))))
+        w = np.clip(1 - (r / scale) ** 2, 0, None) ** 2
+        J = np.hstack([np.cross(p, n), n])
+        H = (J * w[:, None]).T @ J
+        H += (1e-6 * np.trace(H) / 6 + 1e-12) * np.eye(6)
+        if free_roll:
+            H[2, :], H[:, 2], H[2, 2] = 0.0, 0.0, 1.0
+        g = (J * w[:, None]).T @ r
+        if free_roll:
+            g[2] = 0.0
+        x = np.linalg.solve(H, -g)
+        T = T @ np.linalg.inv(_twist(x))
+        rms = float(np.sqrt(np.sum(w * r * r) / max(w.sum(), 1e-12)))
+        if np.linalg.norm(x[:3]) < 1e-4 and np.linalg.norm(x[3:]) < 2e-5 and it > iterations // 2:
+            converged = True
+            break
+    return FitResult(T, n_in, rms, it, converged)

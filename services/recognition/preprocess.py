@@ -1,0 +1,133 @@
+"""Preprocessing (phase 1b): merge views, crop, remove outliers, downsample, normals toward the sensor, and
+remove environment planes (table, bin walls) — planes larger than any model.
+
+All lengths in metres, base frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+
+from services.recognition.config import PreprocessConfig
+from services.recognition.nn import Index
+
+__all__ = ["Scene", "merge_scans", "preprocess", "voxel_downsample"]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A preprocessed cloud. ``full_*``: every kept measured point; ``points``/``normals``/``origins``: the
+    voxel-downsampled search cloud, normals unit and facing each point's sensor origin; ``viewpoints``:
+    distinct sensor origins (clustered at 5 cm)."""
+
+    full_points: np.ndarray
+    full_origins: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    origins: np.ndarray
+    viewpoints: np.ndarray
+    index: Index
+    full_index: Index
+    planes_removed: int
+
+
+def merge_scans(scans: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Stack (points, origins) pairs into one cloud (float64)."""
+    if not scans:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    pts = np.vstack([np.asarray(p, dtype=np.float64).reshape(-1, 3) for p, _ in scans])
+    org = np.vstack([np.asarray(o, dtype=np.float64).reshape(-1, 3) for _, o in scans])
+    return pts, org
+
+
+def voxel_downsample(points: np.ndarray, origins: np.ndarray, voxel_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Average points and their origins per voxel of ``voxel_m`` [m]; deterministic order."""
+    keys = np.floor(points / voxel_m).astype(np.int64)
+    _, inv, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inv = inv.ravel()
+    out_p = np.zeros((len(counts), 3))
+    out_o = np.zeros((len(counts), 3))
+    np.add.at(out_p, inv, points)
+    np.add.at(out_o, inv, origins)
+    return out_p / counts[:, None], out_o / counts[:, None]
+
+
+def _normals(points: np.ndarray, origins: np.ndarray, radius_m: float, max_nn: int = 30) -> np.ndarray:
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius_m, max_nn=max_nn))
+    n = np.asarray(pc.normals).copy()
+    flip = np.einsum("ij,ij->i", n, origins - points) < 0
+    n[flip] *= -1
+    return n
+
+
+def _viewpoints(origins: np.ndarray) -> np.ndarray:
+    if len(origins) == 0:
+        return np.zeros((0, 3))
+    vp, _ = voxel_downsample(origins, origins, 0.05)
+    return vp
+
+
+def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: PreprocessConfig,
+                        model_extents: tuple[float, float], seed: int) -> list[np.ndarray]:
+    """Planes (a, b, c, d) whose normal-consistent inliers extend past every model (table, walls)."""
+    planes: list[np.ndarray] = []
+    keep = np.ones(len(points), bool)
+    o3d.utility.random.seed(seed)
+    for _ in range(2 * cfg.plane_max_count):
+        idx = np.flatnonzero(keep)
+        if len(idx) < 100 or len(planes) >= cfg.plane_max_count:
+            break
+        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[idx]))
+        plane, inl = pc.segment_plane(cfg.plane_dist_m, 3, 300)
+        plane = np.asarray(plane)
+        raw = idx[np.asarray(inl, dtype=np.int64)]
+        keep[raw] = False  # a rejected plane's points are not searched again
+        inl = raw[np.abs(normals[raw] @ plane[:3]) > 0.85]
+        if len(inl) < 50:
+            continue
+        # only one connected piece counts: coplanar faces of separate objects must not add up to a table
+        labels = np.asarray(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[inl]))
+                            .cluster_dbscan(eps=3.0 * cfg.voxel_m, min_points=3))
+        if labels.max() < 0:
+            continue
+        inl = inl[labels == np.bincount(labels[labels >= 0]).argmax()]
+        q = points[inl] - points[inl].mean(axis=0)
+        _, _, vt = np.linalg.svd(q, full_matrices=False)
+        ext = np.percentile(q @ vt[:2].T, 97, axis=0) - np.percentile(q @ vt[:2].T, 3, axis=0)
+        if (ext[0] > cfg.plane_extent_factor * model_extents[0]
+                and ext[1] > cfg.plane_extent_factor * model_extents[1]):
+            planes.append(plane)
+            keep[np.abs(points @ plane[:3] + plane[3]) < cfg.plane_dist_m] = False
+    return planes
+
+
+def preprocess(points: np.ndarray, origins: np.ndarray, cfg: PreprocessConfig,
+               model_extents: tuple[float, float], seed: int = 0) -> Scene:
+    """Run the whole preprocessing chain. ``model_extents``: the two largest full extents of the largest model
+    [m], which an environment plane must exceed."""
+    pts, org = points, origins
+    if cfg.crop_min_m is not None or cfg.crop_max_m is not None:
+        lo = np.asarray(cfg.crop_min_m if cfg.crop_min_m is not None else [-np.inf] * 3)
+        hi = np.asarray(cfg.crop_max_m if cfg.crop_max_m is not None else [np.inf] * 3)
+        m = np.all((pts >= lo) & (pts <= hi), axis=1)
+        pts, org = pts[m], org[m]
+    if cfg.outlier_min_neighbours > 0 and len(pts):
+        full = Index(pts)
+        idx, _ = full.radius(pts, cfg.outlier_radius_m, cfg.outlier_min_neighbours + 1)
+        m = (idx >= 0).sum(axis=1) > cfg.outlier_min_neighbours
+        pts, org = pts[m], org[m]
+    ds_p, ds_o = voxel_downsample(pts, org, cfg.voxel_m) if len(pts) else (pts, org)
+    nrm = _normals(ds_p, ds_o, cfg.normal_radius_m) if len(ds_p) >= 3 else np.zeros_like(ds_p)
+    planes = _environment_planes(ds_p, nrm, cfg, model_extents, seed) if len(ds_p) else []
+    for pl in planes:
+        m = np.abs(ds_p @ pl[:3] + pl[3]) >= cfg.plane_dist_m
+        ds_p, ds_o, nrm = ds_p[m], ds_o[m], nrm[m]
+        m = np.abs(pts @ pl[:3] + pl[3]) >= cfg.plane_dist_m
+        pts, org = pts[m], org[m]
+    return Scene(full_points=pts, full_origins=org, points=ds_p, normals=nrm, origins=ds_o,
+                 viewpoints=_viewpoints(org), index=Index(ds_p), full_index=Index(pts),
+                 planes_removed=len(planes))

@@ -1,0 +1,114 @@
+"""The two search strategies over a preprocessed scene: ``robust`` (seeds, coarse and fine point-to-plane,
+verification, greedy selection) and ``paper`` (multi-start point-to-point ICP with Eq. 2, threshold on e)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from services.recognition.config import SearchConfig
+from services.recognition.hypotheses import AxisModelInfo, axis_seeds, random_starts
+from services.recognition.icp import ModelCloud, icp_paper, refine
+from services.recognition.preprocess import Scene, _normals, voxel_downsample
+from services.recognition.select import Candidate, greedy_select, nms
+from services.recognition.verify import evaluate
+
+__all__ = ["SearchOutcome", "search_paper", "search_robust"]
+
+
+@dataclass
+class SearchOutcome:
+    """Selected candidates (not yet ordered) with the hypothesis counts and stage times [s]."""
+
+    chosen: list[Candidate]
+    tried: int = 0
+    converged: int = 0
+    under_threshold: int = 0
+    times: dict[str, float] = field(default_factory=dict)
+
+
+def _local(points: np.ndarray, c: np.ndarray, r: float) -> np.ndarray:
+    return np.flatnonzero(np.einsum("ij,ij->i", points - c, points - c) < r * r)
+
+
+def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
+                  seed: int) -> SearchOutcome:
+    """Ours. ``clouds[model_id] = (coarse ModelCloud, fine ModelCloud)``."""
+    out = SearchOutcome([])
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    hyps: list[tuple[str, np.ndarray]] = []
+    seed_normals: dict[float, np.ndarray] = {}
+    for mid, m in models.items():
+        info = AxisModelInfo(m)
+        rad = float(np.clip(0.6 * info.r_in, 0.012, 0.03))
+        if rad not in seed_normals:
+            seed_normals[rad] = _normals(scene.points, scene.origins, rad, 100)
+        hyps += [(mid, T) for T in axis_seeds(scene.points, seed_normals[rad], info, cfg.seeds_per_model, rng)]
+    out.tried = len(hyps)
+    t1 = time.perf_counter()
+    sp, so = voxel_downsample(scene.points, scene.origins, 2 * cfg.model_spacing_m) if len(scene.points) else (
+        scene.points, scene.origins)
+    cands: list[Candidate] = []
+    for mid, T in hyps:
+        m, (mc, _) = models[mid], clouds[mid]
+        loc = _local(sp, T[:3, 3], m.bounding_radius_m + 0.015)
+        if len(loc) < 10:
+            continue
+        fit = refine(mc, sp[loc], so[loc], T, cfg.coarse_iterations, 0.02, cfg.inlier_dist_m,
+                     free_roll=m.symmetry.continuous_z)
+        out.converged += int(fit.converged)
+        out.under_threshold += int(fit.converged and fit.rms_m * 1000 < cfg.e_threshold_mm)
+        ev = evaluate(m, mc, fit.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
+                      cfg.inlier_dist_m)
+        if ev.n_explained >= cfg.min_inliers:
+            cands.append(Candidate(mid, fit.T, ev.explained, ev.support, ev.see_through, ev.n_explained))
+    cands = nms(cands)
+    t2 = time.perf_counter()
+    fine: list[Candidate] = []
+    for c in cands:
+        m, (mc, mf) = models[c.model_id], clouds[c.model_id]
+        loc = _local(scene.full_points, c.T[:3, 3], m.bounding_radius_m + 0.01)
+        if len(loc) < 10:
+            continue
+        fit = refine(mf, scene.full_points[loc], scene.full_origins[loc], c.T, cfg.fine_iterations,
+                     0.008, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
+        ev = evaluate(m, mc, fit.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
+                      cfg.inlier_dist_m)
+        if (ev.n_explained >= cfg.min_inliers and ev.support >= cfg.min_support
+                and ev.see_through <= cfg.max_see_through):
+            fine.append(Candidate(c.model_id, fit.T, ev.explained, ev.support, ev.see_through,
+                                  ev.n_explained))
+    fine = nms(fine)
+    t3 = time.perf_counter()
+    out.chosen = greedy_select(fine, models, cfg.min_inliers, cfg.max_penetration, max_objects)
+    out.times = {"hypotheses_s": t1 - t0, "coarse_s": t2 - t1, "fine_s": t3 - t2,
+                 "select_s": time.perf_counter() - t3}
+    return out
+
+
+def search_paper(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
+                 seed: int) -> SearchOutcome:
+    """The paper's method: random starts, ICP with Eq. 2, keep results under the e threshold."""
+    out = SearchOutcome([])
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    starts = [(mid, T) for mid in models for T in random_starts(scene.points, cfg.paper_starts, rng)]
+    out.tried = len(starts)
+    t1 = time.perf_counter()
+    cands: list[Candidate] = []
+    for mid, T in starts:
+        mc = clouds[mid][0]
+        T, e, _, conv = icp_paper(mc, scene.full_index, T, scene.viewpoints, cfg.paper_iterations)
+        out.converged += int(conv)
+        if conv and e < cfg.e_threshold_mm:
+            out.under_threshold += 1
+            ev = evaluate(models[mid], mc, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
+                          cfg.inlier_dist_m)
+            cands.append(Candidate(mid, T, ev.explained, ev.support, ev.see_through, -e))
+    t2 = time.perf_counter()
+    out.chosen = nms(cands, 0.03, 20.0)[:max_objects]
+    out.times = {"hypotheses_s": t1 - t0, "coarse_s": t2 - t1, "select_s": time.perf_counter() - t2}
+    return out

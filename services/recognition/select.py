@@ -1,0 +1,73 @@
+"""Non-maximum suppression of symmetric duplicates, greedy selection by explained points, canonical order.
+
+Canonical roll: every reported pose is ``model.canonical_pose(T)`` from ``common.objects`` — with an
+end-for-end flip, z points up (ties by x then y); a cylinder's x is the unit vector perpendicular to z
+nearest base +x; a pillar's x is the face normal nearest to up. Detections are ordered upper first (highest
+centre z first), as the paper picks the upper object first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Candidate", "greedy_select", "nms", "same_object"]
+
+
+@dataclass
+class Candidate:
+    """A fitted hypothesis with its evidence (``explained``: indices into the search cloud)."""
+
+    model_id: str
+    T: np.ndarray
+    explained: np.ndarray
+    support: float
+    see_through: float
+    score: float
+
+
+def same_object(a: Candidate, b: Candidate, dist_m: float, angle_deg: float) -> bool:
+    """Same model, centres within ``dist_m`` [m] and z axes within ``angle_deg`` (up to the flip)."""
+    if a.model_id != b.model_id or np.linalg.norm(a.T[:3, 3] - b.T[:3, 3]) > dist_m:
+        return False
+    return abs(float(a.T[:3, 2] @ b.T[:3, 2])) > np.cos(np.radians(angle_deg))
+
+
+def nms(cands: list[Candidate], dist_m: float = 0.012, angle_deg: float = 12.0) -> list[Candidate]:
+    """Keep the best-scoring candidate of each group of duplicates."""
+    kept: list[Candidate] = []
+    for c in sorted(cands, key=lambda c: -c.score):
+        if not any(same_object(c, k, dist_m, angle_deg) for k in kept):
+            kept.append(c)
+    return kept
+
+
+def greedy_select(cands: list[Candidate], models: dict, min_inliers: int, max_penetration: float,
+                  max_objects: int, keep_share: float = 0.6, penetration_m: float = 0.004) -> list[Candidate]:
+    """Take candidates by score; each must still explain ``min_inliers`` points (and ``keep_share`` of its
+    own) that no earlier pick explained, and must not put more than ``max_penetration`` of its surface
+    inside an earlier pick."""
+    chosen: list[Candidate] = []
+    claimed: set[int] = set()
+    for c in sorted(cands, key=lambda c: -c.score):
+        if len(chosen) >= max_objects:
+            break
+        own = [i for i in c.explained.tolist() if i not in claimed]
+        if len(own) < max(min_inliers, keep_share * len(c.explained)):
+            continue
+        if chosen and _penetration(c, chosen, models, penetration_m) > max_penetration:
+            continue
+        chosen.append(c)
+        claimed.update(own)
+    return chosen
+
+
+def _penetration(c: Candidate, chosen: list[Candidate], models: dict, depth_m: float) -> float:
+    p, _ = models[c.model_id].sample_surface(0.006, 0)
+    q = np.asarray(p) @ c.T[:3, :3].T + c.T[:3, 3]
+    inside = np.zeros(len(q), bool)
+    for k in chosen:
+        m = models[k.model_id]
+        inside |= m.signed_distance((q - k.T[:3, 3]) @ k.T[:3, :3]) < -depth_m
+    return float(inside.mean())

@@ -1,0 +1,90 @@
+"""Hypothesis verification: explained points, Eq. 2 support, and free space.
+
+Free space: every measured point p was seen along the ray from its sensor origin o; the segment (o, p) is
+empty space. A pose whose solid would intersect such a segment (deeper than a margin, and short of p by the
+margin) is contradicted: the sensor saw through it. Tested by sampling the segments that pass through the
+model's bounding sphere and evaluating the model's signed distance there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.recognition.icp import ModelCloud
+from services.recognition.visibility import visible_mask
+
+__all__ = ["Evidence", "evaluate", "explained_mask", "see_through_rays"]
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """``explained``: indices of the search points explained; ``support``: share of Eq. 2 model points with
+    a measured point within the inlier distance; ``see_through``: violating rays / (violating + explained)."""
+
+    explained: np.ndarray
+    support: float
+    see_through: float
+    n_visible: int
+
+    @property
+    def n_explained(self) -> int:
+        return len(self.explained)
+
+
+def explained_mask(mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray | None,
+                   inlier_dist_m: float, max_angle_deg: float = 50.0) -> np.ndarray:
+    """Boolean (P,): the point is within ``inlier_dist_m`` of the model surface (and, given normals, its
+    normal within ``max_angle_deg`` of the model's)."""
+    pm = (points - T[:3, 3]) @ T[:3, :3]
+    idx, d = mc.index.nearest(pm)
+    ok = d < inlier_dist_m
+    if normals is not None and len(points):
+        nm = normals @ T[:3, :3]
+        ok &= np.einsum("ij,ij->i", nm, mc.normals[idx]) > np.cos(np.radians(max_angle_deg))
+    return ok
+
+
+def see_through_rays(model, T: np.ndarray, points: np.ndarray, origins: np.ndarray, margin_m: float,
+                     step_m: float = 0.003) -> int:
+    """Number of rays (origin -> point) that cross the solid deeper than ``margin_m`` before their end."""
+    c, R = T[:3, 3], model.bounding_radius_m
+    d = points - origins
+    L = np.linalg.norm(d, axis=1)
+    u = d / np.maximum(L, 1e-12)[:, None]
+    tc = np.einsum("ij,ij->i", c - origins, u)
+    miss2 = np.einsum("ij,ij->i", c - origins, c - origins) - tc**2
+    hit = miss2 < R * R
+    if not hit.any():
+        return 0
+    half = np.sqrt(np.maximum(R * R - miss2[hit], 0))
+    t0 = np.maximum(tc[hit] - half, 0)
+    t1 = np.minimum(tc[hit] + half, L[hit] - margin_m)
+    n_s = int(np.ceil(2 * R / step_m)) + 1
+    f = np.linspace(0, 1, n_s)
+    ts = t0[:, None] + (t1 - t0)[:, None] * f[None, :]
+    valid = t1 > t0
+    samples = origins[hit][:, None, :] + ts[:, :, None] * u[hit][:, None, :]
+    sd = model.signed_distance(((samples.reshape(-1, 3) - c) @ T[:3, :3])).reshape(-1, n_s)
+    return int(((sd < -margin_m).any(axis=1) & valid).sum())
+
+
+def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray,
+             origins: np.ndarray, viewpoints: np.ndarray, inlier_dist_m: float) -> Evidence:
+    """All the evidence for one pose against the search cloud (points, normals, origins) [m]."""
+    c = T[:3, 3]
+    near = np.flatnonzero(np.linalg.norm(points - c, axis=1) < model.bounding_radius_m + inlier_dist_m)
+    ex = near[explained_mask(mc, T, points[near], normals[near], inlier_dist_m)]
+    q = mc.points @ T[:3, :3].T + c
+    vis = visible_mask(q, mc.normals @ T[:3, :3].T, viewpoints)
+    n_vis = int(vis.sum())
+    support = 0.0
+    if n_vis and len(ex):
+        from services.recognition.nn import Index
+
+        _, d = Index(points[ex]).nearest(q[vis])
+        support = float((d < inlier_dist_m).mean())
+    n_thru = see_through_rays(model, T, points, origins, inlier_dist_m)
+    st = n_thru / max(1, n_thru + len(ex))
+    return Evidence(ex, support, st, n_vis)
