@@ -20,7 +20,7 @@ from common.errors import RemoteError
 from common.messages.base import Message, Reply, Request
 from common.messages.infra import ErrorReply
 
-__all__ = ["Outcome", "PREFIX", "decode_reply", "full_key", "handle_request", "split_service_key", "tap_keys"]
+__all__ = ["PREFIX", "Outcome", "decode_reply", "full_key", "handle_request", "split_service_key", "tap_keys"]
 
 log = logging.getLogger(__name__)
 

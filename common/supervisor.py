@@ -17,7 +17,7 @@ from supervisor.xmlrpc import SupervisorTransport
 
 from common.errors import BinpickError
 
-__all__ = ["SERVICES", "ProcessInfo", "Supervisor", "StackSpec"]
+__all__ = ["SERVICES", "ProcessInfo", "StackSpec", "Supervisor"]
 
 # name -> python module. Order is start order (supervisord priority).
 SERVICES: dict[str, str] = {

@@ -6,6 +6,7 @@ pydantic JSON schema of each channel.
 
 from __future__ import annotations
 
+from common.messages import base, cell, grasp, infra, path, recognition, sim
 from common.messages.base import *  # noqa: F403
 from common.messages.base import Message
 from common.messages.cell import *  # noqa: F403
@@ -14,8 +15,6 @@ from common.messages.infra import *  # noqa: F403
 from common.messages.path import *  # noqa: F403
 from common.messages.recognition import *  # noqa: F403
 from common.messages.sim import *  # noqa: F403
-
-from common.messages import base, cell, grasp, infra, path, recognition, sim  # noqa: E402
 
 __all__ = sorted({*base.__all__, *cell.__all__, *grasp.__all__, *infra.__all__, *path.__all__,
                   *recognition.__all__, *sim.__all__, "REGISTRY", "register_message", "wire_name"})

@@ -40,7 +40,7 @@ class McapSessionWriter:
     def __init__(self, out: str | Path | BinaryIO, metadata: dict[str, dict[str, str]] | None = None,
                  queue_size: int = 200_000, flush_s: float = 1.0, chunk_size: int = 1 << 20):
         self._own = not hasattr(out, "write")
-        self._stream: BinaryIO = open(out, "wb") if self._own else out  # noqa: SIM115
+        self._stream: BinaryIO = open(out, "wb") if self._own else out
         self.path = None if not self._own else Path(out)
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library="binpick")
