@@ -1,7 +1,7 @@
 """The wrist laser range finder: a 2-D line scanner cast with ``mj_multiRay``, the robot masked out.
 
-Sensor frame (S): beams fan in the S x-z plane around +z (beam angle a: direction (sin a, 0, cos a)); a sweep
-nods the fan about S x, so successive lines step along S y. A scan is a sequence of line poses T_base_sensor.
+Sensor frame: the ``lrf`` frame of ``common.robot`` (scan plane y-z, ray (0, sin a, cos a)); a sweep nods
+the plane about the LRF y axis, so successive lines step along LRF x. A scan is a sequence of line poses.
 
 Range model (defaults in ``LRFSpec``, a URG-04LX class sensor whose accuracy +-10 mm is read as ~3 sigma):
 measured range = true range + N(0, sigma_m); no return outside [range_min_m, range_max_m], at grazing
@@ -17,6 +17,8 @@ import mujoco
 import numpy as np
 
 from common.messages.sim import LRFSpec
+from common.robot import lrf_ray_directions
+from common.se3 import rot_y
 from sim.world import RAY_GROUPS
 
 __all__ = ["LRFScan", "beam_directions", "nod_poses", "scan_lines"]
@@ -46,21 +48,17 @@ class LRFScan:
 
 
 def beam_directions(lrf: LRFSpec) -> np.ndarray:
-    """(n, 3) unit beam directions in the sensor frame, symmetric about +z, ``step_rad`` apart."""
-    half = int(np.floor(lrf.fov_rad / 2 / lrf.step_rad + 1e-9))
-    a = np.arange(-half, half + 1) * lrf.step_rad
-    return np.column_stack([np.sin(a), np.zeros_like(a), np.cos(a)])
+    """(n_rays, 3) unit ray directions in the LRF frame (``common.robot.lrf_ray_directions``)."""
+    return lrf_ray_directions(lrf.n_rays, lrf.fov_rad)
 
 
 def nod_poses(T_base_sensor: np.ndarray, sweep_rad: float, n_lines: int) -> np.ndarray:
-    """(n_lines, 4, 4) line poses nodding the fan about the sensor x axis over +-sweep_rad/2 around T."""
+    """(n_lines, 4, 4) line poses nodding the scan plane about the LRF y axis over +-sweep_rad/2 around T."""
     out = np.empty((n_lines, 4, 4))
     angles = np.linspace(-sweep_rad / 2, sweep_rad / 2, n_lines) if n_lines > 1 else np.zeros(1)
     for i, b in enumerate(angles):
-        c, s = np.cos(b), np.sin(b)
-        R = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
         out[i] = T_base_sensor
-        out[i, :3, :3] = T_base_sensor[:3, :3] @ R
+        out[i, :3, :3] = T_base_sensor[:3, :3] @ rot_y(b)
     return out
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from common.messages.base import Float32Array, Message, Pose, Reply, Request
+from common.robot import LRF as _LRF
 
 __all__ = [
     "BoxSpec",
@@ -54,19 +55,21 @@ class _Spec(BaseModel):
 
 
 class LRFSpec(_Spec):
-    """A 2-D line scanner (defaults: a Hokuyo URG-04LX class sensor, accuracy +-10 mm ~ 3 sigma).
+    """The wrist line scanner. Geometry defaults from ``common.robot.LRF`` (a URG-04LX class sensor): the
+    scan plane is the LRF y-z plane, ray direction (0, sin a, cos a), a in [-fov/2, fov/2] over n_rays.
 
-    Beams fan in the sensor x-z plane around the sensor +z axis; a sweep nods the fan about the sensor x axis.
+    Range noise: the class's accuracy +-10 mm is read as ~3 sigma, so sigma_m defaults to 3 mm (the robot
+    description's own figure, ``LRF.sigma_m``, is kept for the collision world's margins, not used here).
     """
 
-    fov_rad: float = Field(math.radians(60.0), gt=0.0, le=2 * math.pi, description="fan opening [rad]")
-    step_rad: float = Field(math.radians(0.36), gt=1e-4, description="angle between beams [rad]")
-    range_min_m: float = Field(0.02, ge=0.0, description="nearest valid return [m]")
-    range_max_m: float = Field(4.0, gt=0.0, description="farthest valid return [m]")
-    sigma_m: float = Field(0.003, ge=0.0, description="gaussian range noise std [m]")
+    fov_rad: float = Field(_LRF.fov_rad, gt=0.0, le=2 * math.pi, description="scan opening [rad]")
+    n_rays: int = Field(_LRF.n_rays, ge=1, le=5000, description="rays per scan line")
+    range_min_m: float = Field(_LRF.range_min_m, ge=0.0, description="nearest valid return [m]")
+    range_max_m: float = Field(_LRF.range_max_m, gt=0.0, description="farthest valid return [m]")
+    sigma_m: float = Field(0.003, ge=0.0, le=0.1, description="gaussian range noise std [m]")
     dropout: float = Field(0.01, ge=0.0, lt=1.0, description="probability a valid return is lost")
     grazing_cos_min: float = Field(0.05, ge=0.0, lt=1.0, description="no return below this |cos incidence|")
-    lines_per_view: int = Field(60, ge=1, le=2000, description="scan lines per view sweep")
+    lines_per_view: int = Field(80, ge=1, le=2000, description="scan lines per view sweep")
 
     @model_validator(mode="after")
     def _ranges(self) -> LRFSpec:
@@ -97,7 +100,7 @@ class PileSpec(_Spec):
     center_xy_m: Vec2 = (0.54, 0.0)
     size_xy_m: Vec2 = Field((0.20, 0.20), description="drop region extent [m]")
     drop_height_m: float = Field(0.10, gt=0.0, le=2.0, description="lowest drop centre above the table [m]")
-    clearance_m: float = Field(0.005, ge=0.0, le=0.5, description="vertical gap to the objects below at drop [m]")
+    clearance_m: float = Field(0.005, ge=0.0, le=0.5, description="gap to objects below at drop [m]")
 
     @field_validator("counts")
     @classmethod
@@ -278,8 +281,8 @@ class Truth(Message):
 class RenderRequest(Request):
     width: int = Field(640, ge=16, le=1920)
     height: int = Field(480, ge=16, le=1080)
-    lookat_m: tuple[float, float, float] = (0.45, 0.0, 0.1)
-    distance_m: float = Field(1.6, gt=0.0)
+    lookat_m: tuple[float, float, float] = (0.35, 0.0, 0.25)
+    distance_m: float = Field(2.0, gt=0.0)
     azimuth_deg: float = 150.0
     elevation_deg: float = -30.0
 

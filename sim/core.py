@@ -1,0 +1,213 @@
+"""The simulated cell: one MuJoCo world with physical state, and the RPC semantics on it (no I/O).
+
+``SimCore`` answers reset / scan / execute / render with reply messages; expected failures are replies with
+``ok=False`` and a reason. ``on_joint_state(JointState)`` is called during motion and ``on_truth(Truth)``
+whenever object poses change (after a reset, during and after execution). Deterministic given the scene spec:
+the pile comes from its seed, range noise from a generator re-seeded by every reset (so the same spec and seed
+give identical scans).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from common.catalogue import Catalogue, load_catalogue
+from common.errors import BinpickError
+from common.messages.base import Pose
+from common.messages.sim import (
+    ContactReport,
+    ExecuteReply,
+    ExecuteRequest,
+    JointState,
+    ObjectState,
+    RenderReply,
+    RenderRequest,
+    ResetReply,
+    ResetRequest,
+    ScanReply,
+    ScanRequest,
+    SceneSpec,
+    Truth,
+)
+from sim.arm import attach_robot
+from sim.config import SimConfig
+from sim.execute import Trajectory, held_object, run_trajectory
+from sim.lrf import LRFScan
+from sim.scanner import Scanner
+from sim.scene import check_models, load_scene, paper_scene
+from sim.world import World, build_world
+
+__all__ = ["SimCore", "settle"]
+
+log = logging.getLogger(__name__)
+
+
+def settle(world: World, max_s: float, lin_tol: float, ang_tol: float, calm_s: float) -> tuple[bool, float]:
+    """Step physics until every object is slower than the tolerances for calm_s; (settled?, time [s])."""
+    m, d = world.model, world.data
+    t0, calm_since = d.time, None
+    check = max(1, round(0.01 / m.opt.timestep))
+    k = 0
+    while d.time - t0 < max_s:
+        mujoco.mj_step(m, d)
+        k += 1
+        if k % check:
+            continue
+        sp = world.object_speeds()
+        if len(sp) == 0 or (sp[:, 0].max() < lin_tol and sp[:, 1].max() < ang_tol):
+            calm_since = d.time if calm_since is None else calm_since
+            if d.time - calm_since >= calm_s:
+                return True, d.time - t0
+        else:
+            calm_since = None
+    return False, d.time - t0
+
+
+class SimCore:
+    def __init__(self, cfg: SimConfig | None = None, catalogue: Catalogue | None = None,
+                 on_joint_state: Callable[[JointState], None] | None = None,
+                 on_truth: Callable[[Truth], None] | None = None):
+        self.cfg = cfg or SimConfig()
+        self.catalogue = catalogue or load_catalogue()
+        self.on_joint_state, self.on_truth = on_joint_state, on_truth
+        self.scanner = Scanner(self.cfg.viewpoints)
+        self.lock = threading.RLock()  # one physical world: requests are served one at a time
+        self.world: World | None = None
+        self._renderer = None
+        self._rng = np.random.default_rng(0)
+        self._last_truth: np.ndarray | None = None
+        scene = load_scene(self.cfg.scene_file) if self.cfg.scene_file else None
+        reply = self.reset(ResetRequest(scene=scene))
+        if not reply.ok:
+            raise BinpickError(f"cannot load the start scene: {reply.reason}")
+
+    # --- state ---------------------------------------------------------------------------------------------
+    def objects(self) -> tuple[ObjectState, ...]:
+        w = self.world
+        return tuple(ObjectState(name=n, model_id=mid, T_base_object=Pose.from_matrix(T))
+                     for n, mid, T in zip(w.object_names, w.object_models, w.object_poses(), strict=True))
+
+    def joint_state(self) -> JointState:
+        a, d = self.world.robot, self.world.data
+        return JointState(t_sim_s=d.time, q_rad=tuple(a.q), qd_rad_s=tuple(a.qd),
+                          gripper_opening_m=a.gripper_opening_m)
+
+    def truth(self) -> Truth:
+
+        return Truth(t_sim_s=self.world.data.time, objects=self.objects(), held=held_object(self.world))
+
+    def _publish_truth(self, force: bool = False) -> None:
+        P = self.world.object_poses()
+        if not force and self._last_truth is not None and self._last_truth.shape == P.shape:
+            if np.abs(P[:, :3, :] - self._last_truth[:, :3, :]).max() < self.cfg.truth_change_m:
+                return
+        self._last_truth = P
+        if self.on_truth is not None:
+            self.on_truth(self.truth())
+
+    # --- RPC -----------------------------------------------------------------------------------------------
+    def reset(self, req: ResetRequest) -> ResetReply:
+        scene: SceneSpec = req.scene or paper_scene()
+        bad = check_models(scene, self.catalogue)
+        if bad:
+            return ResetReply(ok=False, reason=bad, scene_name=scene.name)
+        with self.lock:
+            try:
+                world = build_world(scene, self.catalogue, attach_robot)
+            except (BinpickError, ValueError) as exc:
+                return ResetReply(ok=False, reason=f"scene '{scene.name}' cannot be built: {exc}")
+            world.model.opt.noslip_iterations = self.cfg.noslip_iterations
+            c = self.cfg
+            ok, t = settle(world, scene.settle_max_s, c.settle_lin_tol_m_s, c.settle_ang_tol_rad_s,
+                           c.settle_calm_s)
+            self.world = world
+            self._rng = np.random.default_rng([scene.seed, 2])
+            if self._renderer is not None:
+                self._renderer.close()
+                self._renderer = None
+            self._publish_truth(force=True)
+            log.info("reset to scene '%s': %d objects, settled=%s after %.2f s", scene.name,
+                     len(world.object_names), ok, t)
+            return ResetReply(scene_name=scene.name, objects=self.objects(), settled=ok, settle_time_s=t)
+
+    def scan(self, req: ScanRequest) -> ScanReply:
+        unknown = [v for v in req.viewpoints if v not in self.scanner.viewpoints]
+        if unknown:
+            return ScanReply(ok=False, reason=f"unknown viewpoints {unknown}; configured: "
+                             f"{', '.join(self.scanner.viewpoints)}")
+        with self.lock:
+            w, lrf = self.world, self.world.scene.lrf
+            views: list[tuple[str, np.ndarray]] = [
+                (v, self.scanner.sweep(w, v, lrf.lines_per_view).q_rad) for v in req.viewpoints]
+            views += [(js.name, self.scanner.joint_sweep(js, lrf.lines_per_view)) for js in req.sweeps]
+            t0 = time.perf_counter()
+            scans = []
+            for _, q_lines in views:
+                if self.cfg.scan_mode == "placed":
+                    scans.append(self.scanner.placed(w, q_lines, lrf, self._rng))
+                else:
+                    scans.append(self.scanner.physics(w, q_lines, lrf, self._rng, self.cfg.scan_line_period_s,
+                                                      self.cfg.scan_move_speed_rad_s, self._tick))
+            compute = time.perf_counter() - t0
+            if self.cfg.scan_mode == "physics":
+                self._publish_truth()
+            s = LRFScan.concat(scans)
+            return ScanReply(points=s.points, origins=s.origins, view_names=tuple(v for v, _ in views),
+                             view_counts=tuple(len(x.points) for x in scans),
+                             T_base_sensor=tuple(Pose.from_matrix(T) for T in s.T_base_sensor),
+                             line_counts=tuple(len(x.T_base_sensor) for x in scans), compute_s=compute)
+
+    def _tick(self, t: float) -> None:
+        if self.on_joint_state is not None:
+            self.on_joint_state(self.joint_state())
+        if t % self.cfg.truth_period_s < self.cfg.joint_state_period_s:
+            self._publish_truth()
+
+    def execute(self, req: ExecuteRequest) -> ExecuteReply:
+        with self.lock:
+            w = self.world
+            if req.target is not None and req.target not in w.object_names:
+                return ExecuteReply(ok=False, reason=f"unknown target '{req.target}'; objects: "
+                                    f"{', '.join(w.object_names)}")
+            q = np.asarray(req.q_rad, dtype=float)
+            off = float(np.abs(q[0] - w.robot.q).max())
+            if off > self.cfg.start_tolerance_rad:
+                return ExecuteReply(ok=False, reason=f"trajectory starts {off:.3f} rad from the current joints "
+                                    f"{np.round(w.robot.q, 3).tolist()} (tolerance "
+                                    f"{self.cfg.start_tolerance_rad} rad)")
+            traj = Trajectory(np.asarray(req.times_s, dtype=float), q,
+                              tuple((e.time_s, e.command == "close") for e in req.gripper))
+            out = run_trajectory(w, traj, req.target, req.settle_s, self.cfg.max_tracking_error_rad,
+                                 on_tick=self._tick, tick_period_s=self.cfg.joint_state_period_s,
+                                 pace=self.cfg.pace)
+            self._publish_truth()
+            contacts = tuple(ContactReport(robot_part=p, other=o, first_time_s=v[0], max_depth_m=v[1])
+                             for (p, o), v in sorted(out.contacts.pairs.items(), key=lambda kv: kv[1][0]))
+            return ExecuteReply(ok=out.completed, reason=out.reason, completed=out.completed,
+                                duration_s=out.duration_s, tracking_error_max_rad=out.tracking_error_max_rad,
+                                tracking_error_final_rad=out.tracking_error_final_rad, contacts=contacts,
+                                held=out.held, lifted_m=out.lifted_m, q_final_rad=tuple(w.robot.q),
+                                gripper_opening_m=w.robot.gripper_opening_m, objects=self.objects(),
+                                wall_time_s=out.wall_time_s)
+
+    def render(self, req: RenderRequest) -> RenderReply:
+        import base64
+
+        from sim.render import CellRenderer, RenderError, encode_png
+
+        with self.lock:
+            try:
+                if self._renderer is None:
+                    self._renderer = CellRenderer(self.world.model, self.cfg.gl_backend)
+                img = self._renderer.render(self.world.data, req.width, req.height, req.lookat_m,
+                                            req.distance_m, req.azimuth_deg, req.elevation_deg)
+            except RenderError as exc:
+                return RenderReply(ok=False, reason=str(exc))
+            return RenderReply(png_b64=base64.b64encode(encode_png(img)).decode("ascii"),
+                               width=req.width, height=req.height)
