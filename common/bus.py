@@ -138,6 +138,19 @@ class Bus:
     def _put_raw(self, key: str, cls: type[Message], payload: bytes) -> None:
         self._publisher(key, cls).put(payload)
 
+    def publish_raw(self, key: str, schema_name: str, payload: bytes) -> None:
+        """Publish recorded bytes as they were (replay); the schema name goes into the encoding."""
+        key = full_key(key)
+        with self._lock:
+            pub = self._publishers.get(key)
+            if pub is None:
+                enc = zenoh.Encoding.APPLICATION_JSON.with_schema(schema_name) if schema_name else \
+                    zenoh.Encoding.APPLICATION_JSON
+                pub = self._session.declare_publisher(key, encoding=enc, congestion_control=_BLOCK)
+                self._publishers[key] = pub
+                self._keep.append(pub)
+        pub.put(payload)
+
     def subscribe(self, key: str, cls: type[M], callback: Callable[[M], None]) -> None:
         """Call ``callback(message)`` for each valid sample on ``key`` (wildcards allowed)."""
         def on_sample(sample: zenoh.Sample) -> None:
@@ -212,6 +225,14 @@ class Bus:
     def call(self, key: str, request: Request, reply_type: type[M], timeout_s: float = 10.0) -> M:
         """Send ``request`` and return the reply; ``CallTimeout`` names the key and the live services;
         an error reply raises ``RemoteError``."""
+        ok, payload = self.call_raw(key, request.model_dump_json().encode(), timeout_s,
+                                    schema_name=wire_name(type(request)))
+        return decode_reply(full_key(key), ok, payload, reply_type)
+
+    def call_raw(self, key: str, payload: bytes, timeout_s: float = 10.0, schema_name: str = "",
+                 ) -> tuple[bool, bytes]:
+        """Send raw bytes; returns (ok, reply bytes) where not ok means an error reply. For replay and for
+        contract tests of malformed payloads."""
         key = full_key(key)
         deadline = time.monotonic() + timeout_s
         q = self._querier(key, timeout_s)
@@ -220,11 +241,12 @@ class Bus:
                 raise CallTimeout(key, timeout_s, self.alive(timeout_s=0.5))
             time.sleep(0.002)
         remaining = max(deadline - time.monotonic(), 0.05)
-        replies = q.get(payload=request.model_dump_json().encode(), encoding=_encoding(type(request)))
-        for reply in replies:
+        enc = zenoh.Encoding.APPLICATION_JSON.with_schema(schema_name) if schema_name else \
+            zenoh.Encoding.APPLICATION_JSON
+        for reply in q.get(payload=payload, encoding=enc):
             if reply.ok is not None:
-                return decode_reply(key, True, reply.ok.payload.to_bytes(), reply_type)
-            return decode_reply(key, False, reply.err.payload.to_bytes(), reply_type)
+                return True, reply.ok.payload.to_bytes()
+            return False, reply.err.payload.to_bytes()
         raise CallTimeout(key, remaining, self.alive(timeout_s=0.5))
 
     # -- liveliness --------------------------------------------------------------------------------------

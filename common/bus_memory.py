@@ -93,10 +93,15 @@ class MemoryBus:
         self._hub["queryables"][key] = (request_type, handler, threading.Lock(), self.max_payload_bytes)
 
     def call(self, key: str, request: Request, reply_type: type[M], timeout_s: float = 10.0) -> M:
-        return self.call_raw(key, request.model_dump_json().encode(), reply_type, timeout_s)
+        ok, payload = self.call_raw(key, request.model_dump_json().encode(), timeout_s)
+        return decode_reply(full_key(key), ok, payload, reply_type)
 
-    def call_raw(self, key: str, payload: bytes, reply_type: type[M], timeout_s: float = 10.0) -> M:
-        """Send raw bytes (for contract tests of malformed payloads)."""
+    def publish_raw(self, key: str, schema_name: str, payload: bytes) -> None:
+        self._deliver(full_key(key), schema_name, payload)
+
+    def call_raw(self, key: str, payload: bytes, timeout_s: float = 10.0, schema_name: str = "",
+                 ) -> tuple[bool, bytes]:
+        """Send raw bytes; returns (ok, reply bytes), not ok meaning an error reply (same as ``Bus``)."""
         key = full_key(key)
         entry = self._hub["queryables"].get(key)
         if entry is None:
@@ -111,7 +116,7 @@ class MemoryBus:
             self._deliver(taps["reply"], wire_name(type(out.reply)), out.payload)
         else:
             self._deliver(taps["error"], wire_name(type(out.error)), out.payload)
-        return decode_reply(key, out.ok, out.payload, reply_type)
+        return out.ok, out.payload
 
     # -- liveliness --------------------------------------------------------------------------------------
     def _set_alive(self, service: str, alive: bool) -> None:

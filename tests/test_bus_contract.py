@@ -10,6 +10,7 @@ import pytest
 from common.bus_memory import MemoryBus
 from common.errors import CallTimeout, RemoteError
 from common.messages.base import Float32Array, Message, Reply, Request
+from common.rpc import decode_reply
 from conftest import wait_until
 
 
@@ -40,22 +41,12 @@ def pair(request):
     if request.param == "memory":
         hub: dict = {}
         srv, cli = MemoryBus(hub, "srv", max_payload_bytes=4096), MemoryBus(hub, "cli")
-        yield srv, cli, lambda key, payload: cli.call_raw(key, payload, EchoReply, 5)
-        return
-    make = request.getfixturevalue("make_bus")
-    srv = make("srv", max_payload_bytes=4096)
-    cli = make("cli")
+    else:
+        make = request.getfixturevalue("make_bus")
+        srv, cli = make("srv", max_payload_bytes=4096), make("cli")
 
     def raw(key, payload):
-        from common.bus import _encoding
-        from common.rpc import decode_reply, full_key
-        q = cli._querier(full_key(key), 5.0)
-        assert wait_until(lambda: q.matching_status.matching, 5)
-        for reply in q.get(payload=payload, encoding=_encoding(EchoRequest)):
-            if reply.ok is not None:
-                return decode_reply(key, True, reply.ok.payload.to_bytes(), EchoReply)
-            return decode_reply(key, False, reply.err.payload.to_bytes(), EchoReply)
-        raise AssertionError("no reply")
+        return decode_reply(key, *cli.call_raw(key, payload, 5), EchoReply)
 
     yield srv, cli, raw
 

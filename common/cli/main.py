@@ -41,7 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
     info.set_defaults(func=cmd_info)
 
     from common.cli.demo import add_demo_parser
+    from common.cli.replay import add_replay_parser
     add_demo_parser(sub)
+    add_replay_parser(sub)
     add_bench_parsers(sub)
     return p
 
