@@ -31,6 +31,7 @@ class PreprocessConfig(BaseModel):
     normal_radius_m: float = Field(0.012, gt=0, description="normal estimation radius [m]")
     plane_dist_m: float = Field(0.006, gt=0, description="plane inlier distance for table/wall removal [m]")
     plane_max_count: int = Field(6, ge=0, description="at most this many environment planes are removed")
+    plane_min_points: int = Field(400, gt=0, description="a smaller plane (search cloud points) is no table")
     plane_extent_factor: float = Field(
         1.3, gt=0, description="a plane is environment (table, wall) when both of its in-plane extents exceed "
         "this factor times the largest model's two largest extents")
@@ -43,9 +44,13 @@ class SearchConfig(BaseModel):
 
     model_spacing_m: float = Field(0.005, gt=0, description="model sampling for the coarse fit [m]")
     fine_spacing_m: float = Field(0.0025, gt=0, description="model sampling for the final fit [m]")
-    seeds_per_model: int = Field(60, gt=0, description="seed points sampled per model")
-    coarse_iterations: int = Field(12, gt=0)
-    fine_iterations: int = Field(15, gt=0)
+    seeds_per_model: int = Field(100, gt=0, description="seed points sampled per model")
+    coarse_voxel_m: float = Field(0.006, gt=0, description="voxel of the cloud for coarse fits [m]")
+    coarse_iterations: int = Field(8, gt=0)
+    coarse_max_points: int = Field(250, gt=0, description="measured points per coarse fit (seeded subset)")
+    max_candidates: int = Field(12, gt=0, description="coarse results per model (after NMS) refined finely")
+    fine_iterations: int = Field(8, gt=0)
+    fine_max_points: int = Field(1500, gt=0, description="measured points per fine fit (seeded subset)")
     inlier_dist_m: float = Field(0.006, gt=0, description="a scene point within this of the model is explained")
     min_inliers: int = Field(60, gt=0, description="fewer explained points (search cloud): rejected")
     min_support: float = Field(0.45, ge=0, le=1, description="least share of expected model points seen")

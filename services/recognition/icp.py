@@ -89,14 +89,14 @@ def icp_paper(model: ModelCloud, scene: Index, T0: np.ndarray, viewpoints: np.nd
 
 def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.ndarray, iterations: int,
            gate0_m: float = 0.015, gate1_m: float = 0.006, min_scale_m: float = 0.002,
-           free_roll: bool = False) -> FitResult:
+           free_roll: bool = False, k: int = 4) -> FitResult:
     """Point-to-plane fit of measured ``points`` (base, with their sensor ``origins``) onto ``model``.
 
     ``free_roll``: the model is symmetric about its z axis, so the roll is left where it is (not solved).
     """
     T = T0.copy()
     n_in, rms, converged, it = 0, np.inf, False, 0
-    k = min(6, len(model.points))
+    k = min(k, len(model.points))
     for it in range(1, iterations + 1):
         gate = gate0_m + (gate1_m - gate0_m) * min(1.0, (it - 1) / max(1, iterations // 2))
         R, t = T[:3, :3], T[:3, 3]

@@ -77,14 +77,16 @@ def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: Preprocess
     planes: list[np.ndarray] = []
     keep = np.ones(len(points), bool)
     o3d.utility.random.seed(seed)
-    for _ in range(2 * cfg.plane_max_count):
+    for _ in range(cfg.plane_max_count + 3):
         idx = np.flatnonzero(keep)
-        if len(idx) < 100 or len(planes) >= cfg.plane_max_count:
+        if len(idx) < cfg.plane_min_points or len(planes) >= cfg.plane_max_count:
             break
         pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[idx]))
-        plane, inl = pc.segment_plane(cfg.plane_dist_m, 3, 300)
+        plane, inl = pc.segment_plane(cfg.plane_dist_m, 3, 200)
         plane = np.asarray(plane)
         raw = idx[np.asarray(inl, dtype=np.int64)]
+        if len(raw) < cfg.plane_min_points:
+            break  # RANSAC's best plane is small: no table or wall is left
         keep[raw] = False  # a rejected plane's points are not searched again
         inl = raw[np.abs(normals[raw] @ plane[:3]) > 0.85]
         if len(inl) < 50:

@@ -10,7 +10,7 @@ import numpy as np
 
 from services.recognition.config import SearchConfig
 from services.recognition.hypotheses import AxisModelInfo, axis_seeds, random_starts
-from services.recognition.icp import ModelCloud, icp_paper, refine
+from services.recognition.icp import icp_paper, refine
 from services.recognition.preprocess import Scene, _normals, voxel_downsample
 from services.recognition.select import Candidate, greedy_select, nms
 from services.recognition.verify import evaluate
@@ -29,8 +29,12 @@ class SearchOutcome:
     times: dict[str, float] = field(default_factory=dict)
 
 
-def _local(points: np.ndarray, c: np.ndarray, r: float) -> np.ndarray:
-    return np.flatnonzero(np.einsum("ij,ij->i", points - c, points - c) < r * r)
+def _local(points: np.ndarray, c: np.ndarray, r: float, cap: int, rng: np.random.Generator) -> np.ndarray:
+    """Indices of points within ``r`` [m] of ``c``, at most ``cap`` of them (a seeded random subset)."""
+    idx = np.flatnonzero(np.einsum("ij,ij->i", points - c, points - c) < r * r)
+    if len(idx) > cap:
+        idx = np.sort(rng.choice(idx, cap, replace=False))
+    return idx
 
 
 def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
@@ -45,16 +49,16 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
         info = AxisModelInfo(m)
         rad = float(np.clip(0.6 * info.r_in, 0.012, 0.03))
         if rad not in seed_normals:
-            seed_normals[rad] = _normals(scene.points, scene.origins, rad, 100)
+            seed_normals[rad] = _normals(scene.points, scene.origins, rad, 60)
         hyps += [(mid, T) for T in axis_seeds(scene.points, seed_normals[rad], info, cfg.seeds_per_model, rng)]
     out.tried = len(hyps)
     t1 = time.perf_counter()
-    sp, so = voxel_downsample(scene.points, scene.origins, 2 * cfg.model_spacing_m) if len(scene.points) else (
+    sp, so = voxel_downsample(scene.points, scene.origins, cfg.coarse_voxel_m) if len(scene.points) else (
         scene.points, scene.origins)
     cands: list[Candidate] = []
     for mid, T in hyps:
         m, (mc, _) = models[mid], clouds[mid]
-        loc = _local(sp, T[:3, 3], m.bounding_radius_m + 0.015)
+        loc = _local(sp, T[:3, 3], m.bounding_radius_m + 0.015, cfg.coarse_max_points, rng)
         if len(loc) < 10:
             continue
         fit = refine(mc, sp[loc], so[loc], T, cfg.coarse_iterations, 0.02, cfg.inlier_dist_m,
@@ -62,25 +66,26 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
         out.converged += int(fit.converged)
         out.under_threshold += int(fit.converged and fit.rms_m * 1000 < cfg.e_threshold_mm)
         ev = evaluate(m, mc, fit.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                      cfg.inlier_dist_m)
+                      cfg.inlier_dist_m, None)
         if ev.n_explained >= cfg.min_inliers:
-            cands.append(Candidate(mid, fit.T, ev.explained, ev.support, ev.see_through, ev.n_explained))
+            cands.append(Candidate(mid, fit.T, ev.explained, ev.support, ev.see_through, ev.score))
     cands = nms(cands)
+    cands = [c for mid in models for c in [c for c in cands if c.model_id == mid][: cfg.max_candidates]]
     t2 = time.perf_counter()
     fine: list[Candidate] = []
     for c in cands:
         m, (mc, mf) = models[c.model_id], clouds[c.model_id]
-        loc = _local(scene.full_points, c.T[:3, 3], m.bounding_radius_m + 0.01)
+        loc = _local(scene.full_points, c.T[:3, 3], m.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
         if len(loc) < 10:
             continue
         fit = refine(mf, scene.full_points[loc], scene.full_origins[loc], c.T, cfg.fine_iterations,
-                     0.008, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
+                     0.008, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z, k=3)
         ev = evaluate(m, mc, fit.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                      cfg.inlier_dist_m)
+                      cfg.inlier_dist_m, (sp, so))
         if (ev.n_explained >= cfg.min_inliers and ev.support >= cfg.min_support
                 and ev.see_through <= cfg.max_see_through):
             fine.append(Candidate(c.model_id, fit.T, ev.explained, ev.support, ev.see_through,
-                                  ev.n_explained))
+                                  ev.score))
     fine = nms(fine)
     t3 = time.perf_counter()
     out.chosen = greedy_select(fine, models, cfg.min_inliers, cfg.max_penetration, max_objects)
@@ -106,7 +111,7 @@ def search_paper(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, ma
         if conv and e < cfg.e_threshold_mm:
             out.under_threshold += 1
             ev = evaluate(models[mid], mc, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                          cfg.inlier_dist_m)
+                              cfg.inlier_dist_m, None)
             cands.append(Candidate(mid, T, ev.explained, ev.support, ev.see_through, -e))
     t2 = time.perf_counter()
     out.chosen = nms(cands, 0.03, 20.0)[:max_objects]

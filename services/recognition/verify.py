@@ -21,12 +21,14 @@ __all__ = ["Evidence", "evaluate", "explained_mask", "see_through_rays"]
 @dataclass(frozen=True)
 class Evidence:
     """``explained``: indices of the search points explained; ``support``: share of Eq. 2 model points with
-    a measured point within the inlier distance; ``see_through``: violating rays / (violating + explained)."""
+    a measured point within the inlier distance; ``see_through``: violating rays / (violating + explained);
+    ``score``: sum over explained points of (1 - (d / inlier_dist)^2), so tighter fits of the same points win."""
 
     explained: np.ndarray
     support: float
     see_through: float
     n_visible: int
+    score: float = 0.0
 
     @property
     def n_explained(self) -> int:
@@ -34,20 +36,20 @@ class Evidence:
 
 
 def explained_mask(mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray | None,
-                   inlier_dist_m: float, max_angle_deg: float = 50.0) -> np.ndarray:
+                   inlier_dist_m: float, max_angle_deg: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
     """Boolean (P,): the point is within ``inlier_dist_m`` of the model surface (and, given normals, its
-    normal within ``max_angle_deg`` of the model's)."""
+    normal within ``max_angle_deg`` of the model's); and the distances (P,) [m]."""
     pm = (points - T[:3, 3]) @ T[:3, :3]
     idx, d = mc.index.nearest(pm)
     ok = d < inlier_dist_m
     if normals is not None and len(points):
         nm = normals @ T[:3, :3]
         ok &= np.einsum("ij,ij->i", nm, mc.normals[idx]) > np.cos(np.radians(max_angle_deg))
-    return ok
+    return ok, d
 
 
 def see_through_rays(model, T: np.ndarray, points: np.ndarray, origins: np.ndarray, margin_m: float,
-                     step_m: float = 0.003) -> int:
+                     step_m: float = 0.004) -> int:
     """Number of rays (origin -> point) that cross the solid deeper than ``margin_m`` before their end."""
     c, R = T[:3, 3], model.bounding_radius_m
     d = points - origins
@@ -66,16 +68,20 @@ def see_through_rays(model, T: np.ndarray, points: np.ndarray, origins: np.ndarr
     ts = t0[:, None] + (t1 - t0)[:, None] * f[None, :]
     valid = t1 > t0
     samples = origins[hit][:, None, :] + ts[:, :, None] * u[hit][:, None, :]
-    sd = model.signed_distance(((samples.reshape(-1, 3) - c) @ T[:3, :3])).reshape(-1, n_s)
+    sd = model.signed_distance((samples.reshape(-1, 3) - c) @ T[:3, :3]).reshape(-1, n_s)
     return int(((sd < -margin_m).any(axis=1) & valid).sum())
 
 
 def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray,
-             origins: np.ndarray, viewpoints: np.ndarray, inlier_dist_m: float) -> Evidence:
-    """All the evidence for one pose against the search cloud (points, normals, origins) [m]."""
+             origins: np.ndarray, viewpoints: np.ndarray, inlier_dist_m: float,
+             rays: tuple[np.ndarray, np.ndarray] | None = None) -> Evidence:
+    """All the evidence for one pose against the search cloud (points, normals, origins) [m]. ``rays``:
+    (points, origins) to test free space with; None skips the test (see_through 0)."""
     c = T[:3, 3]
     near = np.flatnonzero(np.linalg.norm(points - c, axis=1) < model.bounding_radius_m + inlier_dist_m)
-    ex = near[explained_mask(mc, T, points[near], normals[near], inlier_dist_m)]
+    ok, d = explained_mask(mc, T, points[near], normals[near], inlier_dist_m)
+    ex = near[ok]
+    score = float(np.sum(1.0 - (d[ok] / inlier_dist_m) ** 2))
     q = mc.points @ T[:3, :3].T + c
     vis = visible_mask(q, mc.normals @ T[:3, :3].T, viewpoints)
     n_vis = int(vis.sum())
@@ -85,6 +91,6 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
 
         _, d = Index(points[ex]).nearest(q[vis])
         support = float((d < inlier_dist_m).mean())
-    n_thru = see_through_rays(model, T, points, origins, inlier_dist_m)
+    n_thru = 0 if rays is None else see_through_rays(model, T, rays[0], rays[1], inlier_dist_m)
     st = n_thru / max(1, n_thru + len(ex))
-    return Evidence(ex, support, st, n_vis)
+    return Evidence(ex, support, st, n_vis, score)
