@@ -102,6 +102,12 @@ class SimCore:
 
         return Truth(t_sim_s=self.world.data.time, objects=self.objects(), held=held_object(self.world))
 
+    def publish_state(self) -> None:
+        """Publish the current joint state and truth (e.g. once the streams are wired)."""
+        if self.on_joint_state is not None:
+            self.on_joint_state(self.joint_state())
+        self._publish_truth(force=True)
+
     def _publish_truth(self, force: bool = False) -> None:
         P = self.world.object_poses()
         if not force and self._last_truth is not None and self._last_truth.shape == P.shape:

@@ -1,0 +1,29 @@
+"""Wiring of the sim onto the bus: RPC ``sim/reset``, ``sim/scan``, ``sim/execute``, ``sim/render``; streams
+``sim/joint_state`` (during motion, every ``joint_state_period_s`` of physics time) and ``sim/truth`` (object
+poses whenever they change; for evaluation and viewing only)."""
+
+from __future__ import annotations
+
+import logging
+
+from common.messages.sim import ExecuteRequest, RenderRequest, ResetRequest, ScanRequest
+from sim.config import SimConfig
+from sim.core import SimCore
+
+__all__ = ["register"]
+
+log = logging.getLogger(__name__)
+
+
+def register(bus, cfg: SimConfig) -> SimCore:
+    """Build the core (loads the start scene, publishes its truth) and serve its RPCs on ``bus``."""
+    core = SimCore(cfg, on_joint_state=lambda m: bus.publish("sim/joint_state", m),
+                   on_truth=lambda m: bus.publish("sim/truth", m))
+    bus.serve("sim/reset", ResetRequest, core.reset)
+    bus.serve("sim/scan", ScanRequest, core.scan)
+    bus.serve("sim/execute", ExecuteRequest, core.execute)
+    bus.serve("sim/render", RenderRequest, core.render)
+    core.publish_state()
+    log.info("sim serving: %d objects in scene '%s', viewpoints %s", len(core.world.object_names),
+             core.world.scene.name, ", ".join(core.scanner.viewpoints))
+    return core
