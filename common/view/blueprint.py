@@ -1,0 +1,23 @@
+"""The default layout of a binpick recording in Rerun."""
+
+from __future__ import annotations
+
+import rerun.blueprint as rrb
+
+__all__ = ["blueprint"]
+
+
+def blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(name="cell", origin="world"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(name="phase timings [ms]", origin="timings"),
+                rrb.TextLogView(name="events and logs", origin="logs"),
+                row_shares=[1, 1],
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(state="collapsed"),
+        collapse_panels=True,
+    )

@@ -1,0 +1,118 @@
+"""Convert a recording into a Rerun recording. Each message type has one mapping function, registered with
+``@mapper("binpick.<Model>")``; messages are timed from their own stamps on the ``time`` timeline.
+
+A mapping function is ``fn(rec, msg, ctx)``: ``rec`` the ``rr.RecordingStream``, ``msg`` the validated
+pydantic message, ``ctx`` a ``ViewContext`` (the topic, and state shared between mappings such as the last
+scene cloud). Messages with no mapping are counted, not drawn.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+import rerun as rr
+
+from common.messages import REGISTRY
+from common.recording import iter_messages
+
+__all__ = ["MAPPERS", "ConvertStats", "ViewContext", "convert", "mapper", "rrd_entities"]
+
+log = logging.getLogger(__name__)
+MAPPERS: dict[str, Callable[[rr.RecordingStream, Any, ViewContext], None]] = {}
+_MAPPING_MODULES = ("common.view.map_infra", "common.view.map_sim", "common.view.map_recognition",
+                    "common.view.map_grasp", "common.view.map_path", "common.view.map_cell")
+
+
+def mapper(schema_name: str):
+    """Register the mapping function of one message type."""
+    def deco(fn):
+        MAPPERS[schema_name] = fn
+        return fn
+    return deco
+
+
+class ViewContext:
+    """What mappings share while one recording is converted."""
+
+    def __init__(self) -> None:
+        self.topic = ""
+        self.stamp_ns = 0
+        self.state: dict[str, Any] = {}
+
+
+class ConvertStats(NamedTuple):
+    path: str
+    messages: int
+    drawn: Counter
+    skipped: Counter
+    failed: Counter
+
+
+def _load_mappings() -> None:
+    for mod in _MAPPING_MODULES:
+        try:
+            importlib.import_module(mod)
+        except ModuleNotFoundError as exc:
+            if exc.name != mod:
+                raise
+
+
+def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, recover: bool | None = None,
+            progress: Callable[[int], None] | None = None) -> ConvertStats:
+    """Write ``rrd_path`` (default: beside the MCAP) with the blueprint; returns what was drawn."""
+    from common.view.blueprint import blueprint
+
+    _load_mappings()
+    mcap_path = Path(mcap_path)
+    rrd_path = Path(rrd_path) if rrd_path else mcap_path.with_suffix(".rrd")
+    rec = rr.RecordingStream("binpick", recording_id=mcap_path.stem)
+    rec.save(str(rrd_path), default_blueprint=blueprint())
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    ctx = ViewContext()
+    drawn, skipped, failed = Counter(), Counter(), Counter()
+    n = 0
+    for m in iter_messages(mcap_path, recover=recover):
+        n += 1
+        fn = MAPPERS.get(m.schema_name)
+        cls = REGISTRY.get(m.schema_name)
+        if fn is None or cls is None:
+            skipped[m.schema_name or m.topic] += 1
+            continue
+        try:
+            msg = cls.model_validate_json(m.data)
+        except ValueError:
+            failed[m.schema_name] += 1
+            continue
+        ctx.topic = m.topic
+        ctx.stamp_ns = getattr(msg, "stamp_ns", 0) or m.publish_time_ns
+        rec.set_time("time", timestamp=np.datetime64(ctx.stamp_ns, "ns"))
+        try:
+            fn(rec, msg, ctx)
+            drawn[m.schema_name] += 1
+        except Exception:
+            log.exception("could not draw %s on %s", m.schema_name, m.topic)
+            failed[m.schema_name] += 1
+        if progress and n % 200 == 0:
+            progress(n)
+    rec.flush()
+    rec.disconnect()
+    return ConvertStats(str(rrd_path), n, drawn, skipped, failed)
+
+
+def rrd_entities(rrd_path: str | Path) -> set[str]:
+    """Entity paths stored in an ``.rrd`` (via ``rerun rrd stats``), for tests and reports."""
+    import re
+    import subprocess
+    import sys
+
+    exe = Path(sys.executable).with_name("rerun")
+    out = subprocess.run([str(exe) if exe.exists() else "rerun", "rrd", "stats", str(rrd_path)],
+                         capture_output=True, text=True, timeout=120, check=True).stdout
+    section = out.split("Num chunks per entity", 1)[-1]
+    return set(re.findall(r"^(/[^:\s]*):\s*\d+", section, flags=re.M))

@@ -1,0 +1,61 @@
+"""PNG snapshots of an ``.rrd`` through a headless Rerun viewer (CPU: Mesa's Vulkan driver, about 2-5 s a shot).
+
+The viewer is started on a free loopback port, driven with ``rerun.experimental.ViewerClient``, and ended by
+its PID.
+"""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from common.errors import BinpickError
+
+__all__ = ["snapshot"]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _rerun_exe() -> str:
+    cand = Path(sys.executable).with_name("rerun")
+    exe = str(cand) if cand.exists() else shutil.which("rerun")
+    if not exe:
+        raise BinpickError("the `rerun` executable (rerun-sdk) is not installed")
+    return exe
+
+
+def snapshot(rrd: str | Path, out_dir: str | Path, settle_s: float = 3.0, timeout_s: float = 60.0) -> list[Path]:
+    """Open ``rrd`` in a headless viewer and save a screenshot of the whole window to ``out_dir``."""
+    import rerun.experimental as rx
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    port = _free_port()
+    proc = subprocess.Popen([_rerun_exe(), "--headless", "--bind", "127.0.0.1", "--port", str(port)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + timeout_s
+        client = None
+        while client is None:
+            try:
+                client = rx.ViewerClient(f"rerun+http://127.0.0.1:{port}/proxy")
+            except Exception as exc:
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    raise BinpickError(f"the headless Rerun viewer did not start: {exc}") from exc
+                time.sleep(0.2)
+        client.open(str(Path(rrd).resolve()))
+        time.sleep(settle_s)  # the viewer renders asynchronously; nothing to wait on but time
+        out = out_dir / (Path(rrd).stem + ".png")
+        client.save_screenshot(str(out))
+        return [out]
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
