@@ -57,7 +57,8 @@ def _summarise(rows: list[dict]) -> dict:
     te = np.array([t["t_mm"] for t in found]) if found else np.zeros(0)
     ae = np.array([t["axis_deg"] for t in found]) if found else np.zeros(0)
     times = np.array([r["time_s"] for r in rows])
-    pct = (lambda a, q: float(np.percentile(a, q)) if len(a) else float("nan"))
+    def pct(a, q):
+        return (float(np.percentile(a, q)) if len(a) else float("nan"))
     return {"scenes": len(rows), "instances": len(truths), "found": len(found),
             "scenes_all_found": sum(all(t["found"] for t in r["score"]["truths"]) for r in rows),
             "false": sum(r["score"]["false"] for r in rows),
@@ -80,7 +81,8 @@ def run(args: argparse.Namespace) -> dict:
             sc = _load(f)
             dets, dt = fn(sc)
             shapes = {k: v.get("shape", "") for k, v in sc["models"].items()}
-            score = score_scene([(m, T) for m, T, _ in dets], list(zip(sc["truth_model"], sc["truth_T"])), shapes)
+            truth = list(zip(sc["truth_model"], sc["truth_T"], strict=True))
+            score = score_scene([(m, T) for m, T, _ in dets], truth, shapes)
             rows.append({"file": f.name, "set": f.stem.rsplit("_", 1)[0], "time_s": dt, "score": score,
                          "detections": [{"model_id": m, "T_base_object": T.tolist(), "e_mm": e}
                                         for m, T, e in dets]})
@@ -96,7 +98,7 @@ def render(figures: dict) -> str:
     head = (f"{'set':<14}{'method':<10}{'found':>9}{'all-in':>8}{'false':>6}{'tight':>7}{'t med/p90 mm':>15}"
             f"{'ax med/p90 deg':>16}{'time med/p90 s':>16}{'top1':>6}")
     lines = [head, "-" * len(head)]
-    sets = sorted({s for m in figures["methods"].values() for s in m["sets"]}) + ["all"]
+    sets = [*sorted({s for m in figures["methods"].values() for s in m["sets"]}), "all"]
     for s in sets:
         for name, m in figures["methods"].items():
             r = m["all"] if s == "all" else m["sets"][s]

@@ -10,11 +10,6 @@ __all__ = ["PreprocessConfig", "RecognitionConfig", "SearchConfig"]
 
 _FROZEN = ConfigDict(frozen=True, extra="forbid")
 
-DEFAULT_MODELS: dict[str, dict] = {
-    "cylinder": {"shape": "cylinder", "radius_m": 0.03, "length_m": 0.15},
-    "square_pillar": {"shape": "square_pillar", "side_m": 0.04, "length_m": 0.15},
-}
-"""The paper's objects (Fig. 4, Fig. 13), in the shared bench spec format (``common.objects.model_from_spec``)."""
 
 
 class PreprocessConfig(BaseModel):
@@ -70,7 +65,8 @@ class RecognitionConfig(BaseModel):
         "robust", description="'paper': multi-start point-to-point ICP with Eq. 2 culling, as published; "
         "'robust': geometric seeds, point-to-plane, free-space verification, greedy selection")
     seed: int = Field(0, description="seed of every random choice (deterministic output)")
-    models: dict[str, dict] = Field(default_factory=lambda: dict(DEFAULT_MODELS),
-                                    description="model catalogue: id -> spec (common.objects.model_from_spec)")
+    catalogue_path: str | None = Field(None, description="catalogue JSON (None: common/catalogue.json)")
+    models: dict[str, dict] = Field(default_factory=dict, description="extra models: id -> spec "
+                                    "(common.objects.model_from_spec), on top of the catalogue")
     preprocess: PreprocessConfig = PreprocessConfig()
     search: SearchConfig = SearchConfig()

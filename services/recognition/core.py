@@ -11,6 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from common.catalogue import load_catalogue
 from common.errors import GeometryError
 from common.messages.base import Pose
 from common.messages.recognition import (
@@ -36,6 +37,12 @@ def _model_and_clouds(key: str, spec_items: tuple, coarse_m: float, fine_m: floa
     return model, (ModelCloud.sample(model, coarse_m, 0), ModelCloud.sample(model, fine_m, 0))
 
 
+@lru_cache(maxsize=8)
+def _catalogue_specs(path: str | None) -> dict[str, dict]:
+    cat = load_catalogue(path)
+    return {mid: cat.spec(mid) for mid in cat.ids}
+
+
 def _fail(reason: str, req: RecognizeRequest, **kw) -> RecognizeReply:
     return RecognizeReply(request_id=req.request_id, ok=False, reason=reason, **kw)
 
@@ -43,7 +50,10 @@ def _fail(reason: str, req: RecognizeRequest, **kw) -> RecognizeReply:
 def recognize(req: RecognizeRequest, cfg: RecognitionConfig) -> RecognizeReply:
     """Find the requested models in the request's scans; detections ordered upper first."""
     t_start = time.perf_counter()
-    catalogue = {**cfg.models, **req.models}
+    try:
+        catalogue = {**_catalogue_specs(cfg.catalogue_path), **cfg.models, **req.models}
+    except GeometryError as exc:
+        return _fail(f"cannot load the model catalogue: {exc}", req)
     unknown = [m for m in req.model_ids if m not in catalogue]
     if unknown:
         return _fail(f"unknown model id(s) {unknown}; known: {sorted(catalogue)}", req)

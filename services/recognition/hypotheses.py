@@ -93,7 +93,7 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
     nb, _ = index.radius(A[seeds], radius, 96)
     out: list[np.ndarray] = []
     lines: list[tuple[np.ndarray, np.ndarray]] = []
-    for s, row in zip(seeds, nb):
+    for s, row in zip(seeds, nb, strict=False):
         row = row[row >= 0]
         if len(row) < 10:
             continue

@@ -18,10 +18,8 @@ def axis_error_deg(Ta: np.ndarray, Tb: np.ndarray) -> float:
 
 def roll_error_deg(Ta: np.ndarray, Tb: np.ndarray, order: int = 4) -> float:
     """Roll about the (aligned) z axis, modulo 360/order [deg]."""
-    za, zb = Ta[:3, 2], Tb[:3, 2]
-    xa = Ta[:3, 0]
-    xb = Tb[:3, 0] if za @ zb >= 0 else Tb[:3, 0]
-    xb = xb - (xb @ za) * za
+    za, xa = Ta[:3, 2], Ta[:3, 0]
+    xb = Tb[:3, 0] - (Tb[:3, 0] @ za) * za  # the end-for-end flip keeps x, so no sign case
     a = np.degrees(np.arctan2(np.cross(xa, xb) @ za, xa @ xb))
     period = 360.0 / order
     a = (a + period / 2) % period - period / 2
@@ -34,7 +32,7 @@ def score_scene(dets: list[tuple[str, np.ndarray]], truth: list[tuple[str, np.nd
     pairs = sorted(((float(np.linalg.norm(d[1][:3, 3] - t[1][:3, 3])), i, j)
                     for i, d in enumerate(dets) for j, t in enumerate(truth) if d[0] == t[0]))
     used_d, used_t, match = set(), set(), {}
-    for dist, i, j in pairs:
+    for _dist, i, j in pairs:
         if i in used_d or j in used_t:
             continue
         used_d.add(i)
@@ -52,9 +50,9 @@ def score_scene(dets: list[tuple[str, np.ndarray]], truth: list[tuple[str, np.nd
         per_truth.append({"model_id": mid, "t_mm": te, "axis_deg": ae, "roll_deg": re,
                           "found": te <= 5 and ae <= 5 and re <= 5, "tight": te <= 2 and ae <= 2 and re <= 2})
     false = 0
-    for i, (mid, D) in enumerate(dets):
-        near = any(mid == t[0] and np.linalg.norm(D[:3, 3] - t[1][:3, 3]) <= 0.02 and axis_error_deg(D, t[1]) <= 20
-                   for t in truth)
+    for mid, D in dets:
+        near = any(mid == t[0] and np.linalg.norm(D[:3, 3] - t[1][:3, 3]) <= 0.02
+                   and axis_error_deg(D, t[1]) <= 20 for t in truth)
         false += int(not near)
     top = int(np.argmax([t[1][2, 3] for t in truth])) if truth else -1
     top_first = bool(dets) and top in match and match[top] == 0

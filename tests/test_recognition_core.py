@@ -1,0 +1,87 @@
+"""The recognition core on a shared bench scene, bad input, and the service over the in-memory bus."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from common.bus_memory import MemoryBus
+from common.messages.recognition import RecognizeReply, RecognizeRequest, Scan
+from services.recognition.config import PreprocessConfig, RecognitionConfig
+from services.recognition.core import recognize
+from services.recognition.score import score_scene
+from services.recognition.service import KEY, register
+
+BENCH = Path(__file__).resolve().parents[2] / "shared" / "bench" / "recognition"
+SCENE = BENCH / "paper_s1mm_80000.npz"
+
+
+def _scene():
+    if not SCENE.exists():
+        pytest.skip(f"shared bench scene {SCENE} not present")
+    d = np.load(SCENE)
+    return d, json.loads(str(d["models"]))
+
+
+def _request(points, origins, model_ids=("cylinder",), **kw):
+    return RecognizeRequest(scans=[Scan(points=points, origins=origins)], model_ids=list(model_ids), **kw)
+
+
+def test_known_poses_recovered_upper_first():
+    d, models = _scene()
+    rep = recognize(_request(d["points"], d["origins"], models=models), RecognitionConfig())
+    assert rep.ok, rep.reason
+    dets = [(x.model_id, x.T_base_object.to_matrix()) for x in rep.detections]
+    s = score_scene(dets, list(zip([str(m) for m in d["truth_model"]], d["truth_T"], strict=False)), {})
+    assert all(t["found"] for t in s["truths"]) and s["false"] == 0
+    assert all(t["t_mm"] < 2 and t["axis_deg"] < 2 for t in s["truths"])
+    assert s["top_first"]
+    assert all(0 < x.e_mm < 10 and x.n_model_points > 0 for x in rep.detections)
+    assert rep.counts.tried >= rep.counts.converged >= rep.counts.under_threshold > 0
+    assert rep.timings.total_s > 0
+
+
+def test_deterministic_given_seed():
+    d, models = _scene()
+    req = _request(d["points"], d["origins"], models=models, seed=3)
+    a, b = recognize(req, RecognitionConfig()), recognize(req, RecognitionConfig())
+    assert [x.T_base_object for x in a.detections] == [x.T_base_object for x in b.detections]
+
+
+@pytest.mark.parametrize("case", ["empty", "nan", "inf", "unknown", "oversize", "mismatch"])
+def test_bad_input_is_ok_false_with_reason(case):
+    pts = np.random.default_rng(0).uniform(-0.1, 0.1, (500, 3)).astype(np.float32)
+    org = np.tile(np.float32([0, 0, 0.6]), (500, 1))
+    cfg = RecognitionConfig()
+    ids = ["cylinder_r30_l150"]
+    if case == "empty":
+        pts, org = pts[:0], org[:0]
+    elif case == "nan":
+        pts = pts.copy()
+        pts[7, 1] = np.nan
+    elif case == "inf":
+        org = org.copy()
+        org[3, 0] = np.inf
+    elif case == "unknown":
+        ids = ["no_such_model"]
+    elif case == "oversize":
+        cfg = RecognitionConfig(preprocess=PreprocessConfig(max_points=100))
+    elif case == "mismatch":
+        org = org[:10]
+    rep = recognize(_request(pts, org, ids), cfg)
+    assert not rep.ok
+    words = {"empty": "empty", "nan": "NaN", "inf": "infinite", "unknown": "no_such_model",
+             "oversize": "limit", "mismatch": "origins"}
+    assert words[case] in rep.reason
+
+
+def test_service_on_memory_bus_keeps_serving():
+    d, models = _scene()
+    with MemoryBus() as bus:
+        register(bus, RecognitionConfig())
+        bad = bus.call(KEY, _request(d["points"][:0], d["origins"][:0], models=models), RecognizeReply, 10)
+        assert not bad.ok and bad.reason
+        req = _request(d["points"], d["origins"], models=models)
+        good = bus.call(KEY, req, RecognizeReply, 30)
+        assert good.ok and good.request_id == req.request_id and len(good.detections) == 3
