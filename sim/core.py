@@ -49,7 +49,22 @@ log = logging.getLogger(__name__)
 
 
 def settle(world: World, max_s: float, lin_tol: float, ang_tol: float, calm_s: float) -> tuple[bool, float]:
-    """Step physics until every object is slower than the tolerances for calm_s; (settled?, time [s])."""
+    """Step physics until every object is slower than the tolerances for calm_s; (settled?, time [s]).
+
+    The robot's collisions are off meanwhile: the pile is poured while the arm waits above it, and nothing
+    may land on the hand.
+    """
+    m = world.model
+    g = world.robot.geoms if world.robot is not None else np.zeros(0, dtype=int)
+    keep = m.geom_contype[g].copy(), m.geom_conaffinity[g].copy()
+    m.geom_contype[g], m.geom_conaffinity[g] = 0, 0
+    try:
+        return _settle(world, max_s, lin_tol, ang_tol, calm_s)
+    finally:
+        m.geom_contype[g], m.geom_conaffinity[g] = keep
+
+
+def _settle(world: World, max_s: float, lin_tol: float, ang_tol: float, calm_s: float) -> tuple[bool, float]:
     m, d = world.model, world.data
     t0, calm_since = d.time, None
     check = max(1, round(0.01 / m.opt.timestep))

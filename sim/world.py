@@ -3,10 +3,10 @@
 Conventions
 - The MuJoCo world frame IS the robot base frame (z up); the table top is the plane z = ``table.top_z_m``.
 - Each object is a free body whose body frame is the model frame (centred, long axis on z), named by its
-  scene name; its geom is named ``<name>/geom``. Table geom ``table``; walls ``bin_<side>`` and
+  scene name; its geom is named ``<name>/geom``. Table geom ``table`` (0.75 m above ``floor``); walls ``bin_<side>`` and
   ``dropoff_<side>`` (near = towards the robot, -x; far = +x; left = +y; right = -y).
-- Geom groups: 0 environment (table, walls), 1 objects, 3 robot (all robot geoms are forced there, so the LRF
-  masks the robot out with ``RAY_GROUPS``).
+- Geom groups: 0 environment (table, walls), 1 objects, 2 robot (``common.robot_xml.ROBOT_GEOM_GROUP``),
+  3 the floor 0.75 m below the table top; the LRF casts against groups 0 and 1 only (``RAY_GROUPS``).
 - Contact settings for a stable parallel-jaw grasp (FIELD-NOTES): elliptic cone, impratio 10, implicitfast,
   condim 4 and solref 0.004 1 on objects (and on the fingers when the robot is attached).
 """
@@ -20,13 +20,15 @@ import numpy as np
 
 from common.catalogue import Catalogue
 from common.messages.sim import BoxSpec, SceneSpec
+from common.robot_xml import ROBOT_GEOM_GROUP
 from common.se3 import make_T, matrix_to_quat_wxyz, quat_wxyz_to_matrix
 from sim.scene import initial_objects
 
-__all__ = ["ENV_GROUP", "OBJECT_GROUP", "RAY_GROUPS", "ROBOT_GROUP", "World", "build_spec", "build_world"]
+__all__ = ["ENV_GROUP", "FLOOR_GROUP", "OBJECT_GROUP", "RAY_GROUPS", "World", "build_spec", "build_world"]
 
-ENV_GROUP, OBJECT_GROUP, ROBOT_GROUP = 0, 1, 3
+ENV_GROUP, OBJECT_GROUP, FLOOR_GROUP = 0, 1, 3
 RAY_GROUPS = np.array([1, 1, 0, 0, 0, 0], dtype=np.uint8)  # what the LRF sees: environment and objects
+assert ROBOT_GEOM_GROUP not in (ENV_GROUP, OBJECT_GROUP), "the LRF must not see the robot"
 GRASP_SOLREF = (0.004, 1.0)
 FRICTION = (1.0, 0.01, 0.001)  # sliding, torsional, rolling
 TIMESTEP_S = 0.002
@@ -109,6 +111,8 @@ def build_spec(scene: SceneSpec, catalogue: Catalogue) -> tuple[mujoco.MjSpec, l
     (tx, ty), (sx, sy) = tb.center_xy_m, tb.size_xy_m
     wb.add_geom(name="table", type=_G.mjGEOM_BOX, pos=(tx, ty, tb.top_z_m - 0.02),
                 size=(sx / 2, sy / 2, 0.02), group=ENV_GROUP, rgba=(0.75, 0.75, 0.72, 1.0), friction=FRICTION)
+    wb.add_geom(name="floor", type=_G.mjGEOM_PLANE, pos=(0.0, 0.0, tb.top_z_m - 0.75), size=(5.0, 5.0, 0.1),
+                group=FLOOR_GROUP, rgba=(0.3, 0.3, 0.3, 1.0))  # catches what falls off; the LRF skips it
     if scene.bin is not None:
         _add_box_walls(wb, scene.bin, "bin", tb.top_z_m)
     if scene.dropoff is not None:
