@@ -1,0 +1,45 @@
+"""The collision world: cloud octree, whole-robot checks, the hand interference model, exact and swept
+primitive checks. Every positive answer names what collided (``Collision``)."""
+
+from common.collision.hand_check import (
+    HandBatch,
+    HandCloudChecker,
+    HandModel,
+    count_hand_points,
+    hand_model,
+    target_points,
+)
+from common.collision.octree import DEFAULT_RESOLUTION_M, CloudOctree, build_octree
+from common.collision.primitives import (
+    Obstacle,
+    bin_walls,
+    obstacle_from_model,
+    points_in_primitive,
+)
+from common.collision.results import CheckResult, Collision
+from common.collision.robot_check import RobotChecker, RobotGeometry, robot_geometry
+from common.collision.swept import hand_vs_obstacles, straight_poses, swept_hand_vs_obstacles
+
+__all__ = [
+    "DEFAULT_RESOLUTION_M",
+    "CheckResult",
+    "CloudOctree",
+    "Collision",
+    "HandBatch",
+    "HandCloudChecker",
+    "HandModel",
+    "Obstacle",
+    "RobotChecker",
+    "RobotGeometry",
+    "bin_walls",
+    "build_octree",
+    "count_hand_points",
+    "hand_model",
+    "hand_vs_obstacles",
+    "obstacle_from_model",
+    "points_in_primitive",
+    "robot_geometry",
+    "straight_poses",
+    "swept_hand_vs_obstacles",
+    "target_points",
+]

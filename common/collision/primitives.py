@@ -1,0 +1,108 @@
+"""Collision primitives: robot ``Shape``s, fitted object models and bin walls as coal / python-fcl geometry.
+
+An ``Obstacle`` is a named primitive placed in the robot ``base`` frame: fitted objects (named by object
+id), bin walls (named by wall), anything else the cell knows exactly.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from common.errors import GeometryError
+from common.objects import CylinderModel, ObjectModel, SquarePillarModel
+from common.robot import Shape
+from common.se3 import make_T, quat_wxyz_to_matrix, validate_transform
+
+__all__ = ["Obstacle", "bin_walls", "coal_geometry", "fcl_geometry", "obstacle_from_model", "points_in_primitive",
+           "shape_T"]
+
+
+class Obstacle(NamedTuple):
+    """A named primitive: ``kind`` "box" (size = half extents), "cylinder" or "capsule" (size = (radius,
+    half_length), axis z); ``T_base_obstacle`` places its centre frame [m]."""
+
+    name: str
+    kind: str
+    size: tuple[float, ...]
+    T_base_obstacle: np.ndarray
+
+
+def shape_T(s: Shape | Obstacle) -> np.ndarray:
+    """The primitive's centre frame in its link (``Shape``) or in ``base`` (``Obstacle``)."""
+    if isinstance(s, Obstacle):
+        return s.T_base_obstacle
+    return make_T(quat_wxyz_to_matrix(np.asarray(s.quat_wxyz)), np.asarray(s.pos))
+
+
+def coal_geometry(kind: str, size: tuple[float, ...]):
+    """A coal collision geometry (box sizes are half extents; coal wants full sides)."""
+    import coal
+
+    if kind == "box":
+        return coal.Box(*(2 * np.asarray(size, dtype=float)))
+    if kind == "capsule":
+        return coal.Capsule(size[0], 2 * size[1])
+    if kind == "cylinder":
+        return coal.Cylinder(size[0], 2 * size[1])
+    raise GeometryError(f"unknown primitive kind {kind!r}; valid: box, capsule, cylinder")
+
+
+def fcl_geometry(kind: str, size: tuple[float, ...]):
+    """A python-fcl collision geometry (box sizes are half extents)."""
+    import fcl
+
+    if kind == "box":
+        return fcl.Box(*(2 * np.asarray(size, dtype=float)))
+    if kind == "capsule":
+        return fcl.Capsule(size[0], 2 * size[1])
+    if kind == "cylinder":
+        return fcl.Cylinder(size[0], 2 * size[1])
+    raise GeometryError(f"unknown primitive kind {kind!r}; valid: box, capsule, cylinder")
+
+
+def obstacle_from_model(model: ObjectModel, T_base_object: np.ndarray, object_id: str,
+                        margin_m: float = 0.0) -> Obstacle:
+    """A fitted object as an exact primitive, grown by ``margin_m`` [m]."""
+    T = validate_transform(T_base_object, f"T_base_object of '{object_id}'")
+    if isinstance(model, CylinderModel):
+        return Obstacle(object_id, "cylinder", (model.radius_m + margin_m, model.length_m / 2 + margin_m), T)
+    if isinstance(model, SquarePillarModel):
+        return Obstacle(object_id, "box", tuple(h + margin_m for h in model.half_extents_m), T)
+    # A mesh model: its bounding box, conservative.
+    return Obstacle(object_id, "box", tuple(h + margin_m for h in model.half_extents_m), T)
+
+
+def bin_walls(centre_m: tuple[float, float, float], inner_x_m: float, inner_y_m: float, height_m: float,
+              thickness_m: float = 0.01, floor_z_m: float = 0.0) -> list[Obstacle]:
+    """The four walls of an axis-aligned bin standing on ``floor_z_m``, named "wall_+x", "wall_-x",
+    "wall_+y", "wall_-y"; ``inner_*`` are inside dimensions [m]; ``centre_m`` gives the bin's x, y."""
+    cx, cy = centre_m[0], centre_m[1]
+    hz = height_m / 2
+    z = floor_z_m + hz
+    t2 = thickness_m / 2
+    ox, oy = inner_x_m / 2 + t2, inner_y_m / 2 + t2
+    hx, hy = inner_x_m / 2 + thickness_m, inner_y_m / 2 + thickness_m
+    return [
+        Obstacle("wall_+x", "box", (t2, hy, hz), make_T(t=np.array([cx + ox, cy, z]))),
+        Obstacle("wall_-x", "box", (t2, hy, hz), make_T(t=np.array([cx - ox, cy, z]))),
+        Obstacle("wall_+y", "box", (hx, t2, hz), make_T(t=np.array([cx, cy + oy, z]))),
+        Obstacle("wall_-y", "box", (hx, t2, hz), make_T(t=np.array([cx, cy - oy, z]))),
+    ]
+
+
+def points_in_primitive(points: np.ndarray, kind: str, size: tuple[float, ...], T_base_shape: np.ndarray,
+                        margin_m: float = 0.0) -> np.ndarray:
+    """Mask (N,) of ``points`` (N, 3) [m, base] inside the primitive grown by ``margin_m`` [m] (exact)."""
+    R, t = T_base_shape[:3, :3], T_base_shape[:3, 3]
+    local = (np.asarray(points, dtype=float) - t) @ R
+    if kind == "box":
+        return (np.abs(local) <= np.asarray(size) + margin_m).all(axis=1)
+    r, h = size[0] + margin_m, size[1]
+    if kind == "capsule":
+        z = np.clip(local[:, 2], -h, h)
+        return (local[:, 0] ** 2 + local[:, 1] ** 2 + (local[:, 2] - z) ** 2) <= r * r
+    if kind == "cylinder":
+        return (np.hypot(local[:, 0], local[:, 1]) <= r) & (np.abs(local[:, 2]) <= h + margin_m)
+    raise GeometryError(f"unknown primitive kind {kind!r}; valid: box, capsule, cylinder")
