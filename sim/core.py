@@ -35,6 +35,7 @@ from common.messages.sim import (
     SceneSpec,
     Truth,
 )
+from common.se3 import matrix_to_quat_wxyz
 from sim.arm import attach_robot
 from sim.config import SimConfig
 from sim.execute import Trajectory, held_object, run_trajectory
@@ -46,6 +47,13 @@ from sim.world import World, build_world
 __all__ = ["SimCore", "settle"]
 
 log = logging.getLogger(__name__)
+
+
+def _pose(T: np.ndarray) -> Pose:
+    """Pose of a transform known to be rigid (from MuJoCo), without re-validating it (hot path of scans)."""
+    q = matrix_to_quat_wxyz(T[:3, :3])
+    return Pose.model_construct(position_m=tuple(float(x) for x in T[:3, 3]),
+                                quat_wxyz=tuple(float(x) for x in q))
 
 
 def settle(world: World, max_s: float, lin_tol: float, ang_tol: float, calm_s: float) -> tuple[bool, float]:
@@ -181,7 +189,7 @@ class SimCore:
             s = LRFScan.concat(scans)
             return ScanReply(points=s.points, origins=s.origins, view_names=tuple(v for v, _ in views),
                              view_counts=tuple(len(x.points) for x in scans),
-                             T_base_sensor=tuple(Pose.from_matrix(T) for T in s.T_base_sensor),
+                             T_base_sensor=tuple(_pose(T) for T in s.T_base_sensor),
                              line_counts=tuple(len(x.T_base_sensor) for x in scans), compute_s=compute)
 
     def _tick(self, t: float) -> None:
