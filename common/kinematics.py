@@ -95,13 +95,27 @@ def dh_joint_transform(theta: np.ndarray, i: int) -> np.ndarray:
     return T
 
 
+_CA = np.where(np.abs(np.cos(DH_ALPHA)) < 1e-15, 0.0, np.cos(DH_ALPHA))
+_SA = np.sin(DH_ALPHA)
+
+
 def dh_flange_poses(q: np.ndarray) -> np.ndarray:
     """T_base_flange (..., 4, 4) from the DH table, batched over ``q`` (..., 6) [rad]."""
     q = validate_q(q)
-    T = np.broadcast_to(T_BASE_DH0, (*q.shape[:-1], 4, 4))
+    c, s = np.cos(q), np.sin(q)
+    out = np.zeros((*q.shape[:-1], 4, 4))
+    out[..., 3, 3] = 1.0
+    # Columns of the top 3 rows, chained as T <- T Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i).
+    x, y, z, p = (np.broadcast_to(T_BASE_DH0[:3, k], (*q.shape[:-1], 3)) for k in range(4))
     for i in range(6):
-        T = T @ dh_joint_transform(q[..., i], i)
-    return T
+        ci, si = c[..., i, None], s[..., i, None]
+        x, y = ci * x + si * y, ci * y - si * x
+        p = p + DH_D[i] * z + DH_A[i] * x
+        ca, sa = _CA[i], _SA[i]
+        y, z = ca * y + sa * z, ca * z - sa * y
+    for k, col in enumerate((x, y, z, p)):
+        out[..., :3, k] = col
+    return out
 
 
 def tcp_poses(q: np.ndarray) -> np.ndarray:
