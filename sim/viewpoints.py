@@ -2,8 +2,8 @@
 
 A ``Viewpoint`` puts the LRF origin at ``eye_m`` with its central ray aimed at ``target_m`` (base frame [m]),
 the scan plane (LRF y-z) across the view; the sweep nods the plane about the LRF y axis over ``sweep_rad``,
-so successive lines step along LRF x. Each line pose is solved by damped least squares on the MuJoCo model
-(the LRF site), warm-started from the previous line and first from the waiting posture, so a sweep is a smooth
+so successive lines step along LRF x. Each line pose is solved by the closed-form IK of ``common.ik``, on
+the branch nearest the waiting posture and then nearest the neighbouring line, so a sweep is a smooth
 joint-space path. The default four views follow the paper: front, up, left, right.
 """
 
@@ -15,11 +15,15 @@ import mujoco
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from common.robot import Q_LOWER, Q_UPPER
+from common.errors import GeometryError
+from common.ik import ik_tcp
+from common.kinematics import lrf_pose
+from common.robot import Q_LOWER, Q_UPPER, T_FLANGE_LRF, T_FLANGE_TCP
+from common.se3 import inv
 from sim.arm import Arm
 from sim.lrf import nod_poses
 
-__all__ = ["DEFAULT_VIEWPOINTS", "Sweep", "Viewpoint", "look_at", "solve_site_ik", "solve_sweep"]
+__all__ = ["DEFAULT_VIEWPOINTS", "Sweep", "Viewpoint", "look_at", "solve_sweep"]
 
 
 class Viewpoint(BaseModel):
@@ -65,57 +69,36 @@ def look_at(eye: np.ndarray, target: np.ndarray, y_hint: np.ndarray) -> np.ndarr
     return T
 
 
-def _rot_err(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Rotation vector of R_target R^T [rad] (base frame)."""
-    E = R_target @ R.T
-    w = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]]) / 2
-    s, c = np.linalg.norm(w), (np.trace(E) - 1) / 2
-    ang = math.atan2(s, c)
-    return w * (ang / s) if s > 1e-12 else (np.zeros(3) if c > 0 else np.array([math.pi, 0.0, 0.0]))
-
-
-def solve_site_ik(arm: Arm, data: mujoco.MjData, site: int, T_target: np.ndarray, q0: np.ndarray,
-                  iters: int = 100, tol_m: float = 1e-5, damping: float = 1e-3) -> tuple[np.ndarray, float]:
-    """Joint config [rad] putting a robot site (``arm.lrf_site``, ``arm.tcp_site``) at T_target, computed on a
-    scratch ``data``; returns (q, error) with error = |position error| + 0.1 m/rad |rotation error|."""
-    m = arm.model
-    q = np.array(q0, dtype=float)
-    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
-    err = np.inf
-    for _ in range(iters):
-        data.qpos[arm.qpos_adr] = q
-        mujoco.mj_kinematics(m, data)
-        mujoco.mj_comPos(m, data)
-        R = data.site_xmat[site].reshape(3, 3)
-        e_rot = _rot_err(T_target[:3, :3], R)
-        e = np.concatenate([T_target[:3, 3] - data.site_xpos[site], 0.1 * e_rot])
-        err = float(np.linalg.norm(e))
-        if err < tol_m:
-            break
-        mujoco.mj_jacSite(m, data, jp, jr, site)
-        J = np.vstack([jp[:, arm.dof_adr], 0.1 * jr[:, arm.dof_adr]])
-        dq = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(6), e)
-        q = np.clip(q + np.clip(dq, -0.3, 0.3), Q_LOWER, Q_UPPER)
-    return q, err
+def _nearest(q_branches: np.ndarray, valid: np.ndarray, q_near: np.ndarray) -> np.ndarray | None:
+    """The valid branch nearest q_near, each joint at the 2 pi turn nearest q_near (within limits)."""
+    if not valid.any():
+        return None
+    q = q_branches[valid]
+    q = np.clip(q_near + (q - q_near + np.pi) % (2 * np.pi) - np.pi, Q_LOWER, Q_UPPER)
+    return q[int(np.argmin(np.abs(q - q_near).sum(axis=1)))]
 
 
 def solve_sweep(arm: Arm, vp: Viewpoint, n_lines: int, q_seed: np.ndarray) -> Sweep:
-    """Solve every line of a viewpoint's sweep (on a scratch MjData; the world is not touched)."""
-    data = mujoco.MjData(arm.model)
-    data.qpos[:] = arm.data.qpos
-    data.qpos[arm.qpos_adr] = q_seed
-    mujoco.mj_kinematics(arm.model, data)
-    y_seed = data.site_xmat[arm.lrf_site].reshape(3, 3)[:, 1]
+    """Solve every line of a viewpoint's sweep with the closed-form IK (``common.ik``): the middle line on
+    the branch nearest q_seed, then outwards, each line nearest its neighbour (a smooth joint path). The
+    reached LRF poses come from the MuJoCo model (a scratch MjData; the world is not touched)."""
+    T_lrf_tcp = inv(T_FLANGE_LRF) @ T_FLANGE_TCP
+    y_seed = lrf_pose(q_seed)[:3, 1]
     centre = look_at(np.asarray(vp.eye_m), np.asarray(vp.target_m), y_seed)
     poses = nod_poses(centre, vp.sweep_rad, n_lines)
+    sol = ik_tcp(poses @ T_lrf_tcp)
     mid = n_lines // 2
     qs = np.zeros((n_lines, 6))
-    errs = np.zeros(n_lines)
-    qs[mid], errs[mid] = solve_site_ik(arm, data, arm.lrf_site, poses[mid], q_seed, iters=300)
-    for order in (range(mid + 1, n_lines), range(mid - 1, -1, -1)):
-        for i in order:
-            prev = qs[i - 1] if i > mid else qs[i + 1]
-            qs[i], errs[i] = solve_site_ik(arm, data, arm.lrf_site, poses[i], prev)
+    order = [(mid, None), *((i, i - 1) for i in range(mid + 1, n_lines)),
+             *((i, i + 1) for i in range(mid - 1, -1, -1))]
+    for i, prev in order:
+        q = _nearest(sol.q[i], sol.valid[i], q_seed if prev is None else qs[prev])
+        if q is None:
+            raise GeometryError(f"viewpoint '{vp.name}': line {i} of its sweep is out of reach "
+                                f"(LRF at {np.round(poses[i, :3, 3], 3).tolist()})")
+        qs[i] = q
+    data = mujoco.MjData(arm.model)
+    data.qpos[:] = arm.data.qpos
     reached = np.empty_like(poses)
     for i in range(n_lines):
         data.qpos[arm.qpos_adr] = qs[i]
@@ -123,4 +106,5 @@ def solve_sweep(arm: Arm, vp: Viewpoint, n_lines: int, q_seed: np.ndarray) -> Sw
         reached[i] = np.eye(4)
         reached[i, :3, :3] = data.site_xmat[arm.lrf_site].reshape(3, 3)
         reached[i, :3, 3] = data.site_xpos[arm.lrf_site]
-    return Sweep(name=vp.name, q_rad=qs, T_base_lrf=reached, max_error_m=float(errs.max()))
+    err = float(np.abs(reached[:, :3, 3] - poses[:, :3, 3]).max())
+    return Sweep(name=vp.name, q_rad=qs, T_base_lrf=reached, max_error_m=err)
