@@ -9,7 +9,7 @@ Two tests, measured side by side (``common.bench_geometry``):
 - ``HandCloudChecker``: the cloud (minus ignored points) as a coal octree, the hand parts as a free-flying
   pinocchio GeometryModel, batches of poses evaluated in C++ (~10-20 us a pose on 9,000 points). It is
   conservative by up to one voxel; ``check`` confirms a single pose exactly and names the parts hit.
-- ``count_hand_points``: exact numpy point-in-box counts per part, batched (0.1-1 ms a pose in a dense pile).
+- ``count_hand_points``: exact numpy point-in-box counts per part (~0.1-0.3 ms a pose on 9,000 points).
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ def target_points(cloud: np.ndarray, model: ObjectModel, T_base_object: np.ndarr
 
 
 def count_hand_points(T_base_tcp: np.ndarray, cloud: np.ndarray, hand: HandModel | None = None,
-                     ignore: np.ndarray | None = None, chunk: int = 256) -> HandBatch:
+                      ignore: np.ndarray | None = None) -> HandBatch:
     """Exact interference of the hand at poses ``T_base_tcp`` (4, 4) or (P, 4, 4) with ``cloud`` (N, 3) [m],
     the points flagged in ``ignore`` (N,) left out: the points inside each part, per pose."""
     hand = hand or hand_model()
@@ -97,29 +97,28 @@ def count_hand_points(T_base_tcp: np.ndarray, cloud: np.ndarray, hand: HandModel
     counts = np.zeros((P, K), dtype=np.int64)
     lo = (hand.centres - hand.halves).min(axis=0)
     hi = (hand.centres + hand.halves).max(axis=0)
-    c_h = (lo + hi) / 2
     r_h = float(np.linalg.norm(hi - lo) / 2)
     R, t = T[:, :3, :3], T[:, :3, 3]
-    s = t + R @ c_h  # bounding-sphere centres in base
+    s = t + R @ ((lo + hi) / 2)  # bounding-sphere centres in base
     if len(p):  # cull to the union of the spheres' bounding box
-        keep = ((p >= s.min(axis=0) - r_h) & (p <= s.max(axis=0) + r_h)).all(axis=1)
-        p = p[keep]
+        p = p[((p >= s.min(axis=0) - r_h) & (p <= s.max(axis=0) + r_h)).all(axis=1)]
     if len(p) == 0:
         return HandBatch(np.zeros(P, dtype=bool), counts, hand.names)
-    pp = (p * p).sum(axis=1)
-    for a in range(0, P, chunk):
-        b = min(P, a + chunk)
-        d2 = pp[None, :] - 2.0 * (s[a:b] @ p.T) + (s[a:b] ** 2).sum(axis=1)[:, None]
-        ip, jp = np.nonzero(d2 <= r_h * r_h)
-        if len(ip) == 0:
+    pT = np.ascontiguousarray(p.T)  # (3, N): row-wise tests are much faster than (N, 3).all(axis=1)
+
+    def in_box(L: np.ndarray, c: np.ndarray, h: np.ndarray) -> np.ndarray:
+        return (np.abs(L[0] - c[0]) <= h[0]) & (np.abs(L[1] - c[1]) <= h[1]) & (np.abs(L[2] - c[2]) <= h[2])
+
+    box_c, box_h = (lo + hi) / 2, (hi - lo) / 2
+    for i in range(P):
+        Rt = R[i].T
+        L = Rt @ pT - (Rt @ t[i])[:, None]  # the points in the hand frame
+        L = L[:, in_box(L, box_c, box_h)]
+        if L.shape[1] == 0:
             continue
-        ip += a
-        local = np.einsum("nji,nj->ni", R[ip], p[jp] - t[ip])  # R^T (p - t): points in the hand frame
-        between = (np.abs(local - hand.between_centre) <= hand.between_half).all(axis=1)
+        outside_gap = ~in_box(L, hand.between_centre, hand.between_half)
         for k in range(K):
-            inside = (np.abs(local - hand.centres[k]) <= hand.halves[k]).all(axis=1) & ~between
-            if inside.any():
-                counts[:, k] += np.bincount(ip[inside], minlength=P)
+            counts[i, k] = np.count_nonzero(in_box(L, hand.centres[k], hand.halves[k]) & outside_gap)
     return HandBatch(counts.sum(axis=1) > 0, counts, hand.names)
 
 
