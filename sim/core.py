@@ -160,7 +160,7 @@ class SimCore:
             if self._renderer is not None:
                 self._renderer.close()
                 self._renderer = None
-            self._publish_truth(force=True)
+            self.publish_state()
             log.info("reset to scene '%s': %d objects, settled=%s after %.2f s", scene.name,
                      len(world.object_names), ok, t)
             return ResetReply(scene_name=scene.name, objects=self.objects(), settled=ok, settle_time_s=t)

@@ -1,9 +1,10 @@
 """Scanning from viewpoints: sweeps solved once (cached), cast with the arm placed or moved through physics.
 
 Placed mode: for each line the arm is set at the line's joint config (kinematics only, no physics time) and
-put back where it was afterwards; objects do not move. Physics mode: the arm drives to the first line's joints
-at ``scan_move_speed_rad_s``, sweeps at one line per ``scan_line_period_s`` (each line cast from the sensor
-pose the arm actually has), and drives back; objects feel it all.
+put back where it was afterwards; objects do not move, but a held object is carried with the hand.
+Physics mode: the arm drives to the first line's joints at ``scan_move_speed_rad_s``, sweeps at one line per
+``scan_line_period_s`` (each line cast from the sensor pose the arm actually has), and drives back; objects
+feel it all.
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ import numpy as np
 
 from common.messages.sim import JointSweep, LRFSpec
 from common.robot import Q_WAIT
-from sim.execute import Trajectory, run_trajectory
+from common.se3 import inv
+from sim.execute import Trajectory, held_object, run_trajectory
 from sim.lrf import LRFScan, scan_lines
 from sim.viewpoints import Sweep, Viewpoint, solve_sweep
 from sim.world import World
@@ -42,13 +44,20 @@ class Scanner:
 
     @staticmethod
     def placed(world: World, q_lines: np.ndarray, lrf: LRFSpec, rng: np.random.Generator) -> LRFScan:
-        """Cast every line with the arm set at q_lines[i]; restore the arm afterwards."""
+        """Cast every line with the arm set at q_lines[i] (a held object moves with the hand); restore the
+        arm and the objects afterwards."""
         arm, m, d = world.robot, world.model, world.data
         q_keep, qd_keep, ctrl_keep = d.qpos.copy(), d.qvel.copy(), d.ctrl.copy()
+        held = held_object(world)
+        k = world.object_index(held) if held else -1
+        T_tcp_obj = inv(arm.tcp_pose()) @ world.object_poses()[k] if held else None
 
         def set_line(i: int) -> np.ndarray:
             d.qpos[arm.qpos_adr] = q_lines[i]
             mujoco.mj_kinematics(m, d)
+            if T_tcp_obj is not None:
+                world.set_object_pose(k, arm.tcp_pose() @ T_tcp_obj)
+                mujoco.mj_kinematics(m, d)
             return arm.lrf_pose()
 
         try:

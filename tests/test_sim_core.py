@@ -119,3 +119,16 @@ def test_trajectory_must_start_at_the_current_joints(core):
     assert not rep.ok and "current joints" in rep.reason
     rep = core.execute(ExecuteRequest(times_s=(0.0, 1.0), q_rad=np.vstack([Q_WAIT, Q_WAIT]), target="nope"))
     assert not rep.ok and "nope" in rep.reason
+
+
+def test_placed_scan_carries_a_held_object_and_restores_it():
+    core = SimCore()
+    w = core.world
+    k = w.object_index("cyl_top")
+    rep = core.execute(pick_request(w.robot.q, top_down_grasp_pose(w.object_poses()[k]), "cyl_top", hold_s=0.2))
+    assert rep.held == "cyl_top"
+    before = w.object_poses()
+    q_before = w.robot.q
+    scan = core.scan(ScanRequest(viewpoints=("up",)))
+    assert scan.ok
+    assert np.array_equal(w.object_poses(), before) and np.array_equal(w.robot.q, q_before)
