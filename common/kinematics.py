@@ -102,20 +102,22 @@ _SA = np.sin(DH_ALPHA)
 def dh_flange_poses(q: np.ndarray) -> np.ndarray:
     """T_base_flange (..., 4, 4) from the DH table, batched over ``q`` (..., 6) [rad]."""
     q = validate_q(q)
-    c, s = np.cos(q), np.sin(q)
-    out = np.zeros((*q.shape[:-1], 4, 4))
-    out[..., 3, 3] = 1.0
-    # Columns of the top 3 rows, chained as T <- T Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i).
-    x, y, z, p = (np.broadcast_to(T_BASE_DH0[:3, k], (*q.shape[:-1], 3)) for k in range(4))
+    lead = q.shape[:-1]
+    qT = q.reshape(-1, 6).T  # (6, M): row-wise arithmetic is much faster than on (M, 3) columns
+    c, s = np.cos(qT), np.sin(qT)
+    m = qT.shape[1]
+    # Columns of the top 3 rows, each (3, M), chained as T <- T Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i).
+    x, y, z, p = (np.repeat(T_BASE_DH0[:3, k, None], m, axis=1) for k in range(4))
     for i in range(6):
-        ci, si = c[..., i, None], s[..., i, None]
+        ci, si = c[i], s[i]
         x, y = ci * x + si * y, ci * y - si * x
         p = p + DH_D[i] * z + DH_A[i] * x
-        ca, sa = _CA[i], _SA[i]
-        y, z = ca * y + sa * z, ca * z - sa * y
+        y, z = _CA[i] * y + _SA[i] * z, _CA[i] * z - _SA[i] * y
+    out = np.zeros((m, 4, 4))
     for k, col in enumerate((x, y, z, p)):
-        out[..., :3, k] = col
-    return out
+        out[:, :3, k] = col.T
+    out[:, 3, 3] = 1.0
+    return out.reshape(*lead, 4, 4)
 
 
 def tcp_poses(q: np.ndarray) -> np.ndarray:

@@ -41,7 +41,7 @@ def test_agrees_with_ur_analytic_ik(reachable):
     _, T = reachable
     sol = ik_tcp(T)
     T_dh0_flange = inv(T_BASE_DH0) @ T @ inv(T_FLANGE_TCP)
-    for i in range(0, 1000, 5):
+    for i in range(1000):
         ref = np.array(ur.ur5e.inverse_kinematics(np.ascontiguousarray(T_dh0_flange[i])))
         assert len(ref) > 0
         ours = sol.q[i][sol.valid[i]]
