@@ -26,7 +26,8 @@ from common.objects import ObjectModel
 from common.robot import GRIPPER, HAND_SHAPES, TCP_OFFSET_M, finger_shapes
 from common.se3 import inv, transform_points
 
-__all__ = ["HandBatch", "HandCloudChecker", "HandModel", "count_hand_points", "hand_model", "target_points"]
+__all__ = ["HandBatch", "HandCloudChecker", "HandModel", "check_hand_cloud", "count_hand_points", "hand_model",
+           "target_points", "xyzquat"]
 
 
 class HandModel(NamedTuple):
@@ -120,6 +121,9 @@ def count_hand_points(T_base_tcp: np.ndarray, cloud: np.ndarray, hand: HandModel
         for k in range(K):
             counts[i, k] = np.count_nonzero(in_box(L, hand.centres[k], hand.halves[k]) & outside_gap)
     return HandBatch(counts.sum(axis=1) > 0, counts, hand.names)
+
+
+check_hand_cloud = count_hand_points  # the name of the first version, kept for callers
 
 
 def xyzquat(T: np.ndarray) -> np.ndarray:
