@@ -152,3 +152,20 @@ def test_bad_inputs_raise():
         count_hand_points(np.full((4, 4), np.nan), np.zeros((3, 3)))
     with pytest.raises(GeometryError, match="opening_m"):
         hand_model(0.2)
+
+
+def test_swept_robot_finds_collision_between_free_ends():
+    from common.collision.swept_robot import robot_vs_obstacles, swept_robot_vs_obstacles
+    from common.ik import ik_tcp
+    from common.phi_s import select_min_phi_s
+
+    Ts = np.tile(_hand_pose(), (21, 1, 1))
+    Ts[:, 0, 3] = np.linspace(0.35, 0.65, 21)
+    Ts[:, 2, 3] = 0.2
+    sel = select_min_phi_s(ik_tcp(Ts))
+    assert sel.ok.all()
+    block = [Obstacle("object_1", "box", (0.01, 0.1, 0.01), make_T(t=np.array([0.5, 0.0, 0.19])))]
+    assert not robot_vs_obstacles(sel.q[0], block).collides
+    assert not robot_vs_obstacles(sel.q[-1], block).collides
+    res = swept_robot_vs_obstacles(sel.q, block)
+    assert res.collides and res.hits[0].other == "object_1" and 0.3 < res.hits[0].time < 0.7

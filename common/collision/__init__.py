@@ -5,6 +5,7 @@ from common.collision.hand_check import (
     HandBatch,
     HandCloudChecker,
     HandModel,
+    check_hand_cloud,
     count_hand_points,
     hand_model,
     target_points,
@@ -19,6 +20,7 @@ from common.collision.primitives import (
 from common.collision.results import CheckResult, Collision
 from common.collision.robot_check import RobotChecker, RobotGeometry, robot_geometry
 from common.collision.swept import hand_vs_obstacles, straight_poses, swept_hand_vs_obstacles
+from common.collision.swept_robot import robot_shape_poses, robot_vs_obstacles, swept_robot_vs_obstacles
 
 __all__ = [
     "DEFAULT_RESOLUTION_M",
@@ -33,13 +35,17 @@ __all__ = [
     "RobotGeometry",
     "bin_walls",
     "build_octree",
+    "check_hand_cloud",
     "count_hand_points",
     "hand_model",
     "hand_vs_obstacles",
     "obstacle_from_model",
     "points_in_primitive",
     "robot_geometry",
+    "robot_shape_poses",
+    "robot_vs_obstacles",
     "straight_poses",
     "swept_hand_vs_obstacles",
+    "swept_robot_vs_obstacles",
     "target_points",
 ]
