@@ -86,31 +86,36 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
     if len(points) < 10:
         return []
     A = points - info.r_in * normals
-    index = Index(A)
     tol = info.spread + lateral_noise_m
     radius = max(0.6 * info.half_len, 1.5 * tol)
+    # PCA neighbourhoods on a thinned copy, so that a neighbour cap cannot shrink them on dense surfaces
+    keys = np.floor(A / (radius / 6)).astype(np.int64)
+    _, first = np.unique(keys, axis=0, return_index=True)
+    first = np.sort(first)
+    thin, thin_n = A[first], normals[first]
+    index = Index(thin)
     seeds = farthest_points(points, n_seeds, rng)
-    nb, _ = index.radius(A[seeds], radius, 96)
+    nb, _ = index.radius(A[seeds], radius, 256)
     out: list[np.ndarray] = []
     lines: list[tuple[np.ndarray, np.ndarray]] = []
     for s, row in zip(seeds, nb, strict=False):
         row = row[row >= 0]
         if len(row) < 10:
             continue
-        q = A[row] - A[row].mean(axis=0)
+        q = thin[row] - thin[row].mean(axis=0)
         w, v = np.linalg.eigh(q.T @ q)
         if w[1] > 0.35 * w[2]:
             continue  # not elongated: no axis here
         d = v[:, 2]
-        # refit on every offset point near the line through this seed's own offset point
-        rel = A - A[s]
+        # refit on the offset points near the line through this seed's own offset point
+        rel = thin - A[s]
         t = rel @ d
         lat = np.linalg.norm(rel - np.outer(t, d), axis=1)
         near = (lat < tol) & (np.abs(t) < 2 * info.half_len)
         if near.sum() < 10:
             continue
-        c = A[near].mean(axis=0)
-        q = A[near] - c
+        c = thin[near].mean(axis=0)
+        q = thin[near] - c
         d = np.linalg.eigh(q.T @ q)[1][:, 2]
         if d[2] < 0 or (d[2] == 0 and d[0] < 0):
             d = -d
@@ -118,13 +123,13 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
                and abs(float((c - c2) @ d)) < 0.02 for c2, d2 in lines):
             continue
         lines.append((c, d))
-        t = (A[near] - c) @ d
-        lo, hi = np.percentile(t, [2, 98])
+        t = (thin[near] - c) @ d
+        lo, hi = np.percentile(t, [1, 99])
         centres = [c + 0.5 * (lo + hi) * d]
         if hi - lo < 1.8 * info.half_len:
             centres += [c + (lo + info.half_len) * d, c + (hi - info.half_len) * d]
         R = frame_from_axis(d)
-        for Rr in _rolls(info, R, normals[near]):
+        for Rr in _rolls(info, R, thin_n[near]):
             for ctr in centres:
                 T = np.eye(4)
                 T[:3, :3], T[:3, 3] = Rr, ctr

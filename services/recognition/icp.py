@@ -128,7 +128,7 @@ def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.nd
         x = np.linalg.solve(H, -g)
         T = T @ np.linalg.inv(_twist(x))
         rms = float(np.sqrt(np.sum(w * r * r) / max(w.sum(), 1e-12)))
-        if np.linalg.norm(x[:3]) < 1e-4 and np.linalg.norm(x[3:]) < 2e-5 and it > iterations // 2:
+        if np.linalg.norm(x[:3]) < 1e-3 and np.linalg.norm(x[3:]) < 1e-4 and it > iterations // 2:
             converged = True
             break
     return FitResult(T, n_in, rms, it, converged)

@@ -12,8 +12,9 @@ from services.recognition.config import SearchConfig
 from services.recognition.hypotheses import AxisModelInfo, axis_seeds, random_starts
 from services.recognition.icp import icp_paper, refine
 from services.recognition.preprocess import Scene, _normals, voxel_downsample
-from services.recognition.select import Candidate, greedy_select, nms
+from services.recognition.select import Candidate, greedy_select, nms, prune_explained
 from services.recognition.verify import evaluate
+from services.recognition.visibility import eq1_error_mm, visible_mask
 
 __all__ = ["SearchOutcome", "search_paper", "search_robust"]
 
@@ -26,6 +27,7 @@ class SearchOutcome:
     tried: int = 0
     converged: int = 0
     under_threshold: int = 0
+    skipped: int = 0
     times: dict[str, float] = field(default_factory=dict)
 
 
@@ -35,6 +37,24 @@ def _local(points: np.ndarray, c: np.ndarray, r: float, cap: int, rng: np.random
     if len(idx) > cap:
         idx = np.sort(rng.choice(idx, cap, replace=False))
     return idx
+
+
+def _eq1(mc: ModelCloud, T: np.ndarray, scene: Scene) -> float:
+    """Eq. 1 over the Eq. 2 model points against the kept measured points [mm]."""
+    q = mc.points @ T[:3, :3].T + T[:3, 3]
+    return eq1_error_mm(q[visible_mask(q, mc.normals @ T[:3, :3].T, scene.viewpoints)], scene.full_index)
+
+
+def _inside_fitted(mid: str, T: np.ndarray, cands: list[Candidate], model, max_angle_deg: float = 20,
+                   max_shift_m: float = 0.008) -> bool:
+    """Is the start's centre inside an already fitted candidate of the same model, with a similar axis and
+    about the same place along it (starts shifted along the axis are kept: caps pull weakly)?"""
+    for c in cands:
+        if c.model_id == mid and abs(float(c.T[:3, 2] @ T[:3, 2])) > np.cos(np.radians(max_angle_deg)):
+            p = (T[:3, 3] - c.T[:3, 3]) @ c.T[:3, :3]
+            if abs(p[2]) < max_shift_m and model.signed_distance(p[None])[0] < 0:
+                return True
+    return False
 
 
 def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
@@ -51,25 +71,28 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
         if rad not in seed_normals:
             seed_normals[rad] = _normals(scene.points, scene.origins, rad, 60)
         hyps += [(mid, T) for T in axis_seeds(scene.points, seed_normals[rad], info, cfg.seeds_per_model, rng)]
-    out.tried = len(hyps)
     t1 = time.perf_counter()
     sp, so = voxel_downsample(scene.points, scene.origins, cfg.coarse_voxel_m) if len(scene.points) else (
         scene.points, scene.origins)
     cands: list[Candidate] = []
     for mid, T in hyps:
         m, (mc, _) = models[mid], clouds[mid]
+        if _inside_fitted(mid, T, cands, m):
+            out.skipped += 1  # a start inside an object already fitted converges onto it again
+            continue
         loc = _local(sp, T[:3, 3], m.bounding_radius_m + 0.015, cfg.coarse_max_points, rng)
         if len(loc) < 10:
             continue
+        out.tried += 1
         fit = refine(mc, sp[loc], so[loc], T, cfg.coarse_iterations, 0.02, cfg.inlier_dist_m,
                      free_roll=m.symmetry.continuous_z)
         out.converged += int(fit.converged)
-        out.under_threshold += int(fit.converged and fit.rms_m * 1000 < cfg.e_threshold_mm)
+        out.under_threshold += int(fit.converged and _eq1(mc, fit.T, scene) < cfg.e_threshold_mm)
         ev = evaluate(m, mc, fit.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
                       cfg.inlier_dist_m, None)
         if ev.n_explained >= cfg.min_inliers:
             cands.append(Candidate(mid, fit.T, ev.explained, ev.support, ev.see_through, ev.score))
-    cands = nms(cands)
+    cands = prune_explained(nms(cands))
     cands = [c for mid in models for c in [c for c in cands if c.model_id == mid][: cfg.max_candidates]]
     t2 = time.perf_counter()
     fine: list[Candidate] = []

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Candidate", "greedy_select", "nms", "same_object"]
+__all__ = ["Candidate", "greedy_select", "nms", "prune_explained", "same_object"]
 
 
 @dataclass
@@ -43,23 +43,46 @@ def nms(cands: list[Candidate], dist_m: float = 0.012, angle_deg: float = 12.0) 
     return kept
 
 
+def prune_explained(cands: list[Candidate], same_share: float = 0.5, other_share: float = 0.85) -> list[Candidate]:
+    """Drop a candidate whose explained points were mostly explained by better ones already: more than
+    ``same_share`` by the same model (a shifted duplicate), more than ``other_share`` by another model."""
+    if not cands:
+        return []
+    n = 1 + max((int(c.explained.max()) for c in cands if len(c.explained)), default=0)
+    claimed: dict[str, np.ndarray] = {}
+    kept: list[Candidate] = []
+    for c in sorted(cands, key=lambda c: -c.score):
+        own = claimed.setdefault(c.model_id, np.zeros(n, bool))
+        others = np.zeros(n, bool)
+        for k, v in claimed.items():
+            if k != c.model_id:
+                others |= v
+        m = max(1, len(c.explained))
+        if own[c.explained].sum() > same_share * m or others[c.explained].sum() > other_share * m:
+            continue
+        kept.append(c)
+        own[c.explained] = True
+    return kept
+
+
 def greedy_select(cands: list[Candidate], models: dict, min_inliers: int, max_penetration: float,
                   max_objects: int, keep_share: float = 0.6, penetration_m: float = 0.004) -> list[Candidate]:
     """Take candidates by score; each must still explain ``min_inliers`` points (and ``keep_share`` of its
     own) that no earlier pick explained, and must not put more than ``max_penetration`` of its surface
     inside an earlier pick."""
     chosen: list[Candidate] = []
-    claimed: set[int] = set()
+    n = 1 + max((int(c.explained.max()) for c in cands if len(c.explained)), default=0)
+    claimed = np.zeros(n, bool)
     for c in sorted(cands, key=lambda c: -c.score):
         if len(chosen) >= max_objects:
             break
-        own = [i for i in c.explained.tolist() if i not in claimed]
+        own = c.explained[~claimed[c.explained]]
         if len(own) < max(min_inliers, keep_share * len(c.explained)):
             continue
         if chosen and _penetration(c, chosen, models, penetration_m) > max_penetration:
             continue
         chosen.append(c)
-        claimed.update(own)
+        claimed[own] = True
     return chosen
 
 
