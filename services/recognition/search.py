@@ -10,7 +10,7 @@ import numpy as np
 
 from services.recognition.config import SearchConfig
 from services.recognition.hypotheses import AxisModelInfo, axis_seeds, random_starts
-from services.recognition.icp import icp_paper, refine
+from services.recognition.icp import ModelCloud, icp_paper, refine
 from services.recognition.preprocess import Scene, _normals, voxel_downsample
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained
 from services.recognition.verify import evaluate
