@@ -95,9 +95,8 @@ def ik_tcp(T_base_tcp: np.ndarray, tol: float = 1e-6, q6_free: float = 0.0) -> I
     Lr = np.sqrt(L2)[..., None]
     q2 = -np.arctan2(p13[..., 1], -p13[..., 0])[..., None] + np.arcsin(
         np.clip(a3 * np.sin(q3) / np.maximum(Lr, _EPS), -1.0, 1.0))
-    T13 = dh_joint_transform(q2, 1) @ dh_joint_transform(q3, 2)
-    T34 = inv(T13) @ T14[:, :, :, None]
-    q4 = np.arctan2(T34[..., 1, 0], T34[..., 0, 0])
+    # Joints 2-4 are parallel: T14's rotation is Rz(q2 + q3 + q4) Rx(pi/2).
+    q4 = np.arctan2(T14[..., 1, 0], T14[..., 0, 0])[..., None] - q2 - q3
     shape = (n, 2, 2, 2)
     q = np.stack([np.broadcast_to(q1[:, :, None, None], shape), q2, q3,
                   q4, np.broadcast_to(q5[..., None], shape), np.broadcast_to(q6[..., None], shape)], axis=-1)
