@@ -169,3 +169,13 @@ def test_swept_robot_finds_collision_between_free_ends():
     assert not robot_vs_obstacles(sel.q[-1], block).collides
     res = swept_robot_vs_obstacles(sel.q, block)
     assert res.collides and res.hits[0].other == "object_1" and 0.3 < res.hits[0].time < 0.7
+
+
+@pytest.mark.parametrize("self_collision", [True, False])
+def test_robot_broad_phase_agrees_with_pairwise(self_collision):
+    _, _, cloud = _pile()
+    rc = RobotChecker(cloud, self_collision=self_collision)
+    Q = np.random.default_rng(2).uniform(-np.pi, np.pi, (200, 6))
+    single = [rc.collides(q) for q in Q]
+    assert rc.collides_batch(Q).tolist() == single
+    assert [rc.check(q).collides for q in Q] == single
