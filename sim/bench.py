@@ -56,6 +56,16 @@ def run(args: argparse.Namespace) -> dict:
         settle_wall.append(time.perf_counter() - t0)
         settle_sim.append(rep.settle_time_s)
         settled += int(rep.settled)
+    pile_rtf = float("nan")
+    if args.piles > 0:  # a pick of the topmost object of the last pile: execution with many contacts
+        w = core.world
+        P = w.object_poses()
+        k = int(np.argmax(P[:, 2, 3]))
+        try:
+            ep = core.execute(pick_request(w.robot.q, top_down_grasp_pose(P[k]), w.object_names[k], hold_s=2.0))
+            pile_rtf = ep.duration_s / ep.wall_time_s
+        except ValueError:  # out of reach for the scripted pick: no figure
+            pass
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return {
         "scan_4view_compute_ms": 1e3 * _pct(compute, 50),
@@ -65,6 +75,7 @@ def run(args: argparse.Namespace) -> dict:
         "scan_rays": rays,
         "execute_rtf": ex.duration_s / ex.wall_time_s if ex.wall_time_s > 0 else float("inf"),
         "execute_sim_s": ex.duration_s,
+        "execute_rtf_pile10": pile_rtf,
         "execute_held": ex.held,
         "execute_lifted_mm": 1e3 * ex.lifted_m,
         "pile10_settle_wall_s": max(settle_wall) if settle_wall else float("nan"),
@@ -85,6 +96,8 @@ def render(fig: dict) -> str:
             ("execution real-time factor", f"{fig['execute_rtf']:.1f}x over {fig['execute_sim_s']:.1f} s "
              f"(held {fig['execute_held']}, lifted {fig['execute_lifted_mm']:.0f} mm)",
              fig["execute_rtf"] >= GOALS["execute_rtf"]),
+            ("execution real-time factor, 10-object pile", f"{fig['execute_rtf_pile10']:.1f}x",
+             fig["execute_rtf_pile10"] >= GOALS["execute_rtf"]),
             ("random 10-object pile settle (worst wall)",
              f"{fig['pile10_settle_wall_s']:.2f} s (median physics {fig['pile10_settle_sim_median_s']:.2f} s, "
              f"settled {fig['pile10_settled']})", fig["pile10_settle_wall_s"] <= GOALS["pile10_settle_wall_s"]),
