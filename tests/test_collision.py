@@ -179,3 +179,13 @@ def test_robot_broad_phase_agrees_with_pairwise(self_collision):
     single = [rc.collides(q) for q in Q]
     assert rc.collides_batch(Q).tolist() == single
     assert [rc.check(q).collides for q in Q] == single
+
+
+def test_degenerate_obstacle_named():
+    from common.objects import DegenerateSizeError
+
+    bad = Obstacle("wall_+x", "box", (0.01, 0.0, 0.1), np.eye(4))
+    with pytest.raises(DegenerateSizeError, match=r"box size\[1\]"):
+        hand_vs_obstacles(_hand_pose(), [bad])
+    with pytest.raises(GeometryError, match="sphere"):
+        RobotChecker(obstacles=[Obstacle("x", "sphere", (0.1,), np.eye(4))])

@@ -11,7 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 from common.errors import GeometryError
-from common.objects import CylinderModel, ObjectModel, SquarePillarModel
+from common.objects import CylinderModel, DegenerateSizeError, ObjectModel, SquarePillarModel
 from common.robot import Shape
 from common.se3 import make_T, quat_wxyz_to_matrix, validate_transform
 
@@ -36,10 +36,22 @@ def shape_T(s: Shape | Obstacle) -> np.ndarray:
     return make_T(quat_wxyz_to_matrix(np.asarray(s.quat_wxyz)), np.asarray(s.pos))
 
 
+def _check_size(kind: str, size: tuple[float, ...]) -> None:
+    n = {"box": 3, "capsule": 2, "cylinder": 2}.get(kind)
+    if n is None:
+        raise GeometryError(f"unknown primitive kind {kind!r}; valid: box, capsule, cylinder")
+    if len(size) != n:
+        raise GeometryError(f"a {kind} needs {n} sizes [m], got {tuple(size)!r}")
+    for name, v in zip(("size[0]", "size[1]", "size[2]"), size, strict=False):
+        if not (np.isfinite(v) and v > 0):
+            raise DegenerateSizeError(f"{kind} {name}", v)
+
+
 def coal_geometry(kind: str, size: tuple[float, ...]):
     """A coal collision geometry (box sizes are half extents; coal wants full sides)."""
     import coal
 
+    _check_size(kind, size)
     if kind == "box":
         return coal.Box(*(2 * np.asarray(size, dtype=float)))
     if kind == "capsule":
@@ -53,6 +65,7 @@ def fcl_geometry(kind: str, size: tuple[float, ...]):
     """A python-fcl collision geometry (box sizes are half extents)."""
     import fcl
 
+    _check_size(kind, size)
     if kind == "box":
         return fcl.Box(*(2 * np.asarray(size, dtype=float)))
     if kind == "capsule":
