@@ -132,3 +132,14 @@ def test_placed_scan_carries_a_held_object_and_restores_it():
     scan = core.scan(ScanRequest(viewpoints=("up",)))
     assert scan.ok
     assert np.array_equal(w.object_poses(), before) and np.array_equal(w.robot.q, q_before)
+
+
+def test_pushing_into_the_table_is_a_protective_stop():
+    core = SimCore()
+    G = np.eye(4)
+    G[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    G[:3, 3] = (0.40, -0.25, -0.06)  # 6 cm below the table top
+    rep = core.execute(pick_request(core.world.robot.q, G, None, hold_s=0.5))
+    assert not rep.ok and not rep.completed and "protective stop" in rep.reason
+    assert any(c.other == "table" for c in rep.contacts)
+    assert rep.objects and rep.held is None
