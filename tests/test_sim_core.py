@@ -143,3 +143,18 @@ def test_pushing_into_the_table_is_a_protective_stop():
     assert not rep.ok and not rep.completed and "protective stop" in rep.reason
     assert any(c.other == "table" for c in rep.contacts)
     assert rep.objects and rep.held is None
+
+
+def test_scan_from_a_joint_space_sweep_and_a_scene_file(tmp_path):
+    from common.messages.sim import JointSweep
+    from sim.config import SimConfig
+    from sim.scene import write_random_scene
+
+    path = tmp_path / "pile.json"
+    write_random_scene(6, 3, path)
+    core = SimCore(SimConfig(scene_file=str(path)))
+    assert len(core.world.object_names) == 6 and core.world.scene.bin is not None
+    up = core.scanner.sweep(core.world, "up", core.world.scene.lrf.lines_per_view)
+    js = JointSweep(name="mine", q_start_rad=tuple(up.q_rad[0]), q_end_rad=tuple(up.q_rad[-1]))
+    rep = core.scan(ScanRequest(viewpoints=(), sweeps=(js,)))
+    assert rep.ok and rep.view_names == ("mine",) and rep.view_counts[0] > 1000
