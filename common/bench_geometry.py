@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--poses", type=int, default=1000, help="poses / configurations per batch")
     p.add_argument("--repeats", type=int, default=7, help="repeats; medians are reported")
     p.add_argument("--resolution", type=float, default=0.005, help="octree voxel for the robot check [m]")
-    p.add_argument("--hand-resolution", type=float, default=0.003, help="octree voxel for the hand check [m]")
+    p.add_argument("--hand-resolution", type=float, default=0.002, help="octree voxel for the hand check [m]")
     p.add_argument("--cloud", default=None, help="an .npz with 'points' (N, 3) [m] instead of the paper pile")
     p.add_argument("--seed", type=int, default=0)
 

@@ -7,8 +7,10 @@ target's own points are left out by the caller's ``ignore`` mask (see ``target_p
 
 Two tests, measured side by side (``common.bench_geometry``):
 - ``HandCloudChecker``: the cloud (minus ignored points) as a coal octree, the hand parts as a free-flying
-  pinocchio GeometryModel, batches of poses evaluated in C++ (~10-20 us a pose on 9,000 points). It is
-  conservative by up to one voxel; ``check`` confirms a single pose exactly and names the parts hit.
+  pinocchio GeometryModel, batches of poses evaluated in C++ (~10-20 us a pose on 9,000 points, about the
+  same at 1-5 mm voxels). It is conservative by up to one voxel (2 mm by default: ~2 % false positives
+  against the exact test on the paper's pile, none missed); ``check`` confirms one pose exactly and names
+  the parts hit.
 - ``count_hand_points``: exact numpy point-in-box counts per part (~0.1-0.3 ms a pose on 9,000 points).
 """
 
@@ -153,7 +155,7 @@ class HandCloudChecker:
     """
 
     def __init__(self, cloud: np.ndarray, ignore: np.ndarray | None = None, hand: HandModel | None = None,
-                 resolution_m: float = 0.003, threads: int = 1):
+                 resolution_m: float = 0.002, threads: int = 1):
         import pinocchio as pin
 
         from common.collision.octree import build_octree
