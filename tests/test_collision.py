@@ -92,10 +92,12 @@ def test_octree_check_is_conservative():
     rng = np.random.default_rng(0)
     T = np.tile(_hand_pose(0.54, 0.0, 0.09), (300, 1, 1))
     T[:, :3, 3] += rng.uniform(-0.05, 0.05, (300, 3))
-    exact = count_hand_points(T, cloud).collides
-    octree = HandCloudChecker(cloud).collides(T)
-    assert not (exact & ~octree).any()
-    assert (octree != exact).mean() < 0.1
+    exact = count_hand_points(T, cloud)
+    checker = HandCloudChecker(cloud)
+    octree = checker.collides(T)
+    assert not (exact.collides & ~octree).any()
+    assert (octree != exact.collides).mean() < 0.1
+    assert (checker.exact(T).counts == exact.counts).all()
 
 
 def test_swept_check_finds_collision_half_way():

@@ -190,6 +190,16 @@ class HandCloudChecker:
         q = np.asfortranarray(xyzquat(T).T)
         return np.asarray(self._pin.computeCollisionsInParallel(self.threads, self._pool, q, True), dtype=bool)
 
+    def exact(self, T_base_tcp: np.ndarray) -> HandBatch:
+        """Exact per-part point counts for many poses: the octree clears the free poses, numpy counts the
+        rest (same answer as ``count_hand_points``, faster when many poses are free)."""
+        T = validate_poses(T_base_tcp)
+        flagged = np.flatnonzero(self.collides(T))
+        counts = np.zeros((len(T), len(self.hand.names)), dtype=np.int64)
+        if len(flagged):
+            counts[flagged] = count_hand_points(T[flagged], self.cloud, self.hand, self.ignore).counts
+        return HandBatch(counts.sum(axis=1) > 0, counts, self.hand.names)
+
     def check(self, T_base_tcp: np.ndarray) -> CheckResult:
         """One pose, exact: the parts hit and how many cloud points each holds."""
         T = validate_poses(T_base_tcp)
