@@ -86,7 +86,7 @@ def recognize(req: RecognizeRequest, cfg: RecognitionConfig) -> RecognizeReply:
         return _fail(f"only {len(scene.points)} points left after preprocessing", req, n_points_in=n_in,
                      n_points_used=len(scene.full_points), mode=mode)
     run = search_paper if mode == "paper" else search_robust
-    out = run(scene, models, clouds, cfg.search, req.max_objects, seed)
+    out = run(scene, models, clouds, cfg.search, req.max_objects, seed, cfg.preprocess.normal_radius_m)
     dets = []
     for c in sorted(out.chosen, key=lambda c: -c.T[2, 3]):
         m, mf = models[c.model_id], clouds[c.model_id][1]

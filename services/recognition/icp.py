@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.recognition.nn import Index
+from services.recognition.nn import GridIndex, Index
 from services.recognition.visibility import visible_mask
 
 __all__ = ["FitResult", "ModelCloud", "icp_paper", "kabsch", "refine"]
@@ -21,16 +21,18 @@ __all__ = ["FitResult", "ModelCloud", "icp_paper", "kabsch", "refine"]
 
 @dataclass(frozen=True)
 class ModelCloud:
-    """A model sampled in its own frame: points, outward unit normals, and their index."""
+    """A model sampled in its own frame: points, outward unit normals, and a lookup-grid index over the
+    model's box grown by ``margin_m`` (queries further out find nothing, which every gate wants anyway)."""
 
     points: np.ndarray
     normals: np.ndarray
-    index: Index
+    index: GridIndex
 
     @classmethod
-    def sample(cls, model, spacing_m: float, seed: int = 0) -> ModelCloud:
+    def sample(cls, model, spacing_m: float, seed: int = 0, margin_m: float = 0.025) -> ModelCloud:
         p, n = model.sample_surface(spacing_m, seed)
-        return cls(np.asarray(p, float), np.asarray(n, float), Index(p))
+        p = np.asarray(p, float)
+        return cls(p, np.asarray(n, float), GridIndex(p, max(0.002, 0.5 * spacing_m), margin_m, 4))
 
 
 @dataclass(frozen=True)
@@ -89,21 +91,20 @@ def icp_paper(model: ModelCloud, scene: Index, T0: np.ndarray, viewpoints: np.nd
 
 def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.ndarray, iterations: int,
            gate0_m: float = 0.015, gate1_m: float = 0.006, min_scale_m: float = 0.002,
-           free_roll: bool = False, k: int = 4) -> FitResult:
+           free_roll: bool = False) -> FitResult:
     """Point-to-plane fit of measured ``points`` (base, with their sensor ``origins``) onto ``model``.
 
     ``free_roll``: the model is symmetric about its z axis, so the roll is left where it is (not solved).
     """
     T = T0.copy()
     n_in, rms, converged, it = 0, np.inf, False, 0
-    k = min(k, len(model.points))
     for it in range(1, iterations + 1):
-        gate = gate0_m + (gate1_m - gate0_m) * min(1.0, (it - 1) / max(1, iterations // 2))
+        gate = gate0_m + (gate1_m - gate0_m) * min(1.0, (it - 1) / max(1, iterations - 2))
         R, t = T[:3, :3], T[:3, 3]
         pm = (points - t) @ R  # into the model frame
         om = (origins - t) @ R
-        idx, d = model.index.knn(pm, k)
-        q, n = model.points[idx], model.normals[idx]  # (P, k, 3)
+        idx, d = model.index.knn(pm)
+        q, n = model.points[idx], model.normals[idx]  # (P, k, 3); idx -1 rows have d = inf
         facing = np.einsum("pkj,pkj->pk", q - om[:, None, :], n) < 0  # Eq. 2 for each point's own origin
         d = np.where(facing, d, np.inf)
         best = d.argmin(axis=1)

@@ -48,3 +48,41 @@ class Index:
         idx = idx.numpy().astype(np.int64)
         d = np.where(idx >= 0, np.sqrt(d2.numpy()), np.inf)
         return idx, d
+
+
+class GridIndex:
+    """Approximate k-nearest queries into a fixed, small point set (an object model) by lookup: every cell
+    of a grid of ``cell_m`` [m] covering the points' box grown by ``margin_m`` holds the k nearest points of
+    its centre. A query returns those k candidates with exact distances; queries outside the grid get -1 and
+    inf. Exact when the true nearest is among the centre's k nearest (cells smaller than the sampling)."""
+
+    def __init__(self, points: np.ndarray, cell_m: float, margin_m: float, k: int = 4):
+        self.points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        self.cell = float(cell_m)
+        self.lo = self.points.min(axis=0) - margin_m
+        self.dims = np.ceil((self.points.max(axis=0) + margin_m - self.lo) / self.cell).astype(np.int64) + 1
+        g = np.stack(np.meshgrid(*[np.arange(n) for n in self.dims], indexing="ij"), axis=-1).reshape(-1, 3)
+        idx, _ = Index(self.points).knn(self.lo + (g + 0.5) * self.cell, k)
+        self.table = idx.astype(np.int32)
+        self.k = self.table.shape[1]
+
+    def knn(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Candidate indices (Q, k) and their exact distances (Q, k) [m]."""
+        q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
+        c = np.floor((q - self.lo) / self.cell).astype(np.int64)
+        inside = np.all((c >= 0) & (c < self.dims), axis=1)
+        flat = (c[:, 0] * self.dims[1] + c[:, 1]) * self.dims[2] + c[:, 2]
+        idx = np.full((len(q), self.k), -1, np.int64)
+        idx[inside] = self.table[flat[inside]]
+        d = np.full((len(q), self.k), np.inf)
+        if inside.any():
+            diff = self.points[idx[inside]] - q[inside][:, None, :]
+            d[inside] = np.sqrt(np.einsum("pkj,pkj->pk", diff, diff))
+        return idx, d
+
+    def nearest(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Index (Q,) and distance (Q,) [m] of the nearest candidate."""
+        idx, d = self.knn(queries)
+        j = d.argmin(axis=1)
+        r = np.arange(len(idx))
+        return idx[r, j], d[r, j]

@@ -46,8 +46,10 @@ def merge_scans(scans: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray,
 def voxel_downsample(points: np.ndarray, origins: np.ndarray, voxel_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Average points and their origins per voxel of ``voxel_m`` [m]; deterministic order."""
     keys = np.floor(points / voxel_m).astype(np.int64)
-    _, inv, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    inv = inv.ravel()
+    keys -= keys.min(axis=0)
+    span = keys.max(axis=0) + 1
+    flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+    _, inv, counts = np.unique(flat, return_inverse=True, return_counts=True)
     out_p = np.zeros((len(counts), 3))
     out_o = np.zeros((len(counts), 3))
     np.add.at(out_p, inv, points)

@@ -58,8 +58,9 @@ def _inside_fitted(mid: str, T: np.ndarray, cands: list[Candidate], model, max_a
 
 
 def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
-                  seed: int) -> SearchOutcome:
-    """Ours. ``clouds[model_id] = (coarse ModelCloud, fine ModelCloud)``."""
+                  seed: int, normal_radius_m: float = 0.012) -> SearchOutcome:
+    """Ours. ``clouds[model_id] = (coarse ModelCloud, fine ModelCloud)``; ``normal_radius_m``: the radius
+    the scene normals were estimated with [m] (seeds of thin models reuse them)."""
     out = SearchOutcome([])
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
@@ -69,7 +70,8 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
         info = AxisModelInfo(m)
         rad = float(np.clip(0.6 * info.r_in, 0.012, 0.03))
         if rad not in seed_normals:
-            seed_normals[rad] = _normals(scene.points, scene.origins, rad, 60)
+            seed_normals[rad] = scene.normals if rad <= normal_radius_m else _normals(
+                scene.points, scene.origins, rad, 60)
         hyps += [(mid, T) for T in axis_seeds(scene.points, seed_normals[rad], info, cfg.seeds_per_model, rng)]
     t1 = time.perf_counter()
     sp, so = voxel_downsample(scene.points, scene.origins, cfg.coarse_voxel_m) if len(scene.points) else (
@@ -102,7 +104,7 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
         if len(loc) < 10:
             continue
         fit = refine(mf, scene.full_points[loc], scene.full_origins[loc], c.T, cfg.fine_iterations,
-                     0.008, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z, k=3)
+                     0.015, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
         ev = evaluate(m, mc, fit.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
                       cfg.inlier_dist_m, (sp, so))
         if (ev.n_explained >= cfg.min_inliers and ev.support >= cfg.min_support
@@ -112,13 +114,41 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     fine = nms(fine)
     t3 = time.perf_counter()
     out.chosen = greedy_select(fine, models, cfg.min_inliers, cfg.max_penetration, max_objects)
-    out.times = {"hypotheses_s": t1 - t0, "coarse_s": t2 - t1, "fine_s": t3 - t2,
-                 "select_s": time.perf_counter() - t3}
+    t4 = time.perf_counter()
+    out.chosen = joint_refine(out.chosen, models, clouds, scene, cfg, rng)
+    out.times = {"hypotheses_s": t1 - t0, "coarse_s": t2 - t1, "fine_s": t3 - t2 + time.perf_counter() - t4,
+                 "select_s": t4 - t3}
+    return out
+
+
+def joint_refine(chosen: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg: SearchConfig,
+                 rng: np.random.Generator) -> list[Candidate]:
+    """Refit every selected object on the measured points nearer to it than to any other selected object,
+    so that a neighbour's surface cannot pull a fit (e.g. a cylinder touching a pillar's end)."""
+    if len(chosen) < 2:
+        return chosen
+    P, O = scene.full_points, scene.full_origins
+    dist = np.full((len(chosen), len(P)), np.inf)
+    for k, c in enumerate(chosen):
+        near = _local(P, c.T[:3, 3], models[c.model_id].bounding_radius_m + 0.01, len(P), rng)
+        _, dist[k, near] = clouds[c.model_id][1].index.nearest((P[near] - c.T[:3, 3]) @ c.T[:3, :3])
+    owner = dist.argmin(axis=0)
+    out = []
+    for k, c in enumerate(chosen):
+        m, mf = models[c.model_id], clouds[c.model_id][1]
+        mine = np.flatnonzero((owner == k) & np.isfinite(dist[k]))
+        if len(mine) > cfg.fine_max_points:
+            mine = np.sort(rng.choice(mine, cfg.fine_max_points, replace=False))
+        if len(mine) >= cfg.min_inliers:
+            fit = refine(mf, P[mine], O[mine], c.T, cfg.fine_iterations, cfg.inlier_dist_m, cfg.inlier_dist_m,
+                         free_roll=m.symmetry.continuous_z)
+            c = Candidate(c.model_id, fit.T, c.explained, c.support, c.see_through, c.score)
+        out.append(c)
     return out
 
 
 def search_paper(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
-                 seed: int) -> SearchOutcome:
+                 seed: int, normal_radius_m: float = 0.012) -> SearchOutcome:
     """The paper's method: random starts, ICP with Eq. 2, keep results under the e threshold."""
     out = SearchOutcome([])
     rng = np.random.default_rng(seed)

@@ -41,7 +41,7 @@ def explained_mask(mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: n
     normal within ``max_angle_deg`` of the model's); and the distances (P,) [m]."""
     pm = (points - T[:3, 3]) @ T[:3, :3]
     idx, d = mc.index.nearest(pm)
-    ok = d < inlier_dist_m
+    ok = d < inlier_dist_m  # outside the grid: d = inf
     if normals is not None and len(points):
         nm = normals @ T[:3, :3]
         ok &= np.einsum("ij,ij->i", nm, mc.normals[idx]) > np.cos(np.radians(max_angle_deg))
