@@ -18,6 +18,9 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from common.messages.base import Float32Array, Message, Pose, Reply, Request
 from common.robot import LRF as _LRF
 
+_STEP_RAD = _LRF.fov_rad / (_LRF.n_rays - 1)  # the sensor's angular step [rad]
+_WINDOW_RAYS_DEFAULT = 226  # steps in the default measurement window (~80 deg)
+
 __all__ = [
     "BoxSpec",
     "ContactReport",
@@ -58,12 +61,17 @@ class LRFSpec(_Spec):
     """The wrist line scanner. Geometry defaults from ``common.robot.LRF`` (a URG-04LX class sensor): the
     scan plane is the LRF y-z plane, ray direction (0, sin a, cos a), a in [-fov/2, fov/2] over n_rays.
 
+    Measurement window: the sensor's 120 deg range is read over its central ~80 deg (227 rays at the sensor's
+    own 0.353 deg step; a URG sets such a window by its start/end steps); the rest would only see the table
+    and cost ray time.
+
     Range noise: the class's accuracy +-10 mm is read as ~3 sigma, so sigma_m defaults to 3 mm (the robot
-    description's own figure, ``LRF.sigma_m``, is kept for the collision world's margins, not used here).
+    description's ``LRF.sigma_m`` says 2 mm; what the simulator applies is this field).
     """
 
-    fov_rad: float = Field(_LRF.fov_rad, gt=0.0, le=2 * math.pi, description="scan opening [rad]")
-    n_rays: int = Field(_LRF.n_rays, ge=1, le=5000, description="rays per scan line")
+    fov_rad: float = Field(_WINDOW_RAYS_DEFAULT * _STEP_RAD, gt=0.0, le=2 * math.pi,
+                           description="measurement window [rad]")
+    n_rays: int = Field(_WINDOW_RAYS_DEFAULT + 1, ge=1, le=5000, description="rays per scan line")
     range_min_m: float = Field(_LRF.range_min_m, ge=0.0, description="nearest valid return [m]")
     range_max_m: float = Field(_LRF.range_max_m, gt=0.0, description="farthest valid return [m]")
     sigma_m: float = Field(0.003, ge=0.0, le=0.1, description="gaussian range noise std [m]")
