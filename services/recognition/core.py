@@ -24,8 +24,9 @@ from common.messages.recognition import (
 from common.objects import model_from_spec
 from services.recognition.config import RecognitionConfig
 from services.recognition.icp import ModelCloud
+from services.recognition.paper import search_paper
 from services.recognition.preprocess import merge_scans, preprocess
-from services.recognition.search import search_paper, search_robust
+from services.recognition.search import search_robust
 from services.recognition.visibility import visible_mask
 
 __all__ = ["recognize"]

@@ -1,5 +1,6 @@
-"""The two search strategies over a preprocessed scene: ``robust`` (seeds, coarse and fine point-to-plane,
-verification, greedy selection) and ``paper`` (multi-start point-to-point ICP with Eq. 2, threshold on e)."""
+"""Our search over a preprocessed scene: axis seeds, coarse and fine point-to-plane fits, verification,
+pruning, greedy selection, then a joint refinement with exclusive point ownership and an axial search.
+(The paper's search is ``paper.search_paper``.)"""
 
 from __future__ import annotations
 
@@ -8,15 +9,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from services.recognition.axial import axial_search
 from services.recognition.config import SearchConfig
-from services.recognition.hypotheses import AxisModelInfo, axis_seeds, random_starts
-from services.recognition.icp import ModelCloud, icp_paper, refine
+from services.recognition.hypotheses import AxisModelInfo, axis_seeds
+from services.recognition.icp import ModelCloud, refine
 from services.recognition.preprocess import Scene, _normals, voxel_downsample
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained
 from services.recognition.verify import evaluate
 from services.recognition.visibility import eq1_error_mm, visible_mask
 
-__all__ = ["SearchOutcome", "search_paper", "search_robust"]
+__all__ = ["SearchOutcome", "joint_refine", "search_robust"]
 
 
 @dataclass
@@ -123,50 +125,33 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
 
 def joint_refine(chosen: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg: SearchConfig,
                  rng: np.random.Generator) -> list[Candidate]:
-    """Refit every selected object on the measured points nearer to it than to any other selected object,
-    so that a neighbour's surface cannot pull a fit (e.g. a cylinder touching a pillar's end)."""
-    if len(chosen) < 2:
-        return chosen
-    P, O = scene.full_points, scene.full_origins
+    """Refit every selected object on the measured points nearer to it than to any other selected object
+    (so that a neighbour's surface cannot pull a fit), after a search along its axis (``axial``)."""
+    own_full = _owners(chosen, models, clouds, scene.full_points, rng)
+    own_search = _owners(chosen, models, clouds, scene.points, rng)
+    out = []
+    for k, c in enumerate(chosen):
+        m, mc, mf = models[c.model_id], *clouds[c.model_id]
+        mine = np.flatnonzero(own_search == k)
+        T = c.T
+        if len(mine) >= cfg.min_inliers:
+            T = axial_search(m, mc, T, scene.points[mine], scene.normals[mine], cfg.inlier_dist_m)
+        mine = np.flatnonzero(own_full == k)
+        if len(mine) > cfg.fine_max_points:
+            mine = np.sort(rng.choice(mine, cfg.fine_max_points, replace=False))
+        if len(mine) >= cfg.min_inliers:
+            T = refine(mf, scene.full_points[mine], scene.full_origins[mine], T, cfg.fine_iterations,
+                       0.010, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z).T
+        out.append(Candidate(c.model_id, T, c.explained, c.support, c.see_through, c.score))
+    return out
+
+
+def _owners(chosen: list[Candidate], models: dict, clouds: dict, P: np.ndarray,
+            rng: np.random.Generator) -> np.ndarray:
+    """For each point, the index of the selected object whose surface is nearest, or -1 (none near)."""
     dist = np.full((len(chosen), len(P)), np.inf)
     for k, c in enumerate(chosen):
         near = _local(P, c.T[:3, 3], models[c.model_id].bounding_radius_m + 0.01, len(P), rng)
         _, dist[k, near] = clouds[c.model_id][1].index.nearest((P[near] - c.T[:3, 3]) @ c.T[:3, :3])
-    owner = dist.argmin(axis=0)
-    out = []
-    for k, c in enumerate(chosen):
-        m, mf = models[c.model_id], clouds[c.model_id][1]
-        mine = np.flatnonzero((owner == k) & np.isfinite(dist[k]))
-        if len(mine) > cfg.fine_max_points:
-            mine = np.sort(rng.choice(mine, cfg.fine_max_points, replace=False))
-        if len(mine) >= cfg.min_inliers:
-            fit = refine(mf, P[mine], O[mine], c.T, cfg.fine_iterations, cfg.inlier_dist_m, cfg.inlier_dist_m,
-                         free_roll=m.symmetry.continuous_z)
-            c = Candidate(c.model_id, fit.T, c.explained, c.support, c.see_through, c.score)
-        out.append(c)
-    return out
-
-
-def search_paper(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
-                 seed: int, normal_radius_m: float = 0.012) -> SearchOutcome:
-    """The paper's method: random starts, ICP with Eq. 2, keep results under the e threshold."""
-    out = SearchOutcome([])
-    rng = np.random.default_rng(seed)
-    t0 = time.perf_counter()
-    starts = [(mid, T) for mid in models for T in random_starts(scene.points, cfg.paper_starts, rng)]
-    out.tried = len(starts)
-    t1 = time.perf_counter()
-    cands: list[Candidate] = []
-    for mid, T in starts:
-        mc = clouds[mid][0]
-        T, e, _, conv = icp_paper(mc, scene.full_index, T, scene.viewpoints, cfg.paper_iterations)
-        out.converged += int(conv)
-        if conv and e < cfg.e_threshold_mm:
-            out.under_threshold += 1
-            ev = evaluate(models[mid], mc, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                              cfg.inlier_dist_m, None)
-            cands.append(Candidate(mid, T, ev.explained, ev.support, ev.see_through, -e))
-    t2 = time.perf_counter()
-    out.chosen = nms(cands, 0.03, 20.0)[:max_objects]
-    out.times = {"hypotheses_s": t1 - t0, "coarse_s": t2 - t1, "select_s": time.perf_counter() - t2}
-    return out
+    owner = dist.argmin(axis=0) if len(chosen) else np.zeros(len(P), np.int64)
+    return np.where(np.isfinite(dist.min(axis=0, initial=np.inf)), owner, -1)

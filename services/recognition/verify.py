@@ -22,13 +22,16 @@ __all__ = ["Evidence", "evaluate", "explained_mask", "see_through_rays"]
 class Evidence:
     """``explained``: indices of the search points explained; ``support``: share of Eq. 2 model points with
     a measured point within the inlier distance; ``see_through``: violating rays / (violating + explained);
-    ``score``: sum over explained points of (1 - (d / inlier_dist)^2), so tighter fits of the same points win."""
+    ``score``: sum over explained points of (1 - (d / inlier_dist)^2), so tighter fits of the same points win,
+    minus the number of measured points the solid would hide (inside it deeper than the inlier distance:
+    the sensor cannot have seen them); ``n_inside``: that number."""
 
     explained: np.ndarray
     support: float
     see_through: float
     n_visible: int
     score: float = 0.0
+    n_inside: int = 0
 
     @property
     def n_explained(self) -> int:
@@ -81,7 +84,8 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
     near = np.flatnonzero(np.linalg.norm(points - c, axis=1) < model.bounding_radius_m + inlier_dist_m)
     ok, d = explained_mask(mc, T, points[near], normals[near], inlier_dist_m)
     ex = near[ok]
-    score = float(np.sum(1.0 - (d[ok] / inlier_dist_m) ** 2))
+    n_inside = int((model.signed_distance((points[near] - c) @ T[:3, :3]) < -inlier_dist_m).sum())
+    score = float(np.sum(1.0 - (d[ok] / inlier_dist_m) ** 2)) - n_inside
     q = mc.points @ T[:3, :3].T + c
     vis = visible_mask(q, mc.normals @ T[:3, :3].T, viewpoints)
     n_vis = int(vis.sum())
@@ -93,4 +97,4 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
         support = float((d < inlier_dist_m).mean())
     n_thru = 0 if rays is None else see_through_rays(model, T, rays[0], rays[1], inlier_dist_m)
     st = n_thru / max(1, n_thru + len(ex))
-    return Evidence(ex, support, st, n_vis, score)
+    return Evidence(ex, support, st, n_vis, score, n_inside)

@@ -1,0 +1,36 @@
+"""Along-axis line search. Point-to-plane ICP on a long object is blind along its axis except through the
+few cap points, and a shift larger than the gate cannot be pulled back. So the pose is also scored at
+shifts along its own z axis and the best kept. Score: the explained-point score of ``verify`` (tight fits
+count more; points the solid would hide count against)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from services.recognition.icp import ModelCloud
+from services.recognition.verify import explained_mask
+
+__all__ = ["axial_score", "axial_search"]
+
+
+def axial_score(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray,
+                inlier_dist_m: float) -> float:
+    """Sum of (1 - (d / inlier)^2) over explained points minus the points inside the solid."""
+    ok, d = explained_mask(mc, T, points, normals, inlier_dist_m)
+    inside = model.signed_distance((points - T[:3, 3]) @ T[:3, :3]) < -inlier_dist_m
+    return float(np.sum(1.0 - (d[ok] / inlier_dist_m) ** 2) - inside.sum())
+
+
+def axial_search(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray,
+                 inlier_dist_m: float, span_m: float = 0.024, step_m: float = 0.002) -> np.ndarray:
+    """``T`` moved along its z axis by the shift in [-span, span] [m] that scores best (ties: smallest)."""
+    shifts = np.arange(-span_m, span_m + 1e-12, step_m)
+    shifts = shifts[np.argsort(np.abs(shifts), kind="stable")]
+    best, best_s = T, -np.inf
+    for s in shifts:
+        Ts = T.copy()
+        Ts[:3, 3] = T[:3, 3] + s * T[:3, 2]
+        sc = axial_score(model, mc, Ts, points, normals, inlier_dist_m)
+        if sc > best_s + 1e-9:
+            best, best_s = Ts, sc
+    return best
