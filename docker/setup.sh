@@ -8,7 +8,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-DEBIAN_PACKAGES="libusb-1.0-0 libgomp1 libgl1 libegl1 libgles2 libosmesa6 mesa-vulkan-drivers libvulkan1 git"
+DEBIAN_PACKAGES="libusb-1.0-0 libgomp1 libgl1 libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 mesa-vulkan-drivers libvulkan1 git"
 
 missing=()
 for p in $DEBIAN_PACKAGES; do

@@ -14,6 +14,8 @@ class RecorderConfig(BaseModel):
 
     output_dir: Path = Field(default=Path("recordings"), description="where session files go")
     session: str = Field(default="session", pattern=r"^[A-Za-z0-9_\-]+$", description="file name suffix")
+    path: Path | None = Field(default=None, description="write exactly this file instead of "
+                              "<output_dir>/<UTC stamp>_<session>.mcap")
     keys: str = Field(default="binpick/**", description="key expression recorded")
     flush_s: float = Field(default=1.0, gt=0, le=10, description="longest time between chunk flushes [s]; "
                                                                    "bounds what a crash loses")

@@ -35,6 +35,8 @@ def git_revision(cwd: Path | None = None) -> str:
 
 
 def session_path(cfg: RecorderConfig, now: dt.datetime | None = None) -> Path:
+    if cfg.path is not None:
+        return Path(cfg.path)
     now = now or dt.datetime.now(dt.UTC)
     return Path(cfg.output_dir) / f"{now.strftime('%Y%m%dT%H%M%SZ')}_{cfg.session}.mcap"
 
