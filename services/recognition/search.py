@@ -59,26 +59,9 @@ def _inside_fitted(mid: str, T: np.ndarray, cands: list[Candidate], model, max_a
     return False
 
 
-def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
-                  seed: int, normal_radius_m: float = 0.012) -> SearchOutcome:
-    """Ours. ``clouds[model_id] = (coarse ModelCloud, fine ModelCloud)``; ``normal_radius_m``: the radius
-    the scene normals were estimated with [m] (seeds of thin models reuse them)."""
-    out = SearchOutcome([])
-    rng = np.random.default_rng(seed)
-    t0 = time.perf_counter()
-    hyps: list[tuple[str, np.ndarray]] = []
-    seed_normals: dict[float, np.ndarray] = {}
-    for mid, m in models.items():
-        info = AxisModelInfo(m)
-        rad = float(np.clip(0.6 * info.r_in, 0.012, 0.03))
-        if rad not in seed_normals:
-            seed_normals[rad] = scene.normals if rad <= normal_radius_m else _normals(
-                scene.points, scene.origins, rad, 60)
-        hyps += [(mid, T) for T in axis_seeds(scene.points, seed_normals[rad], info, cfg.seeds_per_model, rng)]
-    t1 = time.perf_counter()
-    sp, so = voxel_downsample(scene.points, scene.origins, cfg.coarse_voxel_m) if len(scene.points) else (
-        scene.points, scene.origins)
-    cands: list[Candidate] = []
+def _coarse(hyps: list, models: dict, clouds: dict, scene: Scene, sp: np.ndarray, so: np.ndarray,
+            cfg: SearchConfig, rng: np.random.Generator, cands: list[Candidate], out: SearchOutcome) -> None:
+    """Coarse point-to-plane fit of every start on the thinned cloud (sp, so); candidates appended."""
     for mid, T in hyps:
         m, (mc, _) = models[mid], clouds[mid]
         if _inside_fitted(mid, T, cands, m):
@@ -96,8 +79,44 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
                       cfg.inlier_dist_m, None)
         if ev.n_explained >= cfg.min_inliers:
             cands.append(Candidate(mid, fit.T, ev.explained, ev.support, ev.see_through, ev.score))
-    cands = prune_explained(nms(cands))
+
+
+def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
+                  seed: int, normal_radius_m: float = 0.012) -> SearchOutcome:
+    """Ours. ``clouds[model_id] = (coarse ModelCloud, fine ModelCloud)``; ``normal_radius_m``: the radius
+    the scene normals were estimated with [m] (seeds of thin models reuse them)."""
+    out = SearchOutcome([])
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    infos = {mid: AxisModelInfo(m) for mid, m in models.items()}
+    seed_normals: dict[float, np.ndarray] = {}
+    for info in infos.values():
+        rad = float(np.clip(0.6 * info.r_in, 0.012, 0.03))
+        if rad not in seed_normals:
+            seed_normals[rad] = scene.normals if rad <= normal_radius_m else _normals(
+                scene.points, scene.origins, rad, 60)
+    sp, so = voxel_downsample(scene.points, scene.origins, cfg.coarse_voxel_m) if len(scene.points) else (
+        scene.points, scene.origins)
+    cands: list[Candidate] = []
+    t_seed = 0.0
+    # round 1 seeds on every point; round 2 on the points no candidate explains yet (objects half hidden
+    # under others get few seeds in round 1)
+    todo = np.ones(len(scene.points), bool)
+    for n_seeds in (cfg.seeds_per_model, cfg.seeds_per_model // 2):
+        ts = time.perf_counter()
+        idx = np.flatnonzero(todo)
+        hyps = []
+        for mid, info in infos.items():
+            nrm = seed_normals[float(np.clip(0.6 * info.r_in, 0.012, 0.03))]
+            hyps += [(mid, T) for T in axis_seeds(scene.points[idx], nrm[idx], info, n_seeds, rng)]
+        t_seed += time.perf_counter() - ts
+        _coarse(hyps, models, clouds, scene, sp, so, cfg, rng, cands, out)
+        cands = prune_explained(nms(cands))
+        todo[:] = True
+        for c in cands:
+            todo[c.explained] = False
     cands = [c for mid in models for c in [c for c in cands if c.model_id == mid][: cfg.max_candidates]]
+    t1 = t0 + t_seed
     t2 = time.perf_counter()
     fine: list[Candidate] = []
     for c in cands:
@@ -105,7 +124,9 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
         loc = _local(scene.full_points, c.T[:3, 3], m.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
         if len(loc) < 10:
             continue
-        fit = refine(mf, scene.full_points[loc], scene.full_origins[loc], c.T, cfg.fine_iterations,
+        sl = _local(scene.points, c.T[:3, 3], m.bounding_radius_m + 0.03, len(scene.points), rng)
+        T = axial_search(m, mc, c.T, scene.points[sl], scene.normals[sl], cfg.inlier_dist_m, 0.03, 0.003)
+        fit = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations,
                      0.015, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
         ev = evaluate(m, mc, fit.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
                       cfg.inlier_dist_m, (sp, so))
