@@ -1,0 +1,89 @@
+"""The hand's interference model against the cloud (Fig. 9), fast enough for ~1,000 poses per request.
+
+Deciding collides / free: the hand's boxes against a coal octree of the non-target points, one
+``coal.collide`` per part, fingers first, stopping at the first part that hits (a colliding pose rarely
+needs more than one call). Octree leaves inflate the cloud by up to one voxel, so the answer is
+conservative: a pose called free is free; one called colliding may be up to a voxel clear.
+Counting: the exact points inside each part (``common.collision.hand_check.count_hand_points``) for the
+rejection records, a bounded number per request since it costs ~0.1-0.2 ms a pose; a pose whose exact count
+is below the threshold is re-admitted. Exact counting for every pose costs 100-200 ms per request
+(measured), the octree decision 15-20 ms for ~800 poses. Lengths [m].
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import coal
+import numpy as np
+
+from common.collision.hand_check import HandModel, count_hand_points
+from common.collision.octree import CloudOctree, build_octree
+
+__all__ = ["CloudChecker", "OctreeHits", "remove_sparse"]
+
+
+def remove_sparse(points: np.ndarray, voxel_m: float, min_points: int) -> np.ndarray:
+    """Mask (N,) of the points kept: those with at least ``min_points`` points (themselves included) in
+    the 3 x 3 x 3 voxels of ``voxel_m`` [m] around their own. Drops isolated outliers (range-finder mixed
+    pixels, the bench's uniform noise), which the hand and the arm would otherwise hit."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(p) == 0 or min_points <= 1:
+        return np.ones(len(p), dtype=bool)
+    ijk = np.floor((p - p.min(axis=0)) / voxel_m).astype(np.int64) + 1
+    dims = ijk.max(axis=0) + 2
+    key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
+    cells, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    total = np.zeros(len(cells), dtype=np.int64)
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            for dz in (-1, 0, 1):
+                nb = cells + (dx * dims[1] + dy) * dims[2] + dz
+                pos = np.minimum(np.searchsorted(cells, nb), len(cells) - 1)
+                total += np.where(cells[pos] == nb, counts[pos], 0)
+    return total[inverse.ravel()] >= min_points
+
+
+class OctreeHits(NamedTuple):
+    """Per pose: ``bad`` (P,) and ``part`` (P,) the first part found colliding (-1 where free)."""
+
+    bad: np.ndarray
+    part: np.ndarray
+
+
+class CloudChecker:
+    """The non-target points near the target: an octree for decisions, the points for exact counts."""
+
+    def __init__(self, points: np.ndarray, resolution_m: float):
+        self.points = np.asarray(points, dtype=float).reshape(-1, 3)
+        self.octree: CloudOctree | None = build_octree(self.points, resolution_m) if len(self.points) else None
+        self._req = coal.CollisionRequest()
+        self._eye = coal.Transform3s()
+
+    def hits(self, T: np.ndarray, hand: HandModel) -> OctreeHits:
+        """Which of the poses ``T`` (P, 4, 4) put a part of ``hand`` into the octree."""
+        P = len(T)
+        bad = np.zeros(P, dtype=bool)
+        part = np.full(P, -1)
+        if self.octree is None or P == 0:
+            return OctreeHits(bad, part)
+        names = hand.names
+        order = [k for k, n in enumerate(names) if n.startswith("finger")] + [
+            k for k, n in enumerate(names) if not n.startswith("finger")]
+        boxes = [coal.Box(*(2 * hand.halves[k])) for k in range(len(names))]
+        tree, req, eye = self.octree.tree, self._req, self._eye
+        centres = np.einsum("pij,kj->pki", T[:, :3, :3], hand.centres) + T[:, None, :3, 3]  # (P, K, 3)
+        for i in range(P):
+            R = T[i, :3, :3]
+            for k in order:
+                if coal.collide(boxes[k], coal.Transform3s(R, centres[i, k]), tree, eye, req,
+                                coal.CollisionResult()):
+                    bad[i], part[i] = True, k
+                    break
+        return OctreeHits(bad, part)
+
+    def exact_counts(self, T: np.ndarray, hand: HandModel) -> np.ndarray:
+        """Exact points (P, K) inside each part at poses ``T``, the region between the fingers left out."""
+        if len(T) == 0 or len(self.points) == 0:
+            return np.zeros((len(T), len(hand.names)), dtype=np.int64)
+        return count_hand_points(T, self.points, hand).counts

@@ -1,0 +1,110 @@
+"""Configuration of the grasp service: frozen pydantic models with documented defaults and units.
+
+The defaults give about 800 candidates for the paper's cylinder and about 1,200 for the square pillar
+(four face turns), the scale the timing goal is stated for.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["GraspConfig", "HandConfig", "PatternConfig", "ReachConfig"]
+
+_FROZEN = ConfigDict(frozen=True, extra="forbid")
+_DEG = math.pi / 180
+
+
+class PatternConfig(BaseModel):
+    """The five search patterns of Fig. 8: ranges and steps. Angles are swept symmetrically, +-step up to
+    +-max (0 itself belongs to the horizontal pattern)."""
+
+    model_config = _FROZEN
+
+    enabled: tuple[Literal["horizontal", "pitch", "roll", "yaw_end", "pitch_end"], ...] = (
+        "horizontal", "pitch", "roll", "yaw_end", "pitch_end")
+    axis_step_m: float = Field(0.005, gt=0, description="(a) horizontal: step along the grasp axis [m]")
+    end_inset_m: float = Field(0.005, ge=0, description="the span along the axis stops this far in from "
+                               "the ends, beyond the finger half-width [m]")
+    angle_axis_step_m: float = Field(0.01, gt=0, description="(b, c) positions along the axis for pitch "
+                                     "and roll [m]")
+    pitch_max_rad: float = Field(30 * _DEG, ge=0, le=math.pi / 2, description="(b) tilt about Y_E [rad]")
+    pitch_step_rad: float = Field(10 * _DEG, gt=0, description="(b) [rad]")
+    roll_max_rad: float = Field(90 * _DEG, ge=0, le=math.pi, description="(c) turn about the axis [rad] "
+                                "(continuous symmetry; a square pillar uses its face turns instead)")
+    roll_step_rad: float = Field(10 * _DEG, gt=0, description="(c) [rad]")
+    yaw_end_max_rad: float = Field(45 * _DEG, ge=0, le=math.pi / 2, description="(d) about Z_E at the ends")
+    yaw_end_step_rad: float = Field(7.5 * _DEG, gt=0, description="(d) [rad]")
+    pitch_end_max_rad: float = Field(45 * _DEG, ge=0, le=math.pi / 2, description="(e) about Y_E at the ends")
+    pitch_end_step_rad: float = Field(7.5 * _DEG, gt=0, description="(e) [rad]")
+    both_hand_directions: bool = Field(True, description="X_E along +axis and -axis (the hand turned by pi "
+                                       "about Z_E: the same grasp, another wrist angle and LRF side)")
+
+
+class HandConfig(BaseModel):
+    """The hand interference model (Fig. 9) and the exact checks."""
+
+    model_config = _FROZEN
+
+    clearance_m: float = Field(0.01, ge=0, description="finger gap beyond the object's width, each side [m]")
+    min_clearance_m: float = Field(0.003, ge=0, description="less room than this each side: too wide [m]")
+    opening_quantum_m: float = Field(0.005, gt=0, description="openings are rounded up to this step [m]")
+    cloud_margin_m: float = Field(0.002, ge=0, description="hand parts grown by this against the cloud [m] "
+                                  "(the octree adds up to one voxel more)")
+    cloud_octree_m: float = Field(0.002, gt=0, description="octree voxel of the cloud for the hand [m]")
+    max_exact_counts: int = Field(16, ge=0, description="rejected poses per request (in rank order) whose "
+                                  "points are counted exactly, and re-admitted if the exact count is zero")
+    sparse_voxel_m: float = Field(0.008, gt=0, description="isolated-point filter: voxel [m] of the 3x3x3 "
+                                  "neighbourhood count")
+    sparse_min_points: int = Field(4, ge=1, description="fewer points in a point's neighbourhood: an outlier, "
+                                   "dropped before every cloud check (1: keep all)")
+    target_margin_m: float = Field(0.006, ge=0, description="points this close to the fitted target are its "
+                                   "own and left out [m] (recognition error + noise)")
+    object_margin_m: float = Field(0.003, ge=0, description="hand vs fitted objects and walls margin [m]")
+    table_margin_m: float = Field(0.005, ge=0, description="every hand part stays this far above the table")
+    max_backoff_m: float = Field(0.015, ge=0, description="a TCP whose fingertips would come below the table "
+                                 "margin is backed off the axis along -Z_E by up to this [m]")
+    include_lrf: bool = Field(True, description="the wrist LRF housing is part of the hand")
+    pre_grasp_distance_m: float = Field(0.08, ge=0, description="straight approach along Z_E [m]")
+    neighbourhood_m: float = Field(0.30, gt=0, description="cloud culled to this radius beyond the target's "
+                                   "bounding sphere for the hand checks [m]")
+
+
+class ReachConfig(BaseModel):
+    """Reachability (IK, joint limits), the arm at grasp and pre-grasp, ranking."""
+
+    model_config = _FROZEN
+
+    ranking: Literal["closest", "phi_s"] = Field("closest", description="'closest' (the paper): nearest "
+                                                 "the robot, phi_s as tie-break; 'phi_s': least joint motion")
+    tie_m: float = Field(0.005, gt=0, description="distances within this bin count as a tie [m]")
+    robot_point_m: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.0), description="distance is measured horizontally from this point's vertical [m]")
+    max_grasps: int = Field(5, ge=1, description="stop once this many grasps are accepted")
+    check_arm: bool = Field(True, description="arm capsules vs cloud, objects, walls, table")
+    arm_margin_m: float = Field(0.005, ge=0, description="arm capsules grown by this [m]")
+    arm_ignore_target: bool = Field(False, description="leave the target's points out of the arm check")
+    max_joint_jump_rad: float = Field(1.0, gt=0, description="pre-grasp to grasp: no joint moves more [rad]")
+    arm_octree_m: float = Field(0.01, gt=0, description="octree voxel of the cloud for the arm check [m]")
+    chunk: int = Field(64, ge=1, description="candidates per batch through the checks, in rank order")
+    exhaustive: bool = Field(False, description="check every candidate (full rejection statistics) instead "
+                             "of stopping once max_grasps are found")
+
+
+class GraspConfig(BaseModel):
+    """Top-level configuration of the grasp service."""
+
+    model_config = _FROZEN
+
+    reference_point_m: tuple[float, float, float] = Field(
+        (0.45, 0.0, 0.50), description="Fig. 7(b): the closest circumference point is sought from here "
+        "(default: the TCP at the waiting posture, so lying objects are first approached from above) [m]")
+    table_z_m: float = Field(0.0, description="table top [m] unless the request gives one")
+    catalogue: str | None = Field(None, description="catalogue JSON (None: common/catalogue.json)")
+    max_points: int = Field(500_000, gt=0, description="larger clouds are refused")
+    max_rejection_records: int = Field(5000, ge=0, description="cap on per-candidate records in a reply")
+    patterns: PatternConfig = PatternConfig()
+    hand: HandConfig = HandConfig()
+    reach: ReachConfig = ReachConfig()

@@ -1,0 +1,133 @@
+"""``plan_grasps(request, cfg) -> GraspReply``: the pure entry point of the grasp service (phase 3).
+
+Bad input that is still a valid message (an unknown target id or model id, duplicate object ids, an empty
+or non-finite cloud, a cloud over the size limit) is answered ``ok=False`` with the reason; no exception
+leaves this function for expected failures. Deterministic: no randomness.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from functools import lru_cache
+
+import numpy as np
+
+from common.catalogue import Catalogue, load_catalogue
+from common.errors import BinpickError
+from common.messages.base import Pose
+from common.messages.grasp import (
+    PATTERN_NAMES,
+    REJECTION_REASONS,
+    Grasp,
+    GraspReply,
+    GraspRequest,
+    GraspTimings,
+    Rejection,
+)
+from services.grasp.cloud import remove_sparse
+from services.grasp.config import GraspConfig
+from services.grasp.search import SearchResult, Target, search
+
+__all__ = ["plan_grasps", "reply_from_search"]
+
+
+@lru_cache(maxsize=4)
+def _catalogue(path: str | None) -> Catalogue:
+    return load_catalogue(path)
+
+
+@lru_cache(maxsize=16)
+def _overrides(specs_json: str) -> Catalogue:
+    return Catalogue.from_specs(json.loads(specs_json))
+
+
+def _model(model_id: str, req: GraspRequest, cfg: GraspConfig):
+    if model_id in req.models:
+        return _overrides(json.dumps(req.models, sort_keys=True)).get(model_id)
+    return _catalogue(cfg.catalogue).get(model_id)
+
+
+def _fail(req: GraspRequest, reason: str, t0: float) -> GraspReply:
+    return GraspReply(ok=False, reason=reason, target_id=req.target_id,
+                      timings=GraspTimings(total_s=time.perf_counter() - t0))
+
+
+def _target(req: GraspRequest, cfg: GraspConfig) -> Target:
+    """The search input; raises ``BinpickError`` (caught by the caller) naming the bad value."""
+    ids = [o.object_id for o in req.objects]
+    dup = sorted({i for i in ids if ids.count(i) > 1})
+    if dup:
+        raise BinpickError(f"objects: duplicate object ids {dup}")
+    if req.target_id not in ids:
+        raise BinpickError(f"unknown target id '{req.target_id}'; objects: {', '.join(ids)}")
+    cloud = np.asarray(req.cloud, dtype=float)
+    if len(cloud) == 0:
+        raise BinpickError("the scene cloud is empty: the hand cannot be checked against the scene")
+    if len(cloud) > cfg.max_points:
+        raise BinpickError(f"the scene cloud has {len(cloud)} points, over the limit of {cfg.max_points}")
+    finite = np.isfinite(cloud).all(axis=1)
+    if not finite.all():
+        raise BinpickError(f"cloud[{int(np.flatnonzero(~finite)[0])}] is not finite")
+    target, others = None, []
+    for o in req.objects:
+        entry = (o.object_id, _model(o.model_id, req, cfg), o.T_base_object.to_matrix())
+        if o.object_id == req.target_id:
+            target = entry
+        else:
+            others.append(entry)
+    cloud = cloud[remove_sparse(cloud, cfg.hand.sparse_voxel_m, cfg.hand.sparse_min_points)]
+    table = cfg.table_z_m if req.table_z_m is None else req.table_z_m
+    return Target(target[0], target[1], target[2], others, cloud, req.bin, table)
+
+
+def reply_from_search(req: GraspRequest, res: SearchResult, pre_m: float, max_records: int) -> GraspReply:
+    """The reply message of a search result."""
+    c = res.cands
+    grasps = []
+    for a in res.accepted:
+        i = a.candidate
+        T = c.T[i]
+        T_pre = T.copy()
+        T_pre[:3, 3] -= pre_m * T[:3, 2]
+        grasps.append(Grasp(
+            T_base_hand=Pose.from_matrix(T), T_base_pregrasp=Pose.from_matrix(T_pre),
+            approach_dir=tuple(float(x) for x in T[:3, 2]), pre_grasp_distance_m=pre_m,
+            opening_m=float(res.opening[i]), object_width_m=float(res.width[i]),
+            pattern=PATTERN_NAMES[int(c.pattern[i])], candidate=i, axis_s_m=float(c.s[i]),
+            backoff_m=float(res.backoff[i]), angle_rad=float(c.angle[i]), face_turn=int(c.turn[i]),
+            ik_branch=a.branch, q_rad=tuple(float(x) for x in a.q), q_pregrasp_rad=tuple(float(x) for x in a.q_pre),
+            phi_s_rad=a.phi_s, distance_m=a.distance_m))
+    counts = {r: 0 for r in REJECTION_REASONS}
+    for r in res.rejects:
+        counts[r.reason] += 1
+    records = [Rejection(candidate=r.candidate, pattern=PATTERN_NAMES[int(c.pattern[r.candidate])],
+                         reason=r.reason, detail=r.detail, count=r.count, other=r.other)
+               for r in sorted(res.rejects)[:max_records]]
+    ok = bool(grasps)
+    reason = ""
+    if not ok:
+        top = ", ".join(f"{k} {v}" for k, v in sorted(counts.items(), key=lambda kv: -kv[1]) if v)
+        reason = f"no grasp on '{req.target_id}': {len(c.pattern)} candidates rejected ({top or 'none generated'})"
+    return GraspReply(
+        ok=ok, reason=reason, target_id=req.target_id, grasps=grasps, n_candidates=len(c.pattern),
+        n_unchecked=res.n_unchecked, rejected={k: v for k, v in counts.items() if v}, rejections=records,
+        n_points_used=res.n_points_used, timings=GraspTimings(**res.timings))
+
+
+def plan_grasps(req: GraspRequest, cfg: GraspConfig) -> GraspReply:
+    """Ranked collision-free reachable grasps on the request's target (see the package doc)."""
+    t0 = time.perf_counter()
+    try:
+        tg = _target(req, cfg)
+    except BinpickError as exc:
+        return _fail(req, str(exc), t0)
+    o = req.options
+    pre_m = cfg.hand.pre_grasp_distance_m if o.pre_grasp_distance_m is None else o.pre_grasp_distance_m
+    res = search(tg, cfg, tuple(o.patterns) if o.patterns is not None else None, pre_m,
+                 o.max_grasps or cfg.reach.max_grasps, o.ranking or cfg.reach.ranking,
+                 cfg.reach.check_arm if o.check_arm is None else o.check_arm,
+                 cfg.reach.exhaustive if o.exhaustive is None else o.exhaustive)
+    cap = cfg.max_rejection_records if o.max_rejection_records is None else o.max_rejection_records
+    rep = reply_from_search(req, res, pre_m, cap)
+    return rep.model_copy(update={"timings": rep.timings.model_copy(update={"total_s": time.perf_counter() - t0})})

@@ -1,0 +1,109 @@
+"""Exact checks against the fitted objects and the bin walls (python-fcl), batched with a sphere cull.
+
+Obstacles are ``common.collision.primitives.Obstacle`` values (``obstacle_from_model``, ``bin_walls``).
+Robot shapes (hand boxes, arm capsules) come as fcl geometries with their bounding radii and, per
+candidate, their centre frames in base; only pairs whose bounding spheres overlap go to ``fcl.collide``.
+Lengths [m].
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import fcl
+import numpy as np
+
+from common.collision.hand_check import HandModel
+from common.collision.primitives import Obstacle, bin_walls, fcl_geometry, obstacle_from_model
+from common.messages.sim import BoxSpec
+from common.objects import ObjectModel
+
+__all__ = ["FIRST_HIT_NONE", "ObstacleSet", "RobotShapes", "build_obstacles", "first_hits", "hand_shapes"]
+
+FIRST_HIT_NONE = -1
+_WALL_NAMES = {"near": "wall_-x", "far": "wall_+x", "left": "wall_+y", "right": "wall_-y"}
+
+
+class ObstacleSet(NamedTuple):
+    """``names`` (M,), ``is_wall`` (M,), fcl ``objects``, bounding-sphere ``centres`` (M, 3) / ``radii`` (M,)."""
+
+    names: tuple[str, ...]
+    is_wall: np.ndarray
+    objects: tuple
+    centres: np.ndarray
+    radii: np.ndarray
+
+
+class RobotShapes(NamedTuple):
+    """Robot primitives: ``names`` (K,), fcl ``geoms`` (K,), bounding ``radii`` (K,) [m]."""
+
+    names: tuple[str, ...]
+    geoms: tuple
+    radii: np.ndarray
+
+
+def _radius(ob: Obstacle) -> float:
+    if ob.kind == "box":
+        return float(np.linalg.norm(ob.size))
+    return float(ob.size[0] + ob.size[1])  # cylinder / capsule: radius + half length
+
+
+def build_obstacles(others: list[tuple[str, ObjectModel, np.ndarray]], box: BoxSpec | None, floor_z_m: float,
+                    margin_m: float) -> ObstacleSet:
+    """The other fitted objects (id, model, T_base_object) and the bin's walls, grown by ``margin_m``."""
+    obs = [obstacle_from_model(m, T, oid, margin_m) for oid, m, T in others]
+    n_obj = len(obs)
+    if box is not None:
+        walls = bin_walls((box.center_xy_m[0], box.center_xy_m[1], 0.0), box.inner_size_xy_m[0],
+                          box.inner_size_xy_m[1], box.wall_height_m, box.wall_thickness_m, floor_z_m)
+        keep = {_WALL_NAMES[w] for w in box.walls}
+        for w in walls:
+            if w.name in keep:
+                grown = tuple(s + margin_m for s in w.size)
+                obs.append(w._replace(size=grown))
+    objects = []
+    for ob in obs:
+        T = ob.T_base_obstacle
+        objects.append(fcl.CollisionObject(fcl_geometry(ob.kind, ob.size), fcl.Transform(T[:3, :3], T[:3, 3])))
+    centres = np.array([ob.T_base_obstacle[:3, 3] for ob in obs]).reshape(-1, 3)
+    return ObstacleSet(tuple(ob.name for ob in obs), np.arange(len(obs)) >= n_obj, tuple(objects), centres,
+                       np.array([_radius(ob) for ob in obs]))
+
+
+def hand_shapes(hand: HandModel, with_between: bool) -> tuple[RobotShapes, np.ndarray]:
+    """The hand's boxes (and optionally the region between the fingers, "between_fingers": another object
+    there would be grasped too) as fcl shapes, with their centres (K, 3) in the TCP frame."""
+    names, halves, centres = list(hand.names), list(hand.halves), list(hand.centres)
+    if with_between:
+        names.append("between_fingers")
+        halves.append(hand.between_half)
+        centres.append(hand.between_centre)
+    geoms = tuple(fcl.Box(*(2 * np.asarray(h, dtype=float))) for h in halves)
+    radii = np.array([float(np.linalg.norm(h)) for h in halves])
+    return RobotShapes(tuple(names), geoms, radii), np.array(centres)
+
+
+def first_hits(T_shapes: np.ndarray, shapes: RobotShapes, obstacles: ObstacleSet) -> tuple[np.ndarray, np.ndarray]:
+    """For candidates whose shapes sit at ``T_shapes`` (N, K, 4, 4) in base: the first obstacle hit and the
+    shape that hit it, (N,) each, ``FIRST_HIT_NONE`` where free."""
+    n = len(T_shapes)
+    hit_ob = np.full(n, FIRST_HIT_NONE)
+    hit_sh = np.full(n, FIRST_HIT_NONE)
+    if n == 0 or not obstacles.names:
+        return hit_ob, hit_sh
+    p = T_shapes[:, :, :3, 3]  # (N, K, 3)
+    d2 = ((p[:, :, None, :] - obstacles.centres[None, None]) ** 2).sum(-1)  # (N, K, M)
+    lim = (shapes.radii[:, None] + obstacles.radii[None, :]) ** 2
+    ii, kk, mm = np.nonzero(d2 <= lim[None])
+    if len(ii) == 0:
+        return hit_ob, hit_sh
+    movers = [fcl.CollisionObject(g, fcl.Transform()) for g in shapes.geoms]
+    req = fcl.CollisionRequest()
+    for i, k, m in zip(ii.tolist(), kk.tolist(), mm.tolist(), strict=True):
+        if hit_ob[i] != FIRST_HIT_NONE:
+            continue
+        T = T_shapes[i, k]
+        movers[k].setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
+        if fcl.collide(movers[k], obstacles.objects[m], req, fcl.CollisionResult()):
+            hit_ob[i], hit_sh[i] = m, k
+    return hit_ob, hit_sh

@@ -1,0 +1,30 @@
+"""Ranking: the paper's "closest point to the robot in its operating range", phi_s as tie-break.
+
+``closest``: the horizontal distance of the TCP from the vertical through ``robot_point_m``, in bins of
+``tie_m`` (candidates on one axis point, differing only in orientation, tie), then phi_s [rad].
+``phi_s``: least joint motion from the waiting posture, then distance. Lengths [m].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["distance_bins", "distances", "order"]
+
+
+def distances(T: np.ndarray, robot_point_m: tuple[float, float, float]) -> np.ndarray:
+    """Horizontal distance (N,) [m] of the TCPs ``T`` (N, 4, 4) from the robot."""
+    d = T[:, :2, 3] - np.asarray(robot_point_m[:2], dtype=float)
+    return np.hypot(d[:, 0], d[:, 1])
+
+
+def distance_bins(dist: np.ndarray, tie_m: float) -> np.ndarray:
+    """Integer tie bins (N,) of distances [m]."""
+    return np.floor(dist / tie_m + 1e-9).astype(np.int64)
+
+
+def order(dist: np.ndarray, phi: np.ndarray, ranking: str, tie_m: float, tie_break: np.ndarray) -> np.ndarray:
+    """Indices best first. ``tie_break`` (N,) orders what is still equal (lower first)."""
+    if ranking == "phi_s":
+        return np.lexsort((tie_break, dist, phi))
+    return np.lexsort((tie_break, phi, distance_bins(dist, tie_m)))

@@ -1,0 +1,218 @@
+"""The search on one target. All candidates of the five patterns get the cheap checks at once (too wide,
+table); the survivors then go in rank order, a chunk at a time, through the hand vs the cloud at the grasp
+(Fig. 9), the swept approach vs the cloud, the hand and the approach vs the fitted objects and bin walls
+(fcl), IK with the joint limits, and the arm at grasp and pre-grasp, stopping once enough grasps are found.
+
+With ``closest`` ranking the chunks end on distance-bin boundaries, so every candidate ranked above the last
+returned grasp has been checked: the list is exactly the best ``max_grasps``. Lengths [m], times [s].
+"""
+
+from __future__ import annotations
+
+import time
+from typing import NamedTuple
+
+import numpy as np
+
+from common.collision.hand_check import target_points
+from common.messages.sim import BoxSpec
+from common.objects import ObjectModel
+from common.robot import GRIPPER
+from services.grasp.candidates import grip_geometry
+from services.grasp.checks import hand_at, swept_hand, table_clearance
+from services.grasp.cloud import CloudChecker
+from services.grasp.config import GraspConfig
+from services.grasp.frames import axis_frame
+from services.grasp.obstacles import FIRST_HIT_NONE, build_obstacles, first_hits, hand_shapes
+from services.grasp.patterns import Candidates, generate
+from services.grasp.rank import distance_bins, distances
+from services.grasp.select import Accepted, ArmContext, ik_and_arm
+
+__all__ = ["Reject", "SearchResult", "Target", "search"]
+
+
+class Target(NamedTuple):
+    """What the search needs: the target, the other fitted objects (id, model, T), cloud, bin, table."""
+
+    object_id: str
+    model: ObjectModel
+    T_base_object: np.ndarray
+    others: list[tuple[str, ObjectModel, np.ndarray]]
+    cloud: np.ndarray
+    bin: BoxSpec | None
+    table_z_m: float
+
+
+class Reject(NamedTuple):
+    """One rejected candidate: index, reason, detail, point count, other object / wall."""
+
+    candidate: int
+    reason: str
+    detail: str
+    count: int = 0
+    other: str = ""
+
+
+class SearchResult(NamedTuple):
+    """The candidates, the accepted grasps best first, the rejections, and stage timings [s]."""
+
+    cands: Candidates
+    backoff: np.ndarray
+    width: np.ndarray
+    opening: np.ndarray
+    accepted: list[Accepted]
+    rejects: list[Reject]
+    n_unchecked: int
+    n_points_used: int
+    timings: dict[str, float]
+
+
+def _neighbourhood(cloud: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarray:
+    box = ((cloud >= centre - radius) & (cloud <= centre + radius)).all(axis=1)
+    near = cloud[box]
+    return near[((near - centre) ** 2).sum(axis=1) <= radius * radius]
+
+
+def _back_off(cands: Candidates, table_z_m: float, h) -> tuple[Candidates, np.ndarray]:
+    """Lift TCPs whose fingertips would come within the table margin, by up to ``max_backoff_m`` along -Z_E."""
+    zmin, _ = table_clearance(cands.T, hand_at(GRIPPER.max_opening, h.include_lrf, h.cloud_margin_m))
+    need = table_z_m + h.table_margin_m - zmin
+    down = -cands.T[:, 2, 2]  # how much backing off along -Z_E raises the hand, per metre
+    shift = np.where((need > 0) & (down > 1e-3), need / np.maximum(down, 1e-3), 0.0)
+    shift = np.where(shift <= h.max_backoff_m, shift, 0.0)  # beyond the limit: left for the table check
+    T = cands.T.copy()
+    T[:, :3, 3] -= shift[:, None] * T[:, :3, 2]
+    return cands._replace(T=T), shift
+
+
+def _chunks(order: np.ndarray, bins: np.ndarray, size: int) -> list[np.ndarray]:
+    """Consecutive slices of ``order`` of at least ``size``, each ending on a bin boundary."""
+    out, a = [], 0
+    while a < len(order):
+        b = min(a + size, len(order))
+        while b < len(order) and bins[order[b]] == bins[order[b - 1]]:
+            b += 1
+        out.append(order[a:b])
+        a = b
+    return out
+
+
+def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m: float, max_grasps: int,
+           ranking: str, check_arm: bool, exhaustive: bool) -> SearchResult:
+    """Run the search (see the module doc) for one target."""
+    h, rcfg = cfg.hand, cfg.reach
+    clock = {"candidates_s": 0.0, "hand_s": 0.0, "obstacles_s": 0.0}
+    t0 = time.perf_counter()
+    frame = axis_frame(tg.model, tg.T_base_object, np.asarray(cfg.reference_point_m))
+    cands, backoff = _back_off(generate(frame, cfg.patterns, patterns), tg.table_z_m, h)
+    grip = grip_geometry(tg.model, tg.T_base_object, cands.T, h)
+    T = cands.T
+    rejects: list[Reject] = []
+    tw = np.flatnonzero(grip.too_wide)
+    rejects += [Reject(int(i), "too_wide", f"width {grip.width[i] * 1e3:.0f} mm leaves under "
+                       f"{h.min_clearance_m * 1e3:.0f} mm each side of the fingers") for i in tw]
+    alive = ~grip.too_wide
+    for op in np.unique(grip.opening[alive]):
+        grp = np.flatnonzero(alive & (grip.opening == op))
+        hand = hand_at(float(op), h.include_lrf, h.cloud_margin_m)
+        zmin, part = table_clearance(T[grp], swept_hand(hand, pre_m))
+        low = zmin < tg.table_z_m + h.table_margin_m
+        rejects += [Reject(int(i), "table", f"{hand.names[p]} comes to {(z - tg.table_z_m) * 1e3:.0f} mm above "
+                           "the table (grasp or approach)") for i, z, p in zip(grp[low], zmin[low], part[low],
+                                                                                strict=True)]
+        alive[grp[low]] = False
+    t1 = time.perf_counter()
+    clock["candidates_s"] = t1 - t0
+    near = _neighbourhood(tg.cloud, tg.T_base_object[:3, 3], tg.model.bounding_radius_m + h.neighbourhood_m + pre_m)
+    own = target_points(near, tg.model, tg.T_base_object, h.target_margin_m) if len(near) else np.zeros(0, bool)
+    checker = CloudChecker(near[~own], h.cloud_octree_m)
+    obstacles = build_obstacles(tg.others, tg.bin, tg.table_z_m, h.object_margin_m)
+    ctx = ArmContext(tg, obstacles, cfg, check_arm)
+    T_pre = T.copy()
+    T_pre[:, :3, 3] -= pre_m * T[:, :3, 2]
+    dist = distances(T, rcfg.robot_point_m)
+    bins = distance_bins(dist, rcfg.tie_m)
+    tie = cands.pattern * 10.0 + np.abs(cands.angle)  # the paper's pattern order, then small turns first
+    surv = np.flatnonzero(alive)
+    by_rank = ranking == "closest" and not exhaustive
+    order = surv[np.lexsort((tie[surv], bins[surv]))]
+    chunks = _chunks(order, bins, rcfg.chunk) if by_rank else [order]
+    budget = [h.max_exact_counts]
+    clock["hand_s"] += time.perf_counter() - t1
+    accepted: list[Accepted] = []
+    for ch in chunks:
+        if by_rank and len(accepted) >= max_grasps:
+            break
+        t = time.perf_counter()
+        ch = _cloud_stage(ch, T, grip.opening, checker, h, 0.0, "hand_cloud", rejects, budget)
+        ch = _cloud_stage(ch, T, grip.opening, checker, h, pre_m, "approach", rejects, budget)
+        t2 = time.perf_counter()
+        ch = _obstacle_stage(ch, T, grip.opening, obstacles, h.include_lrf, pre_m, rejects)
+        t3 = time.perf_counter()
+        clock["hand_s"] += t2 - t
+        clock["obstacles_s"] += t3 - t2
+        acc, rej = ik_and_arm(ch, T[ch], T_pre[ch], dist[ch], ctx)
+        accepted += acc
+        rejects += [Reject(i, reason, detail) for i, reason, detail in rej]
+    if ranking == "phi_s":
+        accepted.sort(key=lambda a: (a.phi_s, a.distance_m, tie[a.candidate]))
+    else:
+        accepted.sort(key=lambda a: (bins[a.candidate], a.phi_s, tie[a.candidate]))
+    chosen = accepted[:max_grasps]
+    clock.update(ik_s=ctx.ik_s, arm_s=ctx.arm_s, total_s=time.perf_counter() - t0)
+    n_unchecked = len(cands.pattern) - len(rejects) - len(chosen)
+    return SearchResult(cands, backoff, grip.width, grip.opening, chosen, rejects, n_unchecked, len(near), clock)
+
+
+def _cloud_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, checker: CloudChecker, h, pre_m: float,
+                 reason: str, rejects: list[Reject], budget: list[int]) -> np.ndarray:
+    """The hand (``pre_m`` > 0: its swept approach) vs the cloud for candidates ``ch``; the survivors."""
+    keep = np.ones(len(ch), dtype=bool)
+    for op in np.unique(opening[ch]):
+        sel = np.flatnonzero(opening[ch] == op)
+        hand = swept_hand(hand_at(float(op), h.include_lrf, h.cloud_margin_m), pre_m)
+        hits = checker.hits(T[ch[sel]], hand)
+        bad = sel[hits.bad]
+        n_exact = min(len(bad), budget[0])
+        budget[0] -= n_exact
+        counts = checker.exact_counts(T[ch[bad[:n_exact]]], hand)
+        prefix = "swept " if pre_m > 0 else ""
+        for m, j in enumerate(bad.tolist()):
+            if m < n_exact:
+                total = int(counts[m].sum())
+                if total == 0:
+                    continue  # the octree's voxel inflation: exactly clear, re-admitted
+                k = int(counts[m].argmax())
+                detail = f"{prefix}{hand.names[k]}: {total} cloud points inside the hand"
+            else:
+                total = 0
+                detail = f"{prefix}{hand.names[hits.part[hits.bad][m]]} touches the cloud octree"
+            rejects.append(Reject(int(ch[j]), reason, detail, total))
+            keep[j] = False
+    return ch[keep]
+
+
+def _obstacle_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, obstacles, include_lrf: bool,
+                    pre_m: float, rejects: list[Reject]) -> np.ndarray:
+    """The hand (with the region between the fingers) at the grasp, then its swept approach, vs the other
+    fitted objects and the bin walls; the survivors."""
+    keep = np.ones(len(ch), dtype=bool)
+    for op in np.unique(opening[ch]):
+        hand = hand_at(float(op), include_lrf, 0.0)
+        for swept in (False, True):
+            sel = np.flatnonzero((opening[ch] == op) & keep)
+            model = swept_hand(hand, pre_m) if swept else hand
+            shapes, centres = hand_shapes(model, with_between=not swept)
+            Tc = T[ch[sel]]
+            Ts = np.repeat(Tc[:, None], len(centres), axis=1)
+            Ts[:, :, :3, 3] += np.einsum("nij,kj->nki", Tc[:, :3, :3], centres)
+            ob, sh = first_hits(Ts, shapes, obstacles)
+            for j, m, k in zip(sel.tolist(), ob.tolist(), sh.tolist(), strict=True):
+                if m == FIRST_HIT_NONE:
+                    continue
+                name = obstacles.names[m]
+                reason = "approach" if swept else ("bin_wall" if obstacles.is_wall[m] else "hand_object")
+                rejects.append(Reject(int(ch[j]), reason, f"{'swept ' if swept else ''}{shapes.names[k]} hits "
+                                      f"{name}", 0, name))
+                keep[j] = False
+    return ch[keep]

@@ -1,0 +1,108 @@
+"""The expensive end of the search for one chunk of candidates: IK (all branches, joint limits, the
+pre-grasp on the same branch) and the arm at grasp and pre-grasp.
+
+Within a candidate the branches are tried by ascending phi_s; the first whose arm is free at both the grasp
+and the pre-grasp is kept, and the grasp's rank key gets that branch's phi_s.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from common.collision.hand_check import target_points
+from common.collision.octree import CloudOctree, build_octree
+from services.grasp import reach as rc
+from services.grasp.arm import check_arm
+from services.grasp.config import GraspConfig
+from services.grasp.obstacles import ObstacleSet
+
+if TYPE_CHECKING:
+    from services.grasp.search import Target
+
+__all__ = ["Accepted", "ArmContext", "ik_and_arm"]
+
+_IK_DETAIL = {rc.UNREACHABLE: ("unreachable", "no IK branch reaches the grasp pose"),
+              rc.JOINT_LIMIT: ("joint_limit", "every IK branch of the grasp leaves the joint limits"),
+              rc.UNREACHABLE_PRE: ("unreachable", "pre-grasp: no branch of the grasp reaches it within the "
+                                   "joint limits and the joint jump limit")}
+
+
+class Accepted(NamedTuple):
+    """An accepted grasp: candidate index, IK branch, q / q_pre (6,) [rad], phi_s [rad], distance [m]."""
+
+    candidate: int
+    branch: int
+    q: np.ndarray
+    q_pre: np.ndarray
+    phi_s: float
+    distance_m: float
+
+
+class ArmContext:
+    """What the arm check needs for one request; the cloud's octree is built on first use."""
+
+    def __init__(self, tg: Target, obstacles: ObstacleSet, cfg: GraspConfig, check: bool):
+        self.tg, self.obstacles, self.cfg, self.check = tg, obstacles, cfg, check
+        self._octree: CloudOctree | None = None
+        self.ik_s = self.arm_s = 0.0
+
+    def octree(self) -> CloudOctree:
+        if self._octree is None:
+            r, tg = self.cfg.reach, self.tg
+            pts = tg.cloud
+            if r.arm_ignore_target and len(pts):
+                pts = pts[~target_points(pts, tg.model, tg.T_base_object, self.cfg.hand.target_margin_m)]
+            self._octree = build_octree(pts, r.arm_octree_m)
+        return self._octree
+
+    def arm(self, q: np.ndarray) -> tuple[np.ndarray, list[str]]:
+        if not self.check:
+            return np.zeros(len(q), dtype=bool), [""] * len(q)
+        r = self.cfg.reach
+        return check_arm(q, self.octree(), self.obstacles, self.tg.table_z_m, r.arm_margin_m)
+
+
+def ik_and_arm(idx: np.ndarray, T: np.ndarray, T_pre: np.ndarray, dist: np.ndarray, ctx: ArmContext
+               ) -> tuple[list[Accepted], list[tuple[int, str, str]]]:
+    """Candidates ``idx`` (n,) with grasp / pre-grasp poses (n, 4, 4) and distances (n,) [m]: the accepted
+    grasps and the rejections (candidate, reason, detail)."""
+    accepted: list[Accepted] = []
+    rejected: list[tuple[int, str, str]] = []
+    if len(idx) == 0:
+        return accepted, rejected
+    t = time.perf_counter()
+    rch = rc.reach(T, T_pre, ctx.cfg.reach.max_joint_jump_rad)
+    ctx.ik_s += time.perf_counter() - t
+    for j in np.flatnonzero(rch.status != rc.OK):
+        reason, detail = _IK_DETAIL[int(rch.status[j])]
+        rejected.append((int(idx[j]), reason, detail))
+    t = time.perf_counter()
+    pending = np.flatnonzero(rch.status == rc.OK).tolist()
+    first_fail: dict[int, tuple[str, str]] = {}
+    for rank in range(8):
+        rows = np.array([j for j in pending if rch.usable[j, rch.order[j, rank]]], dtype=int)
+        pending = []
+        if len(rows) == 0:
+            break
+        br = rch.order[rows, rank]
+        q, q_pre = rch.q[rows, br], rch.q_pre[rows, br]
+        bad, what = ctx.arm(np.concatenate([q, q_pre]))
+        n = len(rows)
+        for m, j in enumerate(rows.tolist()):
+            if not bad[m] and not bad[n + m]:
+                accepted.append(Accepted(int(idx[j]), int(br[m]), q[m], q_pre[m], float(rch.phi[j, br[m]]),
+                                         float(dist[j])))
+                continue
+            if j not in first_fail:
+                first_fail[j] = ("arm_grasp", what[m]) if bad[m] else ("arm_pregrasp", what[n + m])
+            if rank + 1 < 8 and np.isfinite(rch.phi[j, rch.order[j, rank + 1]]):
+                pending.append(j)
+            else:
+                reason, detail = first_fail[j]
+                rejected.append((int(idx[j]), reason, f"{detail} (best branch {int(rch.order[j, 0])}; "
+                                 f"{int(rch.usable[j].sum())} branches tried)"))
+    ctx.arm_s += time.perf_counter() - t
+    return accepted, rejected
