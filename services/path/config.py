@@ -1,0 +1,89 @@
+"""The path service's configuration: frozen, documented defaults, units in names; loadable from JSON
+(``python -m services.path --config FILE.json``, ``PathConfig.model_validate_json``).
+
+Defaults
+- Sub-targets (the paper's user via points, Fig. 11): four TCP poses above the workspace, hand pointing down:
+  high over the pile, over its left and right, and over the drop-off box. A JSON config may give joint
+  configurations (``{"name", "q_rad"}``) or TCP poses (``{"name", "T_base_tcp": {"position_m", "quat_wxyz"}}``).
+- The place pose: the TCP 0.30 m above the table over the sim's drop-off box (``SceneSpec.dropoff``, centre
+  (0.10, -0.45), 0.25 m square, 0.08 m walls), hand pointing down. The box walls are checked too.
+- The bin: none by default (the paper's scene has none); give ``bin`` to check its walls exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from common.messages.base import Pose
+from common.messages.path import SubTarget
+from common.messages.sim import BoxSpec
+from common.robot import Q_WAIT
+
+__all__ = ["PathConfig", "down_pose"]
+
+# Hand pointing down as in the waiting posture: Z_E = -z, X_E = -y, Y_E = -x of ``base``.
+_R_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+def down_pose(x: float, y: float, z: float) -> Pose:
+    """A TCP pose at (x, y, z) [m] with the hand pointing straight down."""
+    T = np.eye(4)
+    T[:3, :3] = _R_DOWN
+    T[:3, 3] = (x, y, z)
+    return Pose.from_matrix(T)
+
+
+_DEFAULT_SUB_TARGETS = (
+    SubTarget(name="above_pile", T_base_tcp=down_pose(0.45, 0.0, 0.60)),
+    SubTarget(name="above_left", T_base_tcp=down_pose(0.35, 0.30, 0.50)),
+    SubTarget(name="above_right", T_base_tcp=down_pose(0.35, -0.30, 0.50)),
+    SubTarget(name="above_dropoff", T_base_tcp=down_pose(0.15, -0.40, 0.50)),
+)
+
+
+class PathConfig(BaseModel):
+    """Planner settings. Lengths [m], angles [rad], times [s]."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    q_wait_rad: tuple[float, float, float, float, float, float] = tuple(float(x) for x in Q_WAIT)
+    sub_targets: tuple[SubTarget, ...] = _DEFAULT_SUB_TARGETS
+    use_sub_target_pairs: bool = Field(True, description="also route via ordered pairs of sub-targets")
+    T_base_place: Pose = down_pose(0.10, -0.45, 0.30)
+    dropoff: BoxSpec | None = BoxSpec(center_xy_m=(0.10, -0.45), inner_size_xy_m=(0.25, 0.25),
+                                      wall_height_m=0.08)
+    bin: BoxSpec | None = Field(None, description="the bin (sim's BoxSpec); a request's ``bin`` replaces it")
+    catalogue_file: str | None = Field(None, description="object catalogue JSON; None: common/catalogue.json")
+    # -- dense checking ---------------------------------------------------------------------------------
+    joint_step_rad: float = Field(0.03, gt=0.0, le=0.2, description="max joint change between checks [rad]")
+    tcp_step_m: float = Field(0.01, gt=0.0, le=0.05, description="max TCP travel between checks [m]")
+    octree_resolution_m: float = Field(0.005, gt=0.0, le=0.05)
+    floor_clearance_m: float = Field(0.005, ge=0.0, description="cloud points this close to the table are "
+                                     "the table (checked as a plane) [m]")
+    table_margin_m: float = Field(0.002, ge=0.0, description="clearance kept above the table plane [m]")
+    target_margin_m: float = Field(0.01, ge=0.0, description="cloud points this close to the target's "
+                                   "fitted model are the target's own [m]")
+    object_margin_m: float = Field(0.0, ge=0.0, description="fitted objects grown by this [m]")
+    held_shrink_m: float = Field(0.004, ge=0.0, description="the held object is shrunk by this, so contact "
+                                 "with the objects it rested on is not a collision [m]")
+    self_collision: bool = True
+    # -- straight approach, lift, retreat ---------------------------------------------------------------
+    cartesian_step_m: float = Field(0.005, gt=0.0, le=0.05, description="IK sample spacing on a line [m]")
+    max_ik_jump_rad: float = Field(0.2, gt=0.0, description="larger joint jump between samples: singular")
+    lift_distance_m: float = Field(0.12, gt=0.0, le=0.5, description="straight lift after closing [m]")
+    retreat_distance_m: float = Field(0.08, ge=0.0, le=0.5, description="straight retreat after release [m]")
+    max_grasps: int = Field(8, ge=1, le=64, description="ranked grasps tried at most")
+    # -- fallback ---------------------------------------------------------------------------------------
+    fallback_time_s: float = Field(1.0, gt=0.0, le=30.0, description="OMPL RRTConnect time bound [s]")
+    fallback_seed: int = Field(1, ge=0)
+    # -- timing -----------------------------------------------------------------------------------------
+    velocity_scale: float = Field(0.5, gt=0.0, le=1.0, description="share of the UR5e joint speed limits")
+    acceleration_scale: float = Field(0.5, gt=0.0, le=1.0, description="share of the acceleration limits")
+    gripper_close_s: float = Field(0.6, gt=0.0, le=10.0, description="dwell for closing [s]")
+    gripper_open_s: float = Field(0.4, gt=0.0, le=10.0, description="dwell for opening [s]")
+
+    @property
+    def q_wait(self) -> np.ndarray:
+        return np.asarray(self.q_wait_rad, dtype=float)
+

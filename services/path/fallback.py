@@ -1,0 +1,97 @@
+"""The sampling fallback: OMPL RRTConnect in joint space with the planner's own checker, under a time bound.
+
+States are checked with ``Checker.check``; OMPL's motion checks run at an L2 joint resolution of
+``joint_step_rad`` [rad]. The solution is shortcut (OMPL's simplifier, within the same time bound) and then
+re-checked densely leg by leg with the route checker (``densify`` + ``check_many``), so an OMPL route is held
+to exactly the same standard as the paper's direct and sub-target routes.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from typing import NamedTuple
+
+import numpy as np
+
+from common.robot import Q_LOWER, Q_UPPER
+from services.path.checker import Checker, describe
+from services.path.routes import Route
+from services.path.segments import densify, route_cost
+
+__all__ = ["FallbackResult", "rrt_connect"]
+
+
+class FallbackResult(NamedTuple):
+    """``route`` (None if none in time), ``reason`` when none, ``elapsed_s`` [s], ``n_checked``."""
+
+    route: Route | None
+    reason: str
+    elapsed_s: float
+    n_checked: int
+
+
+def _quiet() -> None:
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LOG_NONE)
+
+
+def rrt_connect(start: np.ndarray, goal: np.ndarray, checker: Checker, time_s: float, seed: int,
+                joint_step_rad: float, tcp_step_m: float, simplify: bool = True,
+                lower: np.ndarray = Q_LOWER, upper: np.ndarray = Q_UPPER) -> FallbackResult:
+    """A free joint path start -> goal (6,) [rad] by RRTConnect within ``time_s`` [s] in total."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    t0 = time.perf_counter()
+    _quiet()
+    ou.RNG.setSeed(int(seed) + 1)
+    space = ob.RealVectorStateSpace(6)
+    bounds = ob.RealVectorBounds(6)
+    for j in range(6):
+        bounds.setLow(j, float(lower[j]))
+        bounds.setHigh(j, float(upper[j]))
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+    counter = [0]
+    buf = np.zeros(6)
+
+    def valid(state) -> bool:
+        counter[0] += 1
+        for j in range(6):
+            buf[j] = state[j]
+        return not checker.check(buf).collides
+
+    ss.setStateValidityChecker(valid)
+    si = ss.getSpaceInformation()
+    si.setStateValidityCheckingResolution(joint_step_rad / space.getMaximumExtent())
+    s, g = space.allocState(), space.allocState()
+    for j in range(6):
+        s[j], g[j] = float(start[j]), float(goal[j])
+    ss.setStartAndGoalStates(s, g)
+    ss.setPlanner(og.RRTConnect(si))
+    status = ss.solve(max(1e-3, time_s - (time.perf_counter() - t0)))
+    if not ss.haveExactSolutionPath():
+        return FallbackResult(None, f"RRTConnect found no path in {time_s:g} s ({status})",
+                              time.perf_counter() - t0, counter[0])
+    left = time_s - (time.perf_counter() - t0)
+    if simplify and left > 0.01:
+        ss.simplifySolution(left * 0.5)
+    path = ss.getSolutionPath()
+    wps = [np.array([path.getState(i)[j] for j in range(6)]) for i in range(path.getStateCount())]
+    wps[0], wps[-1] = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
+    legs = []
+    n = counter[0]
+    for a, b in itertools.pairwise(wps):
+        Q = densify(a, b, joint_step_rad, tcp_step_m)
+        res = checker.check_many(Q)
+        n += res.n_checked
+        if res.collides:
+            return FallbackResult(None, f"RRTConnect path fails the dense re-check: {describe(res.result)}",
+                                  time.perf_counter() - t0, n)
+        legs.append(Q)
+    samples = np.vstack([legs[0], *(leg[1:] for leg in legs[1:])])
+    route = Route("ompl", (), wps, samples, route_cost(wps))
+    return FallbackResult(route, "", time.perf_counter() - t0, n)

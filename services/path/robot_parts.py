@@ -1,0 +1,109 @@
+"""The robot as collision parts for the path checker: arm capsules, the hand at a finger gap, a held object.
+
+Built from ``common.robot`` (``ARM_SHAPES``, ``HAND_SHAPES``, ``finger_shapes``) as coal geometries, with a
+batched numpy FK of every link frame. Link frames follow ``common.robot_chain``: link i has its origin at DH
+frame i-1 and turns with q_i about its z; index 0 is ``base_link`` (fixed), 1..6 the arm links
+(``LINK_NAMES``), 7 the ``flange`` (the hand and anything it holds).
+
+Stand-in until ``common.collision.robot_check`` lands (it builds the same shapes into a pinocchio
+GeometryModel); only the shape list and the FK live here.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+
+from common.collision.primitives import coal_geometry, obstacle_from_model
+from common.objects import ObjectModel
+from common.robot import ARM_SHAPES, HAND_SHAPES, LINK_NAMES, T_BASE_DH0, Shape, finger_shapes
+from common.robot_chain import dh_fixed
+from common.se3 import inv, make_T, quat_wxyz_to_matrix
+
+__all__ = ["LINK_INDEX", "Part", "held_part", "link_poses", "part_poses", "robot_parts"]
+
+LINK_INDEX = {"base_link": 0, **{name: i + 1 for i, name in enumerate(LINK_NAMES)}, "flange": 7}
+_DH_FIXED = np.stack([dh_fixed(i) for i in range(6)])
+
+
+class Part(NamedTuple):
+    """A collision part: ``kind``/``size`` as ``common.robot.Shape`` (box half extents; capsule/cylinder
+    (radius, half_length) on z); ``link`` its link index; ``T_link_part`` its centre frame in the link;
+    ``radius_m`` its bounding sphere about the centre [m]; ``geom`` the coal geometry."""
+
+    name: str
+    link: int
+    kind: str
+    size: tuple[float, ...]
+    T_link_part: np.ndarray
+    radius_m: float
+    geom: object
+
+
+def _radius(kind: str, size: tuple[float, ...]) -> float:
+    if kind == "box":
+        return float(np.linalg.norm(size))
+    if kind == "capsule":
+        return float(size[0] + size[1])
+    return float(np.hypot(size[0], size[1]))  # cylinder
+
+
+def _part(s: Shape) -> Part:
+    T = make_T(quat_wxyz_to_matrix(np.asarray(s.quat_wxyz)), np.asarray(s.pos, dtype=float))
+    return Part(s.name, LINK_INDEX[s.link], s.kind, tuple(s.size), T, _radius(s.kind, s.size),
+                coal_geometry(s.kind, s.size))
+
+
+def robot_parts(opening_m: float, include_lrf: bool = True) -> list[Part]:
+    """Arm capsules, palm, the two fingers at a gap of ``opening_m`` [m] and (optionally) the LRF housing."""
+    return list(_robot_parts(round(float(opening_m), 6), include_lrf))
+
+
+@lru_cache(maxsize=32)
+def _robot_parts(opening_m: float, include_lrf: bool) -> tuple[Part, ...]:
+    hand = [s for s in HAND_SHAPES if s.name == "palm" or (include_lrf and s.name == "lrf")]
+    return tuple(_part(s) for s in (*ARM_SHAPES, *hand, *finger_shapes(opening_m)))
+
+
+def held_part(model: ObjectModel, T_flange_object: np.ndarray, shrink_m: float, name: str) -> Part:
+    """The grasped object as a part of the flange, shrunk by ``shrink_m`` [m] (never below 1 mm)."""
+    ob = obstacle_from_model(model, np.asarray(T_flange_object, dtype=float), name)
+    size = tuple(max(1e-3, s - shrink_m) for s in ob.size)
+    return Part(name, 7, ob.kind, size, ob.T_base_obstacle, _radius(ob.kind, size), coal_geometry(ob.kind, size))
+
+
+def _rot_z(q: np.ndarray) -> np.ndarray:
+    c, s = np.cos(q), np.sin(q)
+    T = np.zeros((len(q), 4, 4))
+    T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = c, -s, s, c
+    T[:, 2, 2] = T[:, 3, 3] = 1.0
+    return T
+
+
+def link_poses(Q: np.ndarray) -> np.ndarray:
+    """T_base_link (N, 8, 4, 4) for configurations ``Q`` (N, 6) [rad]: base_link, the 6 links, flange."""
+    Q = np.asarray(Q, dtype=float).reshape(-1, 6)
+    out = np.empty((len(Q), 8, 4, 4))
+    out[:, 0] = np.eye(4)
+    T = np.broadcast_to(T_BASE_DH0, (len(Q), 4, 4))
+    for i in range(6):
+        T = T @ _rot_z(Q[:, i])
+        out[:, i + 1] = T
+        T = T @ _DH_FIXED[i]
+    out[:, 7] = T
+    return out
+
+
+def part_poses(Q: np.ndarray, parts: list[Part]) -> np.ndarray:
+    """T_base_part (N, P, 4, 4) of every part for configurations ``Q`` (N, 6) [rad]."""
+    L = link_poses(Q)
+    links = np.array([p.link for p in parts])
+    T_lp = np.stack([p.T_link_part for p in parts])
+    return L[:, links] @ T_lp[None]
+
+
+def flange_from_base(T_base_flange: np.ndarray, T_base_x: np.ndarray) -> np.ndarray:
+    """T_flange_x from T_base_flange and T_base_x."""
+    return inv(T_base_flange) @ T_base_x

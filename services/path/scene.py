@@ -1,0 +1,121 @@
+"""The request's collision world and the four checking contexts of a pick.
+
+- ``transit``: the open hand on its way to the pre-grasp: the cloud, every fitted object (the target too),
+  the bin and drop-off walls, the table.
+- ``approach``: the straight approach and the grasp: the target is left out (its fitted model and the
+  cloud points within ``target_margin_m`` of it: ``common.collision.hand_check.target_points``).
+- ``held``: after closing: the hand with the fingers on the object and the object itself (shrunk by
+  ``held_shrink_m``) attached to the flange, against the cloud without the target's points, the other
+  objects, the walls and the table.
+- ``free``: after release: the open hand, the target gone.
+
+The target's points are always left out of the octree: while the target is an obstacle it is its exact
+fitted primitive (grown by ``target_margin_m``, so it covers those points). Cloud points within
+``floor_clearance_m`` of the table are the table, checked as a plane.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from common.catalogue import Catalogue
+from common.collision.hand_check import target_points
+from common.collision.octree import build_octree, validate_cloud
+from common.collision.primitives import Obstacle, bin_walls, obstacle_from_model
+from common.messages.path import PathObject
+from common.messages.sim import BoxSpec
+from common.objects import ObjectModel
+from common.robot import GRIPPER, TABLE_Z_M
+from services.path.checker import EnvItem, SceneChecker, cloud_item, obstacle_items
+from services.path.config import PathConfig
+from services.path.robot_parts import held_part, link_poses, robot_parts
+
+__all__ = ["World", "box_obstacles", "build_world", "closed_opening", "held_checker"]
+
+
+class World(NamedTuple):
+    """The static environment of one request: ``cloud`` (the octree item, or None), ``target`` (its exact
+    primitive, grown), ``others`` (the other objects and the walls), the target's ``model`` and pose,
+    ``n_target_points`` left out of the cloud."""
+
+    cloud: EnvItem | None
+    target: EnvItem
+    others: list[EnvItem]
+    model: ObjectModel
+    T_base_target: np.ndarray
+    n_target_points: int
+    n_cloud_points: int
+
+
+_WALL_SIDE = {"far": "wall_+x", "near": "wall_-x", "left": "wall_+y", "right": "wall_-y"}
+
+
+def box_obstacles(box: BoxSpec | None, prefix: str) -> list[Obstacle]:
+    """The walls of an open box on the table (``BoxSpec``: near = -x, far = +x, left = +y, right = -y),
+    named ``<prefix>_<side>`` as in the sim (``bin_near``, ``dropoff_left``, ...)."""
+    if box is None:
+        return []
+    walls = {w.name: w for w in bin_walls((box.center_xy_m[0], box.center_xy_m[1], 0.0), box.inner_size_xy_m[0],
+                                          box.inner_size_xy_m[1], box.wall_height_m, box.wall_thickness_m,
+                                          TABLE_Z_M)}
+    return [walls[_WALL_SIDE[side]]._replace(name=f"{prefix}_{side}") for side in box.walls]
+
+
+def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, catalogue: Catalogue,
+                cfg: PathConfig, bin_box: BoxSpec | None = None) -> World:
+    """Octree of the cloud without the floor and the target's points, and the exact primitives."""
+    pts = validate_cloud(cloud)
+    pts = pts[pts[:, 2] > TABLE_Z_M + cfg.floor_clearance_m]
+    target = next(o for o in objects if o.object_id == target_id)
+    model = catalogue.get(target.model_id)
+    T_target = target.T_base_object.to_matrix()
+    mine = target_points(pts, model, T_target, cfg.target_margin_m) if len(pts) else np.zeros(0, bool)
+    rest = pts[~mine]
+    item = cloud_item(build_octree(rest, cfg.octree_resolution_m), rest) if len(rest) else None
+    obstacles = [obstacle_from_model(catalogue.get(o.model_id), o.T_base_object.to_matrix(), o.object_id,
+                                     cfg.object_margin_m) for o in objects if o.object_id != target_id]
+    obstacles += box_obstacles(bin_box or cfg.bin, "bin") + box_obstacles(cfg.dropoff, "dropoff")
+    tgt = obstacle_items([obstacle_from_model(model, T_target, target_id, cfg.target_margin_m)])[0]
+    return World(item, tgt, obstacle_items(obstacles), model, T_target, int(mine.sum()), len(rest))
+
+
+def _env(world: World, with_target: bool) -> list[EnvItem]:
+    env = [world.cloud] if world.cloud is not None else []
+    return env + ([world.target] if with_target else []) + world.others
+
+
+def _checker(parts, env, cfg: PathConfig) -> SceneChecker:
+    return SceneChecker(parts, env, TABLE_Z_M, cfg.table_margin_m, cfg.self_collision)
+
+
+def transit_checker(world: World, opening_m: float, cfg: PathConfig) -> SceneChecker:
+    return _checker(robot_parts(opening_m), _env(world, True), cfg)
+
+
+def approach_checker(world: World, opening_m: float, cfg: PathConfig) -> SceneChecker:
+    return _checker(robot_parts(opening_m), _env(world, False), cfg)
+
+
+def free_checker(world: World, cfg: PathConfig) -> SceneChecker:
+    return _checker(robot_parts(GRIPPER.max_opening), _env(world, False), cfg)
+
+
+def closed_opening(model: ObjectModel, opening_m: float) -> float:
+    """The finger gap while holding [m]: the object's narrower cross-section, at most the open gap."""
+    hx, hy, _ = model.half_extents_m
+    return float(min(opening_m, 2 * min(hx, hy)))
+
+
+def held_checker(world: World, q_grasp: np.ndarray, opening_m: float, cfg: PathConfig,
+                 T_base_object: np.ndarray | None = None, width_m: float | None = None) -> SceneChecker:
+    """The hand closed on the target at ``q_grasp`` (6,) [rad] (finger gap ``width_m``, default from the
+    model), the target carried with the flange."""
+    T_obj = world.T_base_target if T_base_object is None else T_base_object
+    T_flange = link_poses(np.asarray(q_grasp, dtype=float)[None])[0, 7]
+    T_flange_obj = np.linalg.solve(T_flange, T_obj)
+    held = held_part(world.model, T_flange_obj, cfg.held_shrink_m, "held:" + world.target.name)
+    gap = min(width_m, opening_m) if width_m is not None else closed_opening(world.model, opening_m)
+    parts = [*robot_parts(gap), held]
+    return _checker(parts, _env(world, False), cfg)

@@ -1,0 +1,48 @@
+"""Dense joint-space interpolation: the configurations a straight joint-space leg is checked at.
+
+A leg from ``qa`` to ``qb`` is sampled so that no joint moves more than ``joint_step_rad`` [rad] and the TCP
+travels at most ``tcp_step_m`` [m] between consecutive samples (the chord is measured on a first sampling
+and the leg resampled finer where needed), both ends included.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+
+from common.kinematics import tcp_poses
+
+__all__ = ["densify", "leg_cost", "route_cost", "route_samples"]
+
+
+def densify(qa: np.ndarray, qb: np.ndarray, joint_step_rad: float, tcp_step_m: float) -> np.ndarray:
+    """Samples (M, 6) [rad] of the straight leg qa -> qb, ends included (M >= 2)."""
+    qa, qb = np.asarray(qa, dtype=float), np.asarray(qb, dtype=float)
+    n = max(1, math.ceil(float(np.abs(qb - qa).max()) / joint_step_rad))
+    s = np.linspace(0.0, 1.0, n + 1)[:, None]
+    Q = qa + s * (qb - qa)
+    p = tcp_poses(Q)[:, :3, 3]
+    chord = float(np.linalg.norm(np.diff(p, axis=0), axis=1).max())
+    if chord > tcp_step_m:
+        n = math.ceil(n * chord / tcp_step_m * 1.05)  # chords shrink about linearly with the step
+        s = np.linspace(0.0, 1.0, n + 1)[:, None]
+        Q = qa + s * (qb - qa)
+    return Q
+
+
+def route_samples(waypoints: list[np.ndarray], joint_step_rad: float, tcp_step_m: float) -> np.ndarray:
+    """Dense samples of the polyline through ``waypoints`` (each (6,)), junctions not repeated."""
+    legs = [densify(a, b, joint_step_rad, tcp_step_m) for a, b in itertools.pairwise(waypoints)]
+    return np.vstack([legs[0], *(leg[1:] for leg in legs[1:])])
+
+
+def leg_cost(qa: np.ndarray, qb: np.ndarray) -> float:
+    """Joint travel sum |dq| [rad] of a straight leg (the paper's phi_s when qa is the waiting posture)."""
+    return float(np.abs(np.asarray(qb, dtype=float) - np.asarray(qa, dtype=float)).sum())
+
+
+def route_cost(waypoints: list[np.ndarray]) -> float:
+    """Total joint travel [rad] of a polyline route."""
+    return float(sum(leg_cost(a, b) for a, b in itertools.pairwise(waypoints)))

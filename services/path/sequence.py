@@ -1,0 +1,109 @@
+"""The whole pick for one grasp: IK branches of the pre-grasp in phi_s order, each tried through the full
+segment sequence (``services.path.pick``) until one is free end to end.
+
+The paper's cost: the branch of least phi_s (Eq. 3) from the waiting posture at the pre-grasp, among the
+branches within the joint limits, is tried first; a branch is only passed over for a stated reason (its
+approach or lift is blocked or singular, or no route reaches it), recorded as a rejection.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from common.messages.path import PathGrasp, PathRejection
+from services.path.config import PathConfig
+from services.path.inputs import Resolved, ik_branches
+from services.path.pick import Budget, PlannedSegment, Refusal, line_segment, plan_route_segment
+from services.path.scene import World, approach_checker, free_checker, held_checker, transit_checker
+
+__all__ = ["PickPlan", "grasp_frames", "plan_pick"]
+
+
+class PickPlan(NamedTuple):
+    """The segments of a plan (untimed), the branch used, the pre-grasp phi_s [rad]."""
+
+    segments: list[PlannedSegment]
+    branch: int
+    phi_s_rad: float
+
+
+def grasp_frames(grasp: PathGrasp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(T_grasp, T_pregrasp, unit approach direction) in base; raise ValueError on a zero direction."""
+    T = grasp.T_base_tcp.to_matrix()
+    a = np.asarray(grasp.approach_dir if grasp.approach_dir is not None else T[:3, 2], dtype=float)
+    n = float(np.linalg.norm(a))
+    if not n > 1e-9:
+        raise ValueError("approach_dir has zero length")
+    a = a / n
+    T_pre = T.copy()
+    T_pre[:3, 3] -= grasp.pregrasp_distance_m * a
+    return T, T_pre, a
+
+
+def _place_tail(q_lift: np.ndarray, held, world: World, res: Resolved, cfg: PathConfig, budget: Budget,
+                gi: int, branch: int, rejections: list[PathRejection]) -> list[PlannedSegment] | None:
+    """to_place -> open -> retreat -> to_wait, trying the place branches in phi_s order."""
+    free = free_checker(world, cfg)
+    up = -res.T_place[:3, 2]  # back out along the hand's approach axis
+    for pb, q_place in res.places:
+        seg = plan_route_segment("to_place", q_lift, q_place, held, res.vias, cfg, budget, pb, res.q_wait)
+        if isinstance(seg, Refusal):
+            rejections.append(PathRejection(grasp_index=gi, branch=branch, stage=seg.stage,
+                                            reason=f"place branch {pb}: {seg.reason}"))
+            continue
+        retreat = line_segment("retreat", q_place, res.T_place, up, cfg.retreat_distance_m, free, cfg)
+        if isinstance(retreat, Refusal):
+            rejections.append(PathRejection(grasp_index=gi, branch=branch, stage="retreat", reason=retreat.reason))
+            continue
+        back = plan_route_segment("to_wait", retreat.polylines[0][-1], res.q_wait, free, res.vias, cfg, budget,
+                                  -1, res.q_wait)
+        if isinstance(back, Refusal):
+            rejections.append(PathRejection(grasp_index=gi, branch=branch, stage="to_wait", reason=back.reason))
+            continue
+        opened = PlannedSegment("open", "gripper", (), [], pb, seg.phi_s_rad, 0.0, 0, cfg.gripper_open_s)
+        return [seg, opened, retreat, back]
+    return None
+
+
+def plan_pick(gi: int, grasp: PathGrasp, world: World, res: Resolved, cfg: PathConfig, budget: Budget,
+              rejections: list[PathRejection]) -> PickPlan | None:
+    """The first branch (phi_s order) with a free plan end to end, or None (reasons in ``rejections``)."""
+    def reject(branch: int, stage: str, reason: str) -> None:
+        rejections.append(PathRejection(grasp_index=gi, branch=branch, stage=stage, reason=reason))
+
+    try:
+        T_grasp, T_pre, a = grasp_frames(grasp)
+    except ValueError as exc:
+        reject(-1, "input", str(exc))
+        return None
+    branches = ik_branches(T_pre, res.q_wait)
+    if not branches:
+        reject(-1, "ik", f"pre-grasp {T_pre[:3, 3].round(4).tolist()} m: no IK branch within the joint limits")
+        return None
+    transit = transit_checker(world, grasp.opening_m, cfg)
+    approach_chk = approach_checker(world, grasp.opening_m, cfg)
+    for b, q_pre, phi in branches:
+        approach = line_segment("approach", q_pre, T_pre, a, grasp.pregrasp_distance_m, approach_chk, cfg, b,
+                                res.q_wait)
+        if isinstance(approach, Refusal):
+            reject(b, "approach", approach.reason)
+            continue
+        q_grasp = approach.polylines[0][-1]
+        held = held_checker(world, q_grasp, grasp.opening_m, cfg, width_m=grasp.object_width_m)
+        lift = line_segment("lift", q_grasp, T_grasp, -a, cfg.lift_distance_m, held, cfg, b, res.q_wait)
+        if isinstance(lift, Refusal):
+            reject(b, "lift", lift.reason)
+            continue
+        to_pre = plan_route_segment("to_pregrasp", res.q_current, q_pre, transit, res.vias, cfg, budget, b,
+                                    res.q_wait)
+        if isinstance(to_pre, Refusal):
+            reject(b, "to_pregrasp", to_pre.reason)
+            continue
+        tail = _place_tail(lift.polylines[0][-1], held, world, res, cfg, budget, gi, b, rejections)
+        if tail is None:
+            continue
+        close = PlannedSegment("close", "gripper", (), [], b, approach.phi_s_rad, 0.0, 0, cfg.gripper_close_s)
+        return PickPlan([to_pre, approach, close, lift, *tail], b, phi)
+    return None

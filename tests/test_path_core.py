@@ -1,0 +1,164 @@
+"""plan_path end to end on synthetic scenes: the paper's method (min phi_s branch, direct / sub-target routes),
+the held object, the timing limits, and bad input answered as ok=False."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from common.messages.base import Pose
+from common.messages.path import PathObject, PathRequest, SubTarget
+from common.messages.sim import BoxSpec, ExecuteRequest
+from common.robot import ACC_LIMITS, Q_UPPER, Q_WAIT, VEL_LIMITS
+from common.se3 import make_T, rot_y
+from services.path.config import PathConfig
+from services.path.core import plan_path
+from services.path.inputs import default_catalogue, ik_branches
+from services.path.scenarios import CYLINDER, beam_points, paper_objects, scenario_request, top_grasp
+from services.path.scene import build_world, held_checker, transit_checker
+from services.path.segments import densify, route_samples
+from services.path.sequence import grasp_frames
+from services.path.timing import limit_use
+
+SEGMENTS = ["to_pregrasp", "approach", "close", "lift", "to_place", "open", "retreat", "to_wait"]
+
+
+@pytest.fixture(scope="module")
+def cat():
+    return default_catalogue(None)
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return PathConfig()
+
+
+@pytest.fixture(scope="module")
+def paper(cat, cfg):
+    req = scenario_request(paper_objects(), "cyl_top", cat)
+    return req, plan_path(req, cfg, cat)
+
+
+def test_direct_plan_has_every_segment_in_order(paper):
+    req, r = paper
+    assert r.ok, r.reason
+    assert [s.name for s in r.segments] == SEGMENTS
+    assert r.planner == "direct" and r.segments[0].planner == "direct"
+    assert [s.planner for s in r.segments if s.name in ("approach", "lift", "retreat")] == ["cartesian"] * 3
+    assert all(s.check == "free" for s in r.segments)
+    assert [e.command for e in r.gripper] == ["open", "close", "open"]
+    close = next(s for s in r.segments if s.name == "close")
+    assert r.gripper[1].time_s == pytest.approx(close.t_start_s)
+    np.testing.assert_allclose(r.q_rad[0], req.q_current_rad, atol=1e-6)
+    np.testing.assert_allclose(r.q_rad[-1], Q_WAIT, atol=1e-6)
+    assert r.total_cost_rad == pytest.approx(sum(s.cost_rad for s in r.segments))
+
+
+def test_min_phi_s_branch_is_chosen(paper):
+    req, r = paper
+    _, T_pre, _ = grasp_frames(req.grasps[0])
+    branches = ik_branches(T_pre, Q_WAIT)
+    best_branch, best_q, best_phi = branches[0]
+    assert len(branches) > 1 and best_phi < branches[1][2]
+    assert r.branch == best_branch == r.segments[0].branch
+    assert r.phi_s_rad == pytest.approx(best_phi)
+    np.testing.assert_allclose(r.segments[0].q_end_rad, best_q, atol=1e-9)
+    # the direct route's cost is the paper's phi_s (Eq. 3) from the waiting posture
+    assert r.segments[0].cost_rad == pytest.approx(float(np.abs(best_q - Q_WAIT).sum()))
+
+
+def test_trajectory_respects_the_scaled_limits(paper, cfg):
+    _, r = paper
+    t = np.asarray(r.times_s)
+    assert np.all(np.diff(t) > 0)
+    use = limit_use(t, np.asarray(r.q_rad, dtype=float), VEL_LIMITS * cfg.velocity_scale,
+                    ACC_LIMITS * cfg.acceleration_scale)
+    assert use.velocity <= 1.0 + 1e-3 and use.acceleration <= 1.0 + 1e-3, use
+    assert r.duration_s == pytest.approx(t[-1])
+
+
+def test_reply_converts_to_an_execute_request(paper):
+    _, r = paper
+    ex = ExecuteRequest(times_s=r.times_s, q_rad=r.q_rad, gripper=r.gripper, target="cyl_top")
+    assert len(ex.q_rad) == len(r.times_s)
+
+
+def test_a_blocked_direct_route_is_replaced_by_a_sub_target_route(cat, cfg):
+    beam = beam_points(z_m=0.35, x_m=0.32, y_range_m=(-0.1, 0.1))
+    req = scenario_request(paper_objects(), "cyl_top", cat, extra_points=beam, allow_fallback=False)
+    r = plan_path(req, cfg, cat)
+    assert r.ok, r.reason
+    seg = r.segments[0]
+    assert seg.planner == "sub_target" and seg.via and r.planner == "sub_target"
+    assert seg.blocked and seg.blocked[0].startswith("direct:")
+    # both checked, independently: the direct leg collides, the route taken is free
+    world = build_world(np.asarray(req.cloud), req.objects, "cyl_top", cat, cfg)
+    chk = transit_checker(world, req.grasps[0].opening_m, cfg)
+    q0, q1 = np.array(seg.q_start_rad), np.array(seg.q_end_rad)
+    assert chk.check_many(densify(q0, q1, cfg.joint_step_rad, cfg.tcp_step_m)).collides
+    via = {v.name: v for v in cfg.sub_targets}
+    vq = [ik_branches(via[n].T_base_tcp.to_matrix(), Q_WAIT)[0][1] for n in seg.via]
+    assert not chk.check_many(route_samples([q0, *vq, q1], cfg.joint_step_rad, cfg.tcp_step_m)).collides
+
+
+def _tilted_grasp_scene(cat, with_bin: bool) -> PathRequest:
+    """A cylinder along x; the hand tilted 0.5 rad about Y_E, so the lift (back along the approach) drags the
+    object's +x end sideways into the bin's far wall 15 mm away, while the hand itself stays clear."""
+    obj = PathObject(object_id="cyl", model_id=CYLINDER,
+                     T_base_object=Pose.from_matrix(make_T(rot_y(math.pi / 2), np.array([0.54, 0.0, 0.03]))))
+    g = top_grasp(obj)
+    T = g.T_base_tcp.to_matrix()
+    T[:3, :3] = T[:3, :3] @ rot_y(-0.5)
+    g = g.model_copy(update={"T_base_tcp": Pose.from_matrix(T)})
+    box = BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.18, 0.40), wall_height_m=0.10)
+    return scenario_request([obj], "cyl", cat, grasps=[g], bin=box if with_bin else None, allow_fallback=False)
+
+
+def test_the_held_object_check_catches_a_bin_wall_hit_on_the_way_out(cat):
+    cfg = PathConfig(lift_distance_m=0.06)
+    assert plan_path(_tilted_grasp_scene(cat, False), cfg, cat).ok
+    req = _tilted_grasp_scene(cat, True)
+    r = plan_path(req, cfg, cat)
+    assert not r.ok
+    lifts = [j for j in r.rejections if j.stage == "lift"]
+    assert lifts and all("held:cyl hits bin_far" in j.reason for j in lifts)
+    # the same lift with the hand alone (no held object) is free: the object is what hits
+    world = build_world(np.asarray(req.cloud), req.objects, "cyl", cat, cfg, req.bin)
+    T, _, a = grasp_frames(req.grasps[0])
+    from services.path.cartesian import straight_line
+    from services.path.checker import SceneChecker
+
+    b, q_grasp, _ = ik_branches(T, Q_WAIT)[0]
+    line = straight_line(q_grasp, T, -a, 0.06, cfg.cartesian_step_m, cfg.max_ik_jump_rad, b)
+    held = held_checker(world, line.q[0], req.grasps[0].opening_m, cfg)
+    hit = held.check_many(line.q)
+    assert hit.collides and any(h.part == "held:cyl" and h.other == "bin_far" for h in hit.result.hits)
+    hand_only = SceneChecker(held.parts[:-1], held.env, 0.0, cfg.table_margin_m)
+    assert not hand_only.check_many(line.q).collides
+
+
+@pytest.mark.parametrize("case", ["place", "sub_target_limits", "nan_cloud", "target", "model"])
+def test_bad_input_is_ok_false_with_the_reason(cat, cfg, case):
+    objs = paper_objects()
+    kw: dict = {}
+    if case == "place":
+        kw["T_base_place"] = Pose(position_m=(2.0, 0.0, 0.3))
+    elif case == "sub_target_limits":
+        kw["sub_targets"] = [SubTarget(name="bad", q_rad=tuple(float(x) for x in Q_UPPER + 0.1))]
+    req = scenario_request(objs, "cyl_top", cat, **kw)
+    if case == "nan_cloud":
+        cloud = np.array(req.cloud)
+        cloud[5, 1] = np.nan
+        req = req.model_copy(update={"cloud": cloud.astype(np.float32)})
+    elif case == "target":
+        req = req.model_copy(update={"target_id": "nope"})
+    elif case == "model":
+        objs[0] = objs[0].model_copy(update={"model_id": "sphere"})
+        req = req.model_copy(update={"objects": objs})
+    r = plan_path(req, cfg, cat)
+    assert not r.ok and r.reason
+    expect = {"place": "unreachable", "sub_target_limits": "outside the joint limits", "nan_cloud": "not finite",
+              "target": "not among the objects", "model": "unknown model"}[case]
+    assert expect in r.reason and r.rejections[0].stage == "input"
