@@ -22,15 +22,28 @@ def axial_score(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normal
 
 
 def axial_search(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray,
-                 inlier_dist_m: float, span_m: float = 0.024, step_m: float = 0.002) -> np.ndarray:
-    """``T`` moved along its z axis by the shift in [-span, span] [m] that scores best (ties: smallest)."""
-    shifts = np.arange(-span_m, span_m + 1e-12, step_m)
-    shifts = shifts[np.argsort(np.abs(shifts), kind="stable")]
-    best, best_s = T, -np.inf
-    for s in shifts:
-        Ts = T.copy()
-        Ts[:3, 3] = T[:3, 3] + s * T[:3, 2]
-        sc = axial_score(model, mc, Ts, points, normals, inlier_dist_m)
-        if sc > best_s + 1e-9:
-            best, best_s = Ts, sc
-    return best
+                 inlier_dist_m: float, span_m: float = 0.03, step_m: float = 0.002,
+                 max_points: int = 800) -> np.ndarray:
+    """``T`` moved along its z axis by the shift in [-span, span] [m] that scores best: a coarse pass at
+    3 ``step_m``, then ``step_m`` around its best; ties go to the smaller shift. At most ``max_points``
+    points (every k-th) are scored."""
+    if len(points) > max_points:
+        k = -(-len(points) // max_points)
+        points, normals = points[::k], normals[::k]
+
+    def best_of(shifts: np.ndarray) -> tuple[float, float]:
+        shifts = shifts[np.argsort(np.abs(shifts), kind="stable")]
+        best, best_s = 0.0, -np.inf
+        for s in shifts:
+            Ts = T.copy()
+            Ts[:3, 3] = T[:3, 3] + s * T[:3, 2]
+            sc = axial_score(model, mc, Ts, points, normals, inlier_dist_m)
+            if sc > best_s + 1e-9:
+                best, best_s = float(s), sc
+        return best, best_s
+
+    s0, _ = best_of(np.arange(-span_m, span_m + 1e-12, 3 * step_m))
+    s1, _ = best_of(s0 + np.array([-2, -1, 0, 1, 2]) * step_m)
+    out = T.copy()
+    out[:3, 3] = T[:3, 3] + s1 * T[:3, 2]
+    return out

@@ -105,6 +105,8 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     for n_seeds in (cfg.seeds_per_model, cfg.seeds_per_model // 2):
         ts = time.perf_counter()
         idx = np.flatnonzero(todo)
+        if len(idx) < cfg.min_inliers:
+            break
         hyps = []
         for mid, info in infos.items():
             nrm = seed_normals[float(np.clip(0.6 * info.r_in, 0.012, 0.03))]
@@ -125,7 +127,7 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
         if len(loc) < 10:
             continue
         sl = _local(scene.points, c.T[:3, 3], m.bounding_radius_m + 0.03, len(scene.points), rng)
-        T = axial_search(m, mc, c.T, scene.points[sl], scene.normals[sl], cfg.inlier_dist_m, 0.03, 0.003)
+        T = axial_search(m, mc, c.T, scene.points[sl], scene.normals[sl], cfg.inlier_dist_m)
         fit = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations,
                      0.015, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
         ev = evaluate(m, mc, fit.T, scene.points, scene.normals, scene.origins, scene.viewpoints,

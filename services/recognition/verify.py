@@ -79,13 +79,16 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
              origins: np.ndarray, viewpoints: np.ndarray, inlier_dist_m: float,
              rays: tuple[np.ndarray, np.ndarray] | None = None) -> Evidence:
     """All the evidence for one pose against the search cloud (points, normals, origins) [m]. ``rays``:
-    (points, origins) to test free space with; None skips the test (see_through 0)."""
+    (points, origins) to test free space with; None gives the cheap form (explained points and score
+    only; support and see_through 0)."""
     c = T[:3, 3]
     near = np.flatnonzero(np.linalg.norm(points - c, axis=1) < model.bounding_radius_m + inlier_dist_m)
     ok, d = explained_mask(mc, T, points[near], normals[near], inlier_dist_m)
     ex = near[ok]
     n_inside = int((model.signed_distance((points[near] - c) @ T[:3, :3]) < -inlier_dist_m).sum())
     score = float(np.sum(1.0 - (d[ok] / inlier_dist_m) ** 2)) - n_inside
+    if rays is None:  # the cheap form, for coarse screening: no support, no free-space test
+        return Evidence(ex, 0.0, 0.0, 0, score, n_inside)
     q = mc.points @ T[:3, :3].T + c
     vis = visible_mask(q, mc.normals @ T[:3, :3].T, viewpoints)
     n_vis = int(vis.sum())
@@ -95,6 +98,6 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
 
         _, d = Index(points[ex]).nearest(q[vis])
         support = float((d < inlier_dist_m).mean())
-    n_thru = 0 if rays is None else see_through_rays(model, T, rays[0], rays[1], inlier_dist_m)
+    n_thru = see_through_rays(model, T, rays[0], rays[1], inlier_dist_m)
     st = n_thru / max(1, n_thru + len(ex))
     return Evidence(ex, support, st, n_vis, score, n_inside)
