@@ -1,7 +1,9 @@
 """Ranking: the paper's "closest point to the robot in its operating range", phi_s as tie-break.
 
-``closest``: the horizontal distance of the TCP from the vertical through ``robot_point_m``, in bins of
-``tie_m`` (candidates on one axis point, differing only in orientation, tie), then phi_s [rad].
+``closest``: the horizontal distance of the TCP from the vertical through ``robot_point_m``, in tie groups
+of ``tie_m`` (candidates on one axis point, differing only in orientation, tie), then phi_s [rad]. A tie
+group starts at the nearest candidate not yet grouped and takes every one within ``tie_m`` of it, so no
+fixed bin edge splits candidates a hair apart (backed-off TCPs move by micrometres).
 ``phi_s``: least joint motion from the waiting posture, then distance. Lengths [m].
 """
 
@@ -19,8 +21,15 @@ def distances(T: np.ndarray, robot_point_m: tuple[float, float, float]) -> np.nd
 
 
 def distance_bins(dist: np.ndarray, tie_m: float) -> np.ndarray:
-    """Integer tie bins (N,) of distances [m]."""
-    return np.floor(dist / tie_m + 1e-9).astype(np.int64)
+    """Tie group (N,) of each distance [m]: 0 for the nearest group, counting up (see the module doc)."""
+    order = np.argsort(dist, kind="stable")
+    groups = np.zeros(len(dist), dtype=np.int64)
+    g, start = -1, -np.inf
+    for i, d in zip(order.tolist(), dist[order].tolist(), strict=True):
+        if d > start + tie_m:
+            g, start = g + 1, d
+        groups[i] = g
+    return groups
 
 
 def order(dist: np.ndarray, phi: np.ndarray, ranking: str, tie_m: float, tie_break: np.ndarray) -> np.ndarray:

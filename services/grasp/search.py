@@ -131,7 +131,8 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     T_pre = T.copy()
     T_pre[:, :3, 3] -= pre_m * T[:, :3, 2]
     dist = distances(T, rcfg.robot_point_m)
-    bins = distance_bins(dist, rcfg.tie_m)
+    bins = np.zeros(len(dist), dtype=np.int64)
+    bins[alive] = distance_bins(dist[alive], rcfg.tie_m)
     tie = cands.pattern * 10.0 + np.abs(cands.angle)  # the paper's pattern order, then small turns first
     surv = np.flatnonzero(alive)
     by_rank = ranking == "closest" and not exhaustive
