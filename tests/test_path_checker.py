@@ -1,0 +1,80 @@
+"""The path checker: robot parts against the table, the cloud octree, exact obstacles, itself; named hits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from common.collision.octree import build_octree
+from common.collision.primitives import Obstacle
+from common.kinematics import dh_flange_poses
+from common.robot import Q_WAIT
+from common.se3 import make_T
+from services.path.checker import SceneChecker, check_order, cloud_item, describe, obstacle_items, sphere_cover
+from services.path.robot_parts import link_poses, part_poses, robot_parts
+from services.path.segments import densify
+
+
+def test_link_poses_match_the_dh_chain():
+    Q = np.random.default_rng(0).uniform(-3, 3, (7, 6))
+    np.testing.assert_allclose(link_poses(Q)[:, 7], dh_flange_poses(Q), atol=1e-12)
+
+
+@pytest.mark.parametrize("kind,size", [("capsule", (0.05, 0.2)), ("box", (0.03, 0.068, 0.03)),
+                                       ("cylinder", (0.03, 0.075))])
+def test_sphere_covers_hold_the_primitive(kind, size):
+    c, r = sphere_cover(kind, size)
+    rng = np.random.default_rng(1)
+    if kind == "box":
+        p = rng.uniform(-1, 1, (4000, 3)) * np.asarray(size)
+    else:
+        a = rng.uniform(0, 2 * np.pi, 4000)
+        rad = size[0] * np.sqrt(rng.uniform(0, 1, 4000))
+        p = np.c_[rad * np.cos(a), rad * np.sin(a), rng.uniform(-size[1], size[1], 4000)]
+    d = np.linalg.norm(p[:, None] - c[None], axis=-1)
+    assert ((d <= r[None]).any(axis=1)).all()
+
+
+def test_waiting_posture_is_free_and_the_table_is_found():
+    chk = SceneChecker(robot_parts(0.09), [])
+    assert not chk.check(Q_WAIT).collides
+    q = Q_WAIT.copy()
+    q[1] = 0.6  # shoulder lift down: the arm goes through the table
+    res = chk.check(q)
+    assert res.collides and all(h.other == "table" for h in res.hits if h.kind == "table")
+
+
+def test_cloud_and_obstacle_hits_are_named():
+    T = part_poses(Q_WAIT[None], robot_parts(0.09))[0]
+    names = [p.name for p in robot_parts(0.09)]
+    palm = T[names.index("palm"), :3, 3]
+    pts = palm + np.random.default_rng(2).uniform(-0.01, 0.01, (50, 3))
+    cloud = cloud_item(build_octree(pts, 0.005), pts)
+    chk = SceneChecker(robot_parts(0.09), [cloud])
+    res = chk.check(Q_WAIT)
+    assert res.collides and any(h.part == "palm" and h.other == "cloud" for h in res.hits)
+    box = obstacle_items([Obstacle("block", "box", (0.02, 0.02, 0.02), make_T(t=palm))])
+    res = SceneChecker(robot_parts(0.09), box).check(Q_WAIT)
+    assert "palm hits block" in describe(res)
+    far = obstacle_items([Obstacle("far", "box", (0.02, 0.02, 0.02), make_T(t=palm + np.array([0.0, 0.0, 0.3])))])
+    assert not SceneChecker(robot_parts(0.09), far).check(Q_WAIT).collides
+
+
+def test_check_many_finds_a_blocked_stretch_and_counts_checks():
+    q1 = Q_WAIT.copy()
+    q1[0] += 1.0
+    Q = densify(Q_WAIT, q1, 0.03, 0.01)
+    mid = part_poses(Q[len(Q) // 2][None], robot_parts(0.09))[0]
+    names = [p.name for p in robot_parts(0.09)]
+    box = obstacle_items([Obstacle("post", "box", (0.02, 0.02, 0.02),
+                                   make_T(t=mid[names.index("palm"), :3, 3]))])
+    chk = SceneChecker(robot_parts(0.09), box)
+    res = chk.check_many(Q)
+    assert res.collides and res.n_checked < len(Q) and res.result.hits[0].other == "post"
+    free = SceneChecker(robot_parts(0.09), []).check_many(Q)
+    assert not free.collides and free.n_checked == len(Q)
+
+
+def test_check_order_is_a_coarse_to_fine_permutation():
+    o = check_order(37)
+    assert sorted(o.tolist()) == list(range(37)) and o[0] == 0 and o[1] == 16
