@@ -39,7 +39,7 @@ class SearchConfig(BaseModel):
 
     model_spacing_m: float = Field(0.005, gt=0, description="model sampling for the coarse fit [m]")
     fine_spacing_m: float = Field(0.0025, gt=0, description="model sampling for the final fit [m]")
-    seeds_per_model: int = Field(60, gt=0, description="seed points per model in the first round (half as many in the second)")
+    seeds_per_model: int = Field(60, gt=0, description="seeds per model, round 1 (round 2: half)")
     coarse_voxel_m: float = Field(0.006, gt=0, description="voxel of the cloud for coarse fits [m]")
     coarse_iterations: int = Field(6, gt=0)
     coarse_max_points: int = Field(160, gt=0, description="measured points per coarse fit (seeded subset)")

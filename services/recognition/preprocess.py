@@ -1,5 +1,5 @@
-"""Preprocessing (phase 1b): merge views, crop, remove outliers, downsample, normals toward the sensor, and
-remove environment planes (table, bin walls) — planes larger than any model.
+"""Preprocessing (phase 1b): merge views, crop, downsample, remove outliers (isolated voxels) and
+environment planes (table, bin walls: planes larger than any model), normals toward each point's sensor.
 
 All lengths in metres, base frame.
 """
@@ -43,8 +43,10 @@ def merge_scans(scans: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray,
     return pts, org
 
 
-def voxel_downsample(points: np.ndarray, origins: np.ndarray, voxel_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Average points and their origins per voxel of ``voxel_m`` [m]; deterministic order."""
+def voxel_downsample(points: np.ndarray, origins: np.ndarray, voxel_m: float,
+                     return_inverse: bool = False) -> tuple[np.ndarray, ...]:
+    """Average points and their origins per voxel of ``voxel_m`` [m]; deterministic order. With
+    ``return_inverse``, also each input point's voxel index."""
     keys = np.floor(points / voxel_m).astype(np.int64)
     keys -= keys.min(axis=0)
     span = keys.max(axis=0) + 1
@@ -54,6 +56,8 @@ def voxel_downsample(points: np.ndarray, origins: np.ndarray, voxel_m: float) ->
     out_o = np.zeros((len(counts), 3))
     np.add.at(out_p, inv, points)
     np.add.at(out_o, inv, origins)
+    if return_inverse:
+        return out_p / counts[:, None], out_o / counts[:, None], inv
     return out_p / counts[:, None], out_o / counts[:, None]
 
 
@@ -75,7 +79,8 @@ def _viewpoints(origins: np.ndarray) -> np.ndarray:
 
 def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: PreprocessConfig,
                         model_extents: tuple[float, float], seed: int) -> list[np.ndarray]:
-    """Planes (a, b, c, d) whose normal-consistent inliers extend past every model (table, walls)."""
+    """Planes (a, b, c, d) whose largest connected piece of normal-consistent inliers extends past every
+    model (table, walls)."""
     planes: list[np.ndarray] = []
     keep = np.ones(len(points), bool)
     o3d.utility.random.seed(seed)
@@ -90,9 +95,10 @@ def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: Preprocess
         if len(raw) < cfg.plane_min_points:
             break  # RANSAC's best plane is small: no table or wall is left
         keep[raw] = False  # a rejected plane's points are not searched again
-        inl = raw[np.abs(normals[raw] @ plane[:3]) > 0.85]
+        inl = raw[np.abs(normals[raw] @ plane[:3]) > 0.85]  # not the objects' surfaces crossing the band
         if len(inl) < 50:
             continue
+        inl = inl[:: max(1, len(inl) // 4000)]  # connectivity and extent on at most ~4000 of them
         # only one connected piece counts: coplanar faces of separate objects must not add up to a table
         labels = np.asarray(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[inl]))
                             .cluster_dbscan(eps=3.0 * cfg.voxel_m, min_points=3))
@@ -119,19 +125,24 @@ def preprocess(points: np.ndarray, origins: np.ndarray, cfg: PreprocessConfig,
         hi = np.asarray(cfg.crop_max_m if cfg.crop_max_m is not None else [np.inf] * 3)
         m = np.all((pts >= lo) & (pts <= hi), axis=1)
         pts, org = pts[m], org[m]
-    if cfg.outlier_min_neighbours > 0 and len(pts):
-        full = Index(pts)
-        idx, _ = full.radius(pts, cfg.outlier_radius_m, cfg.outlier_min_neighbours + 1)
-        m = (idx >= 0).sum(axis=1) > cfg.outlier_min_neighbours
-        pts, org = pts[m], org[m]
-    ds_p, ds_o = voxel_downsample(pts, org, cfg.voxel_m) if len(pts) else (pts, org)
+    if len(pts) == 0:
+        z = np.zeros((0, 3))
+        return Scene(z, z, z, z, z, z, Index(z), Index(z), 0)
+    ds_p, ds_o, inv = voxel_downsample(pts, org, cfg.voxel_m, return_inverse=True)
+    keep = np.ones(len(ds_p), bool)
+    if cfg.outlier_min_neighbours > 0:  # isolated voxels: outliers
+        idx, _ = Index(ds_p).radius(ds_p, cfg.outlier_radius_m, cfg.outlier_min_neighbours + 1)
+        keep = (idx >= 0).sum(axis=1) > cfg.outlier_min_neighbours
+    full_keep = keep[inv]
+    ds_p, ds_o = ds_p[keep], ds_o[keep]
     nrm = _normals(ds_p, ds_o, cfg.normal_radius_m) if len(ds_p) >= 3 else np.zeros_like(ds_p)
-    planes = _environment_planes(ds_p, nrm, cfg, model_extents, seed) if len(ds_p) else []
+    planes = _environment_planes(ds_p, nrm, cfg, model_extents, seed)
+    keep = np.ones(len(ds_p), bool)
     for pl in planes:
-        m = np.abs(ds_p @ pl[:3] + pl[3]) >= cfg.plane_dist_m
-        ds_p, ds_o, nrm = ds_p[m], ds_o[m], nrm[m]
-        m = np.abs(pts @ pl[:3] + pl[3]) >= cfg.plane_dist_m
-        pts, org = pts[m], org[m]
+        keep &= np.abs(ds_p @ pl[:3] + pl[3]) >= cfg.plane_dist_m
+        full_keep &= np.abs(pts @ pl[:3] + pl[3]) >= cfg.plane_dist_m
+    pts, org = pts[full_keep], org[full_keep]
+    ds_p, ds_o, nrm = ds_p[keep], ds_o[keep], nrm[keep]
     return Scene(full_points=pts, full_origins=org, points=ds_p, normals=nrm, origins=ds_o,
                  viewpoints=_viewpoints(org), index=Index(ds_p), full_index=Index(pts),
                  planes_removed=len(planes))
