@@ -48,13 +48,13 @@ def test_a_finger_that_would_hit_a_neighbouring_cylinder_is_rejected_for_it():
     nb = ("nb", "cylinder", lying(0.54, 0.075, 0.03))
     cloud = sampled_cloud([TARGET, nb], {"cylinder": {"shape": "cylinder", "radius_m": 0.03, "length_m": 0.15}})
     rep = _plan(request("t", [TARGET], cloud, patterns=["horizontal"], exhaustive=True))
-    hits = [r for r in rep.rejections if r.reason == "hand_cloud"]
+    hits = [r for r in rep.rejections.rows() if r.reason == "hand_cloud"]
     assert hits and any("finger" in r.detail for r in hits)
     assert all(r.count > 0 for r in hits if "points" in r.detail)
     # the same neighbour as a fitted object only (not in the cloud): the exact check names it
     rep = _plan(request("t", [TARGET, nb], sampled_cloud([TARGET], {"cylinder": {
         "shape": "cylinder", "radius_m": 0.03, "length_m": 0.15}}), patterns=["horizontal"], exhaustive=True))
-    objs = [r for r in rep.rejections if r.reason == "hand_object"]
+    objs = [r for r in rep.rejections.rows() if r.reason == "hand_object"]
     assert objs and all(r.other == "nb" for r in objs) and any("finger" in r.detail for r in objs)
 
 
@@ -64,7 +64,7 @@ def test_an_obstacle_above_blocks_the_approach_but_not_the_grasp():
                                                              "length_m": 0.15}}), blob])
     rep = _plan(request("t", [TARGET], cloud, patterns=["horizontal"], exhaustive=True))
     assert rep.rejected.get("approach", 0) > 0
-    assert all("swept" in r.detail for r in rep.rejections if r.reason == "approach")
+    assert all("swept" in r.detail for r in rep.rejections.rows() if r.reason == "approach")
 
 
 def test_bin_walls_reject_the_hand():
@@ -72,7 +72,7 @@ def test_bin_walls_reject_the_hand():
     box = BoxSpec(center_xy_m=(0.54, 0.07), inner_size_xy_m=(0.30, 0.08), wall_height_m=0.15)
     rep = _plan(request("t", [near_wall], bin=box, exhaustive=True))
     assert rep.rejected.get("bin_wall", 0) > 0
-    assert {r.other for r in rep.rejections if r.reason == "bin_wall"} <= {"wall_-y", "wall_+y", "wall_-x",
+    assert {r.other for r in rep.rejections.rows() if r.reason == "bin_wall"} <= {"wall_-y", "wall_+y", "wall_-x",
                                                                              "wall_+x"}
 
 
@@ -107,7 +107,7 @@ def test_the_chosen_grasp_is_the_closest_reachable_one():
     assert rep.ok, rep.reason
     full = _plan(request("t", [TARGET, block], sampled_cloud([TARGET, block], models), models,
                          exhaustive=True, max_grasps=100))
-    rejected = {r.candidate for r in full.rejections}
+    rejected = {r.candidate for r in full.rejections.rows()}
     assert rejected  # some are blocked or unreachable
     best = full.grasps[0]
     assert rep.grasps[0].candidate == best.candidate  # early stop finds the same best grasp

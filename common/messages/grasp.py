@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from common.messages.base import Float32Array, Pose, Reply, Request
 from common.messages.sim import BoxSpec
@@ -25,6 +25,7 @@ __all__ = [
     "GraspRequest",
     "GraspTimings",
     "Rejection",
+    "Rejections",
 ]
 
 PATTERN_NAMES = ("horizontal", "pitch", "roll", "yaw_end", "pitch_end")
@@ -119,6 +120,34 @@ class Rejection(_Part):
     other: str = ""
 
 
+class Rejections(_Part):
+    """The per-candidate records, column-wise (row i: ``candidate[i]`` was rejected for ``reason[i]``...):
+    about ten times cheaper to build and parse than a list of objects for ~1,000 candidates. ``rows()``
+    gives them as ``Rejection`` values."""
+
+    candidate: list[int] = Field(default_factory=list)
+    pattern: list[PatternName] = Field(default_factory=list)
+    reason: list[ReasonName] = Field(default_factory=list)
+    detail: list[str] = Field(default_factory=list)
+    count: list[int] = Field(default_factory=list)
+    other: list[str] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _same_lengths(self) -> Rejections:
+        n = {len(self.candidate), len(self.pattern), len(self.reason), len(self.detail), len(self.count),
+             len(self.other)}
+        if len(n) != 1:
+            raise ValueError("rejection columns must have equal lengths")
+        return self
+
+    def __len__(self) -> int:
+        return len(self.candidate)
+
+    def rows(self) -> list[Rejection]:
+        return [Rejection(candidate=c, pattern=p, reason=r, detail=d, count=n, other=o) for c, p, r, d, n, o in
+                zip(self.candidate, self.pattern, self.reason, self.detail, self.count, self.other, strict=True)]
+
+
 class GraspTimings(_Part):
     """Wall time of each stage [s]."""
 
@@ -139,6 +168,6 @@ class GraspReply(Reply):
     n_unchecked: int = Field(0, ge=0, description="survivors of the cheap checks never ranked far enough "
                              "to be checked, because enough grasps were found first")
     rejected: dict[str, int] = Field(default_factory=dict, description="reason -> candidates rejected")
-    rejections: list[Rejection] = Field(default_factory=list, description="per-candidate records (capped)")
+    rejections: Rejections = Field(default_factory=Rejections, description="per-candidate records (capped)")
     n_points_used: int = Field(0, ge=0, description="cloud points near the target that the hand checks used")
     timings: GraspTimings = Field(default_factory=GraspTimings)

@@ -32,7 +32,15 @@ def remove_sparse(points: np.ndarray, voxel_m: float, min_points: int) -> np.nda
         return np.ones(len(p), dtype=bool)
     ijk = np.floor((p - p.min(axis=0)) / voxel_m).astype(np.int64) + 1
     dims = ijk.max(axis=0) + 2
-    key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
+    if np.prod(dims) <= 4_000_000:  # a dense grid: counts, then the 27-cell box sums
+        grid = np.bincount((ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2],
+                           minlength=int(np.prod(dims))).reshape(dims)
+        g = grid.astype(np.int32)  # separable 3 x 3 x 3 box sum, over the interior cells
+        g = g[:-2] + g[1:-1] + g[2:]
+        g = g[:, :-2] + g[:, 1:-1] + g[:, 2:]
+        g = g[:, :, :-2] + g[:, :, 1:-1] + g[:, :, 2:]
+        return g[ijk[:, 0] - 1, ijk[:, 1] - 1, ijk[:, 2] - 1] >= min_points
+    key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]  # sparse: sorted cells, looked up
     cells, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     total = np.zeros(len(cells), dtype=np.int64)
     for dx in (-1, 0, 1):

@@ -54,7 +54,7 @@ class HandConfig(BaseModel):
     cloud_margin_m: float = Field(0.002, ge=0, description="hand parts grown by this against the cloud [m] "
                                   "(the octree adds up to one voxel more)")
     cloud_octree_m: float = Field(0.002, gt=0, description="octree voxel of the cloud for the hand [m]")
-    max_exact_counts: int = Field(16, ge=0, description="rejected poses per request (in rank order) whose "
+    max_exact_counts: int = Field(8, ge=0, description="rejected poses per request (in rank order) whose "
                                   "points are counted exactly, and re-admitted if the exact count is zero")
     sparse_voxel_m: float = Field(0.008, gt=0, description="isolated-point filter: voxel [m] of the 3x3x3 "
                                   "neighbourhood count")
@@ -68,8 +68,8 @@ class HandConfig(BaseModel):
                                  "margin is backed off the axis along -Z_E by up to this [m]")
     include_lrf: bool = Field(True, description="the wrist LRF housing is part of the hand")
     pre_grasp_distance_m: float = Field(0.08, ge=0, description="straight approach along Z_E [m]")
-    neighbourhood_m: float = Field(0.30, gt=0, description="cloud culled to this radius beyond the target's "
-                                   "bounding sphere for the hand checks [m]")
+    neighbourhood_m: float = Field(0.02, ge=0, description="the hand checks see the cloud within the hand's "
+                                   "reach of the grasp axis (swept, backed off) plus this [m]")
 
 
 class ReachConfig(BaseModel):

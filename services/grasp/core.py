@@ -23,7 +23,7 @@ from common.messages.grasp import (
     GraspReply,
     GraspRequest,
     GraspTimings,
-    Rejection,
+    Rejections,
 )
 from services.grasp.cloud import remove_sparse
 from services.grasp.config import GraspConfig
@@ -101,9 +101,11 @@ def reply_from_search(req: GraspRequest, res: SearchResult, pre_m: float, max_re
     counts = {r: 0 for r in REJECTION_REASONS}
     for r in res.rejects:
         counts[r.reason] += 1
-    records = [Rejection(candidate=r.candidate, pattern=PATTERN_NAMES[int(c.pattern[r.candidate])],
-                         reason=r.reason, detail=r.detail, count=r.count, other=r.other)
-               for r in sorted(res.rejects)[:max_records]]
+    rows = sorted(res.rejects)[:max_records]
+    pats = np.asarray(PATTERN_NAMES)[c.pattern[[r.candidate for r in rows]]].tolist() if rows else []
+    records = Rejections(candidate=[r.candidate for r in rows], pattern=pats, reason=[r.reason for r in rows],
+                         detail=[r.detail for r in rows], count=[r.count for r in rows],
+                         other=[r.other for r in rows])
     ok = bool(grasps)
     reason = ""
     if not ok:

@@ -2,7 +2,8 @@
 
 Obstacles are ``common.collision.primitives.Obstacle`` values (``obstacle_from_model``, ``bin_walls``).
 Robot shapes (hand boxes, arm capsules) come as fcl geometries with their bounding radii and, per
-candidate, their centre frames in base; only pairs whose bounding spheres overlap go to ``fcl.collide``.
+candidate, their centre frames in base; only pairs where the shape's bounding sphere reaches the obstacle
+(an exact point-to-primitive distance in numpy) go to ``fcl.collide``.
 Lengths [m].
 """
 
@@ -14,7 +15,7 @@ import fcl
 import numpy as np
 
 from common.collision.hand_check import HandModel
-from common.collision.primitives import Obstacle, bin_walls, fcl_geometry, obstacle_from_model
+from common.collision.primitives import bin_walls, fcl_geometry, obstacle_from_model
 from common.messages.sim import BoxSpec
 from common.objects import ObjectModel
 
@@ -25,13 +26,30 @@ _WALL_NAMES = {"near": "wall_-x", "far": "wall_+x", "left": "wall_+y", "right": 
 
 
 class ObstacleSet(NamedTuple):
-    """``names`` (M,), ``is_wall`` (M,), fcl ``objects``, bounding-sphere ``centres`` (M, 3) / ``radii`` (M,)."""
+    """``names`` (M,), ``is_wall`` (M,), fcl ``objects``, and the primitives for the cull: ``kinds``,
+    ``sizes`` and ``T_base`` (M, 4, 4)."""
 
     names: tuple[str, ...]
     is_wall: np.ndarray
     objects: tuple
-    centres: np.ndarray
-    radii: np.ndarray
+    kinds: tuple[str, ...]
+    sizes: tuple[tuple[float, ...], ...]
+    T_base: np.ndarray
+
+
+def _distance_to(obstacles: ObstacleSet, m: int, p: np.ndarray) -> np.ndarray:
+    """Distance (N,) [m] of points ``p`` (N, 3) in base from obstacle ``m`` (0 inside)."""
+    T = obstacles.T_base[m]
+    local = (p - T[:3, 3]) @ T[:3, :3]
+    size = obstacles.sizes[m]
+    if obstacles.kinds[m] == "box":
+        return np.linalg.norm(np.maximum(np.abs(local) - np.asarray(size), 0.0), axis=1)
+    radial = np.maximum(np.hypot(local[:, 0], local[:, 1]) - size[0], 0.0)
+    axial = np.abs(local[:, 2]) - size[1]
+    if obstacles.kinds[m] == "capsule":
+        return np.maximum(np.linalg.norm(np.column_stack([np.hypot(local[:, 0], local[:, 1]),
+                                                          np.maximum(axial, 0.0)]), axis=1) - size[0], 0.0)
+    return np.hypot(radial, np.maximum(axial, 0.0))
 
 
 class RobotShapes(NamedTuple):
@@ -40,12 +58,6 @@ class RobotShapes(NamedTuple):
     names: tuple[str, ...]
     geoms: tuple
     radii: np.ndarray
-
-
-def _radius(ob: Obstacle) -> float:
-    if ob.kind == "box":
-        return float(np.linalg.norm(ob.size))
-    return float(ob.size[0] + ob.size[1])  # cylinder / capsule: radius + half length
 
 
 def build_obstacles(others: list[tuple[str, ObjectModel, np.ndarray]], box: BoxSpec | None, floor_z_m: float,
@@ -65,9 +77,9 @@ def build_obstacles(others: list[tuple[str, ObjectModel, np.ndarray]], box: BoxS
     for ob in obs:
         T = ob.T_base_obstacle
         objects.append(fcl.CollisionObject(fcl_geometry(ob.kind, ob.size), fcl.Transform(T[:3, :3], T[:3, 3])))
-    centres = np.array([ob.T_base_obstacle[:3, 3] for ob in obs]).reshape(-1, 3)
-    return ObstacleSet(tuple(ob.name for ob in obs), np.arange(len(obs)) >= n_obj, tuple(objects), centres,
-                       np.array([_radius(ob) for ob in obs]))
+    T_base = np.array([ob.T_base_obstacle for ob in obs]).reshape(-1, 4, 4)
+    return ObstacleSet(tuple(ob.name for ob in obs), np.arange(len(obs)) >= n_obj, tuple(objects),
+                       tuple(ob.kind for ob in obs), tuple(tuple(ob.size) for ob in obs), T_base)
 
 
 def hand_shapes(hand: HandModel, with_between: bool) -> tuple[RobotShapes, np.ndarray]:
@@ -92,11 +104,19 @@ def first_hits(T_shapes: np.ndarray, shapes: RobotShapes, obstacles: ObstacleSet
     if n == 0 or not obstacles.names:
         return hit_ob, hit_sh
     p = T_shapes[:, :, :3, 3]  # (N, K, 3)
-    d2 = ((p[:, :, None, :] - obstacles.centres[None, None]) ** 2).sum(-1)  # (N, K, M)
-    lim = (shapes.radii[:, None] + obstacles.radii[None, :]) ** 2
-    ii, kk, mm = np.nonzero(d2 <= lim[None])
+    # cull: the distance from each shape's bounding-sphere centre to each obstacle, exact for its primitive
+    ii, kk, mm = [], [], []
+    for m in range(len(obstacles.names)):
+        d = _distance_to(obstacles, m, p.reshape(-1, 3)).reshape(p.shape[:2])
+        i, k = np.nonzero(d <= shapes.radii[None, :])
+        ii.append(i)
+        kk.append(k)
+        mm.append(np.full(len(i), m))
+    ii, kk, mm = np.concatenate(ii), np.concatenate(kk), np.concatenate(mm)
     if len(ii) == 0:
         return hit_ob, hit_sh
+    first = np.lexsort((mm, kk, ii))
+    ii, kk, mm = ii[first], kk[first], mm[first]
     movers = [fcl.CollisionObject(g, fcl.Transform()) for g in shapes.geoms]
     req = fcl.CollisionRequest()
     for i, k, m in zip(ii.tolist(), kk.tolist(), mm.tolist(), strict=True):

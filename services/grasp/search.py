@@ -19,7 +19,7 @@ from common.messages.sim import BoxSpec
 from common.objects import ObjectModel
 from common.robot import GRIPPER
 from services.grasp.candidates import grip_geometry
-from services.grasp.checks import hand_at, swept_hand, table_clearance
+from services.grasp.checks import hand_at, part_corners, swept_hand, table_clearance
 from services.grasp.cloud import CloudChecker
 from services.grasp.config import GraspConfig
 from services.grasp.frames import axis_frame
@@ -123,7 +123,10 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
         alive[grp[low]] = False
     t1 = time.perf_counter()
     clock["candidates_s"] = t1 - t0
-    near = _neighbourhood(tg.cloud, tg.T_base_object[:3, 3], tg.model.bounding_radius_m + h.neighbourhood_m + pre_m)
+    reach_m = float(np.linalg.norm(part_corners(swept_hand(hand_at(GRIPPER.max_opening, h.include_lrf,
+                                                                   h.cloud_margin_m), pre_m)), axis=2).max())
+    span = max(abs(frame.span[0]), abs(frame.span[1]))
+    near = _neighbourhood(tg.cloud, frame.origin, span + reach_m + h.max_backoff_m + h.neighbourhood_m)
     own = target_points(near, tg.model, tg.T_base_object, h.target_margin_m) if len(near) else np.zeros(0, bool)
     checker = CloudChecker(near[~own], h.cloud_octree_m)
     obstacles = build_obstacles(tg.others, tg.bin, tg.table_z_m, h.object_margin_m)

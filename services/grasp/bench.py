@@ -1,0 +1,120 @@
+"""Grasp search figures for ``binpick bench planning`` (combined by ``services/path/bench.py``).
+
+Scenes: the shared recognition scan sets (``--grasp-scans DIR``: measured clouds with the truth poses as the
+fitted objects, moved to x = 540 mm in front of the robot; the clutter sets with their bin's walls), and the
+simulator's paper scene (``sim.scene.paper_scene``: its objects, their surfaces sampled as the cloud). One
+grasp request per object. Figures per set: search time per object (median, p95) [ms] as served (stopping
+once enough grasps are found), the "no grasp" answers' time, candidates generated and checked, objects with
+a grasp, and — from a second, exhaustive pass that checks every candidate — the share rejected by each
+reason. Timings are wall time on this machine (shared cores: read medians).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from common.messages.grasp import REJECTION_REASONS, GraspRequest
+from services.grasp.config import GraspConfig
+from services.grasp.core import plan_grasps
+from services.grasp.scenes import BENCH_MODELS, bench_requests, request, sampled_cloud
+
+__all__ = ["add_arguments", "grasp_figures", "render", "run"]
+
+DEFAULT_SCANS = Path(__file__).resolve().parents[3] / "shared" / "bench" / "recognition"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--grasp-scans", default=str(DEFAULT_SCANS), metavar="DIR",
+                        help="directory of shared scan-set .npz files ('' to skip)")
+    parser.add_argument("--grasp-repeat", type=int, default=3, help="timed runs per request (median kept)")
+    parser.add_argument("--grasp-sim-scene", action=argparse.BooleanOptionalAction, default=True,
+                        help="also the simulator's paper scene (sampled surfaces)")
+
+
+def _sets(args: argparse.Namespace) -> dict[str, list[GraspRequest]]:
+    sets: dict[str, list[GraspRequest]] = {}
+    scans = getattr(args, "grasp_scans", str(DEFAULT_SCANS))
+    if scans and Path(scans).is_dir():
+        for f in sorted(Path(scans).glob("*.npz")):
+            sets.setdefault(f.stem.rsplit("_", 1)[0], []).extend(bench_requests(f))
+    if getattr(args, "grasp_sim_scene", True):
+        try:
+            from sim.scene import paper_scene
+        except ImportError:
+            paper_scene = None
+        if paper_scene is not None:
+            spec = paper_scene()
+            models = {o.model_id: BENCH_MODELS["cylinder"] for o in spec.objects}
+            objs = [(o.name, o.model_id, o.T_base_object.to_matrix()) for o in spec.objects]
+            cloud = sampled_cloud(objs, models, 0.003)
+            sets["sim_paper"] = [request(o[0], objs, cloud, models) for o in objs]
+    return sets
+
+
+def _pct(a: list[float], q: float) -> float:
+    return float(np.percentile(a, q)) if a else float("nan")
+
+
+def grasp_figures(args: argparse.Namespace) -> dict:
+    """Figures per scene set and over all (see the module doc)."""
+    cfg = GraspConfig()
+    repeat = max(1, int(getattr(args, "grasp_repeat", 3)))
+    out: dict = {"sets": {}, "config": {"max_grasps": cfg.reach.max_grasps, "ranking": cfg.reach.ranking}}
+    all_t, all_fail_t = [], []
+    for name, reqs in _sets(args).items():
+        times, fail_t, cands, checked, ok = [], [], [], [], 0
+        rejected = dict.fromkeys(REJECTION_REASONS, 0)
+        n_full = 0
+        for req in reqs:
+            dts = []
+            for _ in range(repeat):
+                t = time.perf_counter()
+                rep = plan_grasps(req, cfg)
+                dts.append(time.perf_counter() - t)
+            dt = float(np.median(dts)) * 1e3
+            times.append(dt)
+            (fail_t if not rep.ok else []).append(dt)
+            ok += rep.ok
+            cands.append(rep.n_candidates)
+            checked.append(rep.n_candidates - rep.n_unchecked)
+            full = plan_grasps(req.model_copy(update={"options": req.options.model_copy(
+                update={"exhaustive": True})}), cfg)
+            n_full += full.n_candidates
+            for k, v in full.rejected.items():
+                rejected[k] += v
+        out["sets"][name] = {
+            "objects": len(reqs), "with_grasp": ok, "time_ms_median": _pct(times, 50),
+            "time_ms_p95": _pct(times, 95), "no_grasp_ms_median": _pct(fail_t, 50),
+            "no_grasp_ms_p95": _pct(fail_t, 95), "candidates_median": _pct(cands, 50),
+            "checked_median": _pct(checked, 50),
+            "rejected_share": {k: v / n_full for k, v in rejected.items() if v} if n_full else {},
+        }
+        all_t += times
+        all_fail_t += fail_t
+    out["all"] = {"objects": len(all_t), "time_ms_median": _pct(all_t, 50), "time_ms_p95": _pct(all_t, 95),
+                  "no_grasp_ms_median": _pct(all_fail_t, 50), "no_grasp_ms_p95": _pct(all_fail_t, 95)}
+    return out
+
+
+def run(args: argparse.Namespace) -> dict:
+    return {"grasp": grasp_figures(args)}
+
+
+def render(figures: dict) -> str:
+    g = figures.get("grasp", figures)
+    head = (f"{'grasp set':<14} {'obj':>4} {'ok':>4} {'ms med':>7} {'ms p95':>7} {'fail med':>8} "
+            f"{'cands':>6} {'checked':>7}  rejected share (exhaustive)")
+    lines = [head, "-" * len(head)]
+    for name, s in g["sets"].items():
+        share = ", ".join(f"{k} {v:.0%}" for k, v in sorted(s["rejected_share"].items(), key=lambda kv: -kv[1]))
+        lines.append(f"{name:<14} {s['objects']:>4} {s['with_grasp']:>4} {s['time_ms_median']:>7.1f} "
+                     f"{s['time_ms_p95']:>7.1f} {s['no_grasp_ms_median']:>8.1f} {s['candidates_median']:>6.0f} "
+                     f"{s['checked_median']:>7.0f}  {share}")
+    a = g["all"]
+    lines.append(f"{'all':<14} {a['objects']:>4} {'':>4} {a['time_ms_median']:>7.1f} {a['time_ms_p95']:>7.1f} "
+                 f"{a['no_grasp_ms_median']:>8.1f}")
+    return "\n".join(lines)
