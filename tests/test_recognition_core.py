@@ -85,3 +85,27 @@ def test_service_on_memory_bus_keeps_serving():
         req = _request(d["points"], d["origins"], models=models)
         good = bus.call(KEY, req, RecognizeReply, 30)
         assert good.ok and good.request_id == req.request_id and len(good.detections) == 3
+
+
+def test_clutter_scene_walls_and_outliers_make_no_false_detections():
+    path = BENCH / "clutter_s2mm_90002.npz"
+    if not path.exists():
+        pytest.skip(f"shared bench scene {path} not present")
+    d = np.load(path)
+    models = json.loads(str(d["models"]))
+    rep = recognize(_request(d["points"], d["origins"], sorted(models), models=models), RecognitionConfig())
+    dets = [(x.model_id, x.T_base_object.to_matrix()) for x in rep.detections]
+    shapes = {k: v["shape"] for k, v in models.items()}
+    s = score_scene(dets, list(zip([str(m) for m in d["truth_model"]], d["truth_T"], strict=True)), shapes)
+    assert s["false"] == 0 and all(t["found"] for t in s["truths"])
+
+
+def test_paper_mode_reports_its_counts():
+    d, models = _scene()
+    rep = recognize(_request(d["points"], d["origins"], models=models, mode="paper"), RecognitionConfig())
+    assert rep.ok and rep.mode == "paper"
+    assert rep.counts.tried == RecognitionConfig().search.paper_starts
+    assert rep.counts.tried >= rep.counts.converged >= rep.counts.under_threshold > 0
+    assert all(x.e_mm < 10 for x in rep.detections)
+    top = d["truth_T"][int(np.argmax(d["truth_T"][:, 2, 3]))]
+    assert np.linalg.norm(rep.detections[0].T_base_object.to_matrix()[:3, 3] - top[:3, 3]) < 0.01

@@ -6,6 +6,7 @@ Expected failures (empty or non-finite clouds, unknown model ids, oversize cloud
 
 from __future__ import annotations
 
+import json
 import time
 from functools import lru_cache
 
@@ -29,17 +30,30 @@ from services.recognition.preprocess import merge_scans, preprocess
 from services.recognition.search import search_robust
 from services.recognition.visibility import visible_mask
 
-__all__ = ["recognize"]
+__all__ = ["catalogue_specs", "prepare", "recognize"]
 
 
 @lru_cache(maxsize=64)
-def _model_and_clouds(key: str, spec_items: tuple, coarse_m: float, fine_m: float):
-    model = model_from_spec(dict(spec_items), key)
+def _model_and_clouds(key: str, spec_json: str, coarse_m: float, fine_m: float):
+    model = model_from_spec(json.loads(spec_json), key)
     return model, (ModelCloud.sample(model, coarse_m, 0), ModelCloud.sample(model, fine_m, 0))
 
 
+def _load(model_id: str, spec: dict, cfg: RecognitionConfig):
+    return _model_and_clouds(model_id, json.dumps(spec, sort_keys=True), cfg.search.model_spacing_m,
+                             cfg.search.fine_spacing_m)
+
+
+def prepare(model_specs: dict[str, dict], cfg: RecognitionConfig) -> None:
+    """Build (and cache) the model clouds and lookup grids of these models ahead of the first request
+    (about 0.1-0.3 s per model); ``recognize`` would otherwise do it on first use."""
+    for mid, spec in model_specs.items():
+        _load(mid, spec, cfg)
+
+
 @lru_cache(maxsize=8)
-def _catalogue_specs(path: str | None) -> dict[str, dict]:
+def catalogue_specs(path: str | None = None) -> dict[str, dict]:
+    """Model id -> spec of the catalogue file (None: common/catalogue.json)."""
     cat = load_catalogue(path)
     return {mid: cat.spec(mid) for mid in cat.ids}
 
@@ -52,15 +66,14 @@ def recognize(req: RecognizeRequest, cfg: RecognitionConfig) -> RecognizeReply:
     """Find the requested models in the request's scans; detections ordered upper first."""
     t_start = time.perf_counter()
     try:
-        catalogue = {**_catalogue_specs(cfg.catalogue_path), **cfg.models, **req.models}
+        catalogue = {**catalogue_specs(cfg.catalogue_path), **cfg.models, **req.models}
     except GeometryError as exc:
         return _fail(f"cannot load the model catalogue: {exc}", req)
     unknown = [m for m in req.model_ids if m not in catalogue]
     if unknown:
         return _fail(f"unknown model id(s) {unknown}; known: {sorted(catalogue)}", req)
     try:
-        loaded = {m: _model_and_clouds(m, tuple(sorted(catalogue[m].items())), cfg.search.model_spacing_m,
-                                       cfg.search.fine_spacing_m) for m in dict.fromkeys(req.model_ids)}
+        loaded = {m: _load(m, catalogue[m], cfg) for m in dict.fromkeys(req.model_ids)}
     except (GeometryError, TypeError, ValueError) as exc:
         return _fail(f"bad model spec: {exc}", req)
     models = {m: v[0] for m, v in loaded.items()}

@@ -98,10 +98,13 @@ def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: Preprocess
         inl = raw[np.abs(normals[raw] @ plane[:3]) > 0.85]  # not the objects' surfaces crossing the band
         if len(inl) < 50:
             continue
-        inl = inl[:: max(1, len(inl) // 4000)]  # connectivity and extent on at most ~4000 of them
+        # connectivity and extent on a thinned copy (at most ~4000 points, spread evenly)
+        thin_m = cfg.voxel_m * max(1.0, float(np.sqrt(len(inl) / 4000)))
+        _, first = np.unique(np.floor(points[inl] / thin_m).astype(np.int64), axis=0, return_index=True)
+        inl = inl[np.sort(first)]
         # only one connected piece counts: coplanar faces of separate objects must not add up to a table
         labels = np.asarray(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[inl]))
-                            .cluster_dbscan(eps=3.0 * cfg.voxel_m, min_points=3))
+                            .cluster_dbscan(eps=3.0 * thin_m, min_points=3))
         if labels.max() < 0:
             continue
         inl = inl[labels == np.bincount(labels[labels >= 0]).argmax()]

@@ -6,7 +6,7 @@ import logging
 
 from common.messages.recognition import RecognizeReply, RecognizeRequest
 from services.recognition.config import RecognitionConfig
-from services.recognition.core import recognize
+from services.recognition.core import catalogue_specs, prepare, recognize
 
 __all__ = ["KEY", "register"]
 
@@ -15,7 +15,9 @@ log = logging.getLogger(__name__)
 
 
 def register(bus, cfg: RecognitionConfig) -> None:
-    """Serve recognition requests on ``bus`` (a ``common.bus.Bus`` or ``common.bus_memory.MemoryBus``)."""
+    """Serve recognition requests on ``bus`` (a ``common.bus.Bus`` or ``common.bus_memory.MemoryBus``); the
+    catalogue's models are prepared first, so the first request is not slower than the rest."""
+    prepare({**catalogue_specs(cfg.catalogue_path), **cfg.models}, cfg)
 
     def handle(req: RecognizeRequest) -> RecognizeReply:
         rep = recognize(req, cfg)

@@ -1,0 +1,83 @@
+"""Building blocks of the recognition core: lookup grid, axial search, free space, selection, planes."""
+
+import numpy as np
+
+from common.objects import CylinderModel, SquarePillarModel
+from services.recognition.axial import axial_search
+from services.recognition.config import PreprocessConfig
+from services.recognition.icp import ModelCloud
+from services.recognition.nn import GridIndex, Index
+from services.recognition.preprocess import preprocess
+from services.recognition.select import Candidate, greedy_select, nms, prune_explained
+from services.recognition.verify import see_through_rays
+
+
+def test_grid_index_matches_exact_nearest():
+    p, _ = CylinderModel(0.03, 0.15).sample_surface(0.004, 0)
+    q = np.random.default_rng(0).uniform(-0.05, 0.05, (500, 3)) * [1, 1, 2]
+    _i_g, d_g = GridIndex(p, 0.002, 0.025).nearest(q)
+    _, d_e = Index(p).nearest(q)
+    inside = np.isfinite(d_g)
+    assert inside.mean() > 0.9
+    assert np.abs(d_g[inside] - d_e[inside]).max() < 1e-3  # [m]; exact in most cells
+    assert np.isinf(GridIndex(p, 0.002, 0.01).nearest(np.array([[1.0, 0, 0]]))[1][0])
+
+
+def _pillar_scene(T):
+    m = SquarePillarModel(0.04, 0.15)
+    p, n = m.sample_surface(0.003, 0)
+    keep = n[:, 1] > -0.5  # a few faces and both ends
+    return m, p[keep] @ T[:3, :3].T + T[:3, 3], n[keep] @ T[:3, :3].T
+
+
+def test_axial_search_undoes_a_shift_along_the_axis():
+    T = np.eye(4)
+    T[:3, 3] = [0.1, 0.2, 0.02]
+    m, pts, nrm = _pillar_scene(T)
+    mc = ModelCloud.sample(m, 0.005)
+    T0 = T.copy()
+    T0[:3, 3] += 0.014 * T[:3, 2]
+    T1 = axial_search(m, mc, T0, pts, nrm, 0.006)
+    assert abs((T1[:3, 3] - T[:3, 3]) @ T[:3, 2]) < 0.0025
+
+
+def test_see_through_counts_rays_crossing_the_solid():
+    m = CylinderModel(0.03, 0.15)
+    T = np.eye(4)
+    origins = np.tile([0.0, 0.0, 1.0], (3, 1))
+    points = np.array([[0.0, 0, -0.5], [0.5, 0, -0.5], [0.0, 0, 0.2]])  # through, beside, short of it
+    T[:3, :3] = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # axis along base y: the ray crosses it
+    assert see_through_rays(m, T, points, origins, 0.006) == 1
+
+
+def _cand(mid, x, explained, score):
+    T = np.eye(4)
+    T[0, 3] = x
+    return Candidate(mid, T, np.asarray(explained), 1.0, 0.0, score)
+
+
+def test_nms_prune_and_greedy_selection():
+    models = {"c": CylinderModel(0.03, 0.15)}
+    a = _cand("c", 0.0, range(0, 100), 100.0)
+    dup = _cand("c", 0.005, range(0, 90), 90.0)  # same object: suppressed
+    b = _cand("c", 0.2, range(100, 180), 80.0)
+    shifted = _cand("c", 0.05, range(20, 110), 70.0)  # mostly a's points
+    assert nms([a, dup, b]) == [a, b]
+    assert prune_explained([a, b, shifted]) == [a, b]
+    inside = _cand("c", 0.01, range(200, 300), 60.0)  # explains new points but sits inside a
+    assert greedy_select([a, b, inside], models, 50, 0.12, 10) == [a, b]
+
+
+def test_table_plane_removed_objects_kept():
+    rng = np.random.default_rng(0)
+    g = np.linspace(-0.3, 0.3, 150)
+    X, Y = np.meshgrid(g, g)
+    table = np.column_stack([X.ravel(), Y.ravel(), rng.normal(0, 0.001, X.size)])
+    _m, obj, _ = _pillar_scene(np.eye(4) @ np.diag([1, 1, 1, 1.0]) + np.array(
+        [[0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0.1], [0, 0, 0, 0]]))
+    pts = np.vstack([table, obj])
+    org = np.tile([0.0, 0.0, 0.8], (len(pts), 1))
+    s = preprocess(pts, org, PreprocessConfig(), (0.15, 0.04))
+    assert s.planes_removed == 1
+    assert np.all(s.full_points[:, 2] > 0.005)
+    assert len(s.full_points) > 0.8 * len(obj)
