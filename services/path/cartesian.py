@@ -10,6 +10,7 @@ no IK solution, or a joint outside its limits ends the line with a reason.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -39,6 +40,14 @@ def line_poses(T_start: np.ndarray, direction: np.ndarray, distance_m: float, st
     return T
 
 
+@lru_cache(maxsize=64)
+def _line_ik(T_flat: tuple[float, ...], direction: tuple[float, ...], distance_m: float, step_m: float):
+    """IK of a line's samples after the first, cached: every branch of a grasp walks the same line, and the
+    retreat from the place pose repeats from request to request (IK costs ~0.4 ms a call)."""
+    T = line_poses(np.array(T_flat).reshape(4, 4), np.array(direction), distance_m, step_m)
+    return ik_tcp(T[1:])
+
+
 def _follow(q0: np.ndarray, qs: np.ndarray, valid: np.ndarray, step_m: float,
             max_jump_rad: float) -> LinePath:
     """Nearest-solution tracking, sample by sample (the robust path near singularities)."""
@@ -65,8 +74,8 @@ def straight_line(q_start: np.ndarray, T_start: np.ndarray, direction: np.ndarra
     ``T_start``). With ``branch`` (the IK branch of ``q_start``), that branch is followed in one
     vectorised pass when it stays valid and continuous; otherwise sample by sample."""
     q0 = np.asarray(q_start, dtype=float)
-    T = line_poses(T_start, direction, distance_m, step_m)
-    sol = ik_tcp(T[1:])
+    sol = _line_ik(tuple(np.asarray(T_start, dtype=float).ravel()), tuple(np.asarray(direction, dtype=float)),
+                   float(distance_m), float(step_m))
     path = None
     if branch is not None and branch >= 0 and sol.valid[:, branch].all():
         d = np.diff(np.vstack([q0, sol.q[:, branch]]), axis=0)

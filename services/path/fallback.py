@@ -93,5 +93,5 @@ def rrt_connect(start: np.ndarray, goal: np.ndarray, checker: Checker, time_s: f
                                   time.perf_counter() - t0, n)
         legs.append(Q)
     samples = np.vstack([legs[0], *(leg[1:] for leg in legs[1:])])
-    route = Route("ompl", (), wps, samples, route_cost(wps))
+    route = Route("ompl", (), wps, samples, route_cost(wps), legs)
     return FallbackResult(route, "", time.perf_counter() - t0, n)

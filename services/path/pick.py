@@ -18,7 +18,7 @@ from services.path.checker import Checker, describe
 from services.path.config import PathConfig
 from services.path.fallback import rrt_connect
 from services.path.routes import Via, search_route
-from services.path.segments import densify, route_cost
+from services.path.segments import route_cost
 
 __all__ = ["Budget", "PlannedSegment", "Refusal", "line_segment", "plan_route_segment"]
 
@@ -92,7 +92,6 @@ def plan_route_segment(name: str, start: np.ndarray, goal: np.ndarray, checker: 
         reason += f"; fallback: {fb.reason}"
     if route is None:
         return Refusal(name, f"no free route ({len(found.blocked)} blocked): {reason}", n)
-    polylines = [densify(a, b, cfg.joint_step_rad, cfg.tcp_step_m)
-                 for a, b in zip(route.waypoints[:-1], route.waypoints[1:], strict=True)]
     blocked = tuple(f"{label}: {why}" for label, why in found.blocked)
-    return PlannedSegment(name, route.planner, route.via, polylines, branch, phi, route.cost_rad, n, 0.0, blocked)
+    return PlannedSegment(name, route.planner, route.via, list(route.legs), branch, phi, route.cost_rad, n,
+                          0.0, blocked)

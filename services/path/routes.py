@@ -28,13 +28,15 @@ class Via(NamedTuple):
 
 class Route(NamedTuple):
     """A free route: ``planner`` "direct" / "sub_target" / "ompl", the ``via`` names, ``waypoints`` (start,
-    vias, goal; joint-space lines between them), ``samples`` (M, 6) checked densely, ``cost_rad``."""
+    vias, goal; joint-space lines between them), ``samples`` (M, 6) checked densely, ``cost_rad``, and the
+    dense samples of each leg (``legs``)."""
 
     planner: str
     via: tuple[str, ...]
     waypoints: list[np.ndarray]
     samples: np.ndarray
     cost_rad: float
+    legs: list[np.ndarray]
 
 
 class RouteSearch(NamedTuple):
@@ -90,6 +92,6 @@ def search_route(start: np.ndarray, goal: np.ndarray, checker: Checker, vias: li
         if free:
             parts = [legs[(a, b)][0] for a, b in itertools.pairwise(keys)]
             samples = np.vstack([parts[0], *(p[1:] for p in parts[1:])])
-            route = Route("sub_target" if via else "direct", via, [nodes[k] for k in keys], samples, cost)
+            route = Route("sub_target" if via else "direct", via, [nodes[k] for k in keys], samples, cost, parts)
             return RouteSearch(route, blocked, n_checked)
     return RouteSearch(None, blocked, n_checked)
