@@ -26,7 +26,9 @@ __all__ = ["BatchCheck", "Checker", "EnvItem", "SceneChecker", "check_order", "c
 
 
 class EnvItem(NamedTuple):
-    """A static obstacle: ``kind`` "cloud" or "obstacle", a coal ``geom`` at ``tf``, AABB ``lo``/``hi`` [m]."""
+    """A static obstacle: ``kind`` "cloud" or "obstacle", a coal ``geom`` at ``tf``, AABB ``lo``/``hi`` [m];
+    a cloud also has the tight AABBs of its occupied grid cells (``cells_lo``/``cells_hi`` (C, 3)), so a
+    part near the cloud's overall box but far from every point costs no octree call."""
 
     name: str
     kind: str
@@ -34,6 +36,8 @@ class EnvItem(NamedTuple):
     tf: object
     lo: np.ndarray
     hi: np.ndarray
+    cells_lo: np.ndarray | None = None
+    cells_hi: np.ndarray | None = None
 
 
 class BatchCheck(NamedTuple):
@@ -74,12 +78,22 @@ def obstacle_items(obstacles: list[Obstacle]) -> list[EnvItem]:
     return items
 
 
-def cloud_item(octree: CloudOctree, points: np.ndarray) -> EnvItem | None:
-    """The cloud octree (None when the cloud is empty), its AABB grown by one voxel."""
+def cloud_item(octree: CloudOctree, points: np.ndarray, cell_m: float = 0.08) -> EnvItem | None:
+    """The cloud octree (None when the cloud is empty): its AABB and its occupied ``cell_m`` [m] grid cells'
+    point AABBs, all grown by one voxel."""
     if len(points) == 0:
         return None
     r = octree.resolution_m
-    return EnvItem("cloud", "cloud", octree.tree, _tf(np.eye(4)), points.min(axis=0) - r, points.max(axis=0) + r)
+    cell = np.floor(points / cell_m).astype(np.int64)
+    cell -= cell.min(axis=0)
+    key = (cell[:, 0] * (cell[:, 1].max() + 1) + cell[:, 1]) * (cell[:, 2].max() + 1) + cell[:, 2]
+    _, inv = np.unique(key, return_inverse=True)
+    lo = np.full((inv.max() + 1, 3), np.inf)
+    hi = np.full((inv.max() + 1, 3), -np.inf)
+    np.minimum.at(lo, inv, points)
+    np.maximum.at(hi, inv, points)
+    return EnvItem("cloud", "cloud", octree.tree, _tf(np.eye(4)), points.min(axis=0) - r, points.max(axis=0) + r,
+                   lo - r, hi + r)
 
 
 def check_order(n: int) -> np.ndarray:
@@ -161,6 +175,10 @@ class SceneChecker:
         self._sizes = [p.size for p in parts]
         self._lo = np.array([e.lo for e in env]).reshape(-1, 3)
         self._hi = np.array([e.hi for e in env]).reshape(-1, 3)
+        clouds = [i for i, e in enumerate(env) if e.cells_lo is not None]
+        self._cloud = clouds[0] if clouds else -1
+        if clouds:
+            self._clo, self._chi = env[self._cloud].cells_lo, env[self._cloud].cells_hi
         self._ulo = self._lo.min(axis=0) if len(env) else np.full(3, np.inf)  # union AABB
         self._uhi = self._hi.max(axis=0) if len(env) else np.full(3, -np.inf)
         # Self-collision of the robot proper: the geometry engineer's checker (its pair list, in C++);
@@ -182,8 +200,19 @@ class SceneChecker:
 
     def check_many(self, Q: np.ndarray, stop: bool = True) -> BatchCheck:
         """Check ``Q`` (N, 6) [rad] coarse to fine, returning at the first colliding configuration
-        (``stop=False`` is for a single configuration: every hit reported)."""
-        return self._run(np.asarray(Q, dtype=float).reshape(-1, 6), stop)
+        (``stop=False`` is for a single configuration: every hit reported). Every 16th sample is checked
+        first on its own, so a blocked path costs a fraction of a free one."""
+        Q = np.asarray(Q, dtype=float).reshape(-1, 6)
+        if not stop or len(Q) <= 32:
+            return self._run(Q, stop)
+        first = np.arange(0, len(Q), 16)
+        res = self._run(Q[first], True)
+        if res.collides:
+            return res._replace(index=int(first[res.index]))
+        rest = np.setdiff1d(np.arange(len(Q)), first)
+        res2 = self._run(Q[rest], True)
+        n = res.n_checked + res2.n_checked
+        return res2._replace(index=int(rest[res2.index]), n_checked=n) if res2.collides else res2._replace(n_checked=n)
 
     def _set(self, p: int, T: np.ndarray, i: int):
         tf = self._tfs[p]
@@ -220,6 +249,15 @@ class SceneChecker:
         d = np.clip(c[ui, up][:, None], self._lo[None], self._hi[None]) - c[ui, up][:, None]  # (M, E, 3)
         mi, ce = np.nonzero(np.einsum("mei,mei->me", d, d) <= (self._radii[up] ** 2)[:, None])
         ci, cp = ui[mi], up[mi]
+        if len(ci) and self._cloud >= 0:  # a cloud candidate must be near an occupied cell
+            cl = np.flatnonzero(ce == self._cloud)
+            if len(cl):
+                x = c[ci[cl], cp[cl]][:, None]
+                d = np.clip(x, self._clo[None], self._chi[None]) - x  # (M, C, 3)
+                near = (np.einsum("mci,mci->mc", d, d) <= (self._radii[cp[cl]] ** 2)[:, None]).any(axis=1)
+                keep = np.ones(len(ci), dtype=bool)
+                keep[cl[~near]] = False
+                ci, cp, ce = ci[keep], cp[keep], ce[keep]
         if len(ci):
             sc = np.einsum("mij,mkj->mki", T[ci, cp, :3, :], self._s_local[cp])  # (M, k, 3)
             d = np.maximum(self._lo[ce][:, None] - sc, 0) + np.maximum(sc - self._hi[ce][:, None], 0)

@@ -13,12 +13,12 @@ Defaults
 from __future__ import annotations
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from common.messages.base import Pose
 from common.messages.path import SubTarget
 from common.messages.sim import BoxSpec
-from common.robot import Q_WAIT
+from common.robot import JOINT_NAMES, Q_LOWER, Q_UPPER, Q_WAIT
 
 __all__ = ["PathConfig", "down_pose"]
 
@@ -82,6 +82,22 @@ class PathConfig(BaseModel):
     acceleration_scale: float = Field(0.5, gt=0.0, le=1.0, description="share of the acceleration limits")
     gripper_close_s: float = Field(0.6, gt=0.0, le=10.0, description="dwell for closing [s]")
     gripper_open_s: float = Field(0.4, gt=0.0, le=10.0, description="dwell for opening [s]")
+
+    @model_validator(mode="after")
+    def _within_limits(self) -> PathConfig:
+        named = [("q_wait_rad", self.q_wait_rad)]
+        named += [(f"sub-target '{st.name}' q_rad", st.q_rad) for st in self.sub_targets if st.q_rad is not None]
+        for name, q in named:
+            q = np.asarray(q, dtype=float)
+            bad = np.flatnonzero((q < Q_LOWER) | (q > Q_UPPER))
+            if len(bad):
+                j = int(bad[0])
+                raise ValueError(f"{name}[{j}] ({JOINT_NAMES[j]}) = {q[j]:.4f} rad is outside the joint limits "
+                                 f"[{Q_LOWER[j]:.4f}, {Q_UPPER[j]:.4f}]")
+        names = [st.name for st in self.sub_targets]
+        if len(set(names)) != len(names):
+            raise ValueError(f"duplicate sub-target names in {names}")
+        return self
 
     @property
     def q_wait(self) -> np.ndarray:
