@@ -20,7 +20,32 @@ import numpy as np
 from common.collision.hand_check import HandModel, count_hand_points
 from common.collision.octree import CloudOctree, build_octree
 
-__all__ = ["CloudChecker", "OctreeHits", "remove_sparse"]
+__all__ = ["CloudChecker", "OctreeHits", "crop", "remove_sparse", "voxel_octree"]
+
+
+def crop(cloud: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The points of ``cloud`` (N, 3) inside the box [``lo``, ``hi``] [m], as float64 (column-wise tests:
+    several times faster than a row-wise ``all(axis=1)`` on large clouds)."""
+    c = np.asarray(cloud)
+    x, y, z = c[:, 0], c[:, 1], c[:, 2]
+    m = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
+    return c[m].astype(float)
+
+
+def voxel_octree(points: np.ndarray, resolution_m: float) -> CloudOctree:
+    """The coal octree of ``points`` [m], built from one point per occupied voxel (its centre, on the
+    octree's own grid, so the same leaves are occupied): faster when voxels hold many points (the build
+    costs ~0.5 us a point), e.g. a 10 mm octree of a 2 mm-spaced cloud."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(p) == 0:
+        return build_octree(p, resolution_m)
+    ijk = np.floor(p / resolution_m).astype(np.int64)
+    lo = ijk.min(axis=0)
+    ijk -= lo
+    dims = ijk.max(axis=0) + 1
+    key = np.unique((ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2])
+    cells = np.column_stack([key // (dims[1] * dims[2]), (key // dims[2]) % dims[1], key % dims[2]]) + lo
+    return build_octree((cells + 0.5) * resolution_m, resolution_m)
 
 
 def remove_sparse(points: np.ndarray, voxel_m: float, min_points: int) -> np.ndarray:

@@ -56,6 +56,8 @@ class HandConfig(BaseModel):
     cloud_octree_m: float = Field(0.002, gt=0, description="octree voxel of the cloud for the hand [m]")
     max_exact_counts: int = Field(8, ge=0, description="rejected poses per request (in rank order) whose "
                                   "points are counted exactly, and re-admitted if the exact count is zero")
+    table_band_m: float = Field(0.012, ge=0, description="points below the table top plus this are the "
+                                "table's (checked exactly instead) and left out of every cloud check [m]")
     sparse_voxel_m: float = Field(0.008, gt=0, description="isolated-point filter: voxel [m] of the 3x3x3 "
                                   "neighbourhood count")
     sparse_min_points: int = Field(4, ge=1, description="fewer points in a point's neighbourhood: an outlier, "

@@ -25,7 +25,6 @@ from common.messages.grasp import (
     GraspTimings,
     Rejections,
 )
-from services.grasp.cloud import remove_sparse
 from services.grasp.config import GraspConfig
 from services.grasp.search import SearchResult, Target, search
 
@@ -61,14 +60,13 @@ def _target(req: GraspRequest, cfg: GraspConfig) -> Target:
         raise BinpickError(f"objects: duplicate object ids {dup}")
     if req.target_id not in ids:
         raise BinpickError(f"unknown target id '{req.target_id}'; objects: {', '.join(ids)}")
-    cloud = np.asarray(req.cloud, dtype=float)
+    cloud = np.asarray(req.cloud)  # float32 as received; the checks crop it before converting
     if len(cloud) == 0:
         raise BinpickError("the scene cloud is empty: the hand cannot be checked against the scene")
     if len(cloud) > cfg.max_points:
         raise BinpickError(f"the scene cloud has {len(cloud)} points, over the limit of {cfg.max_points}")
-    finite = np.isfinite(cloud).all(axis=1)
-    if not finite.all():
-        raise BinpickError(f"cloud[{int(np.flatnonzero(~finite)[0])}] is not finite")
+    if not np.isfinite(cloud).all():
+        raise BinpickError(f"cloud[{int(np.flatnonzero(~np.isfinite(cloud).all(axis=1))[0])}] is not finite")
     target, others = None, []
     for o in req.objects:
         entry = (o.object_id, _model(o.model_id, req, cfg), o.T_base_object.to_matrix())
@@ -76,7 +74,6 @@ def _target(req: GraspRequest, cfg: GraspConfig) -> Target:
             target = entry
         else:
             others.append(entry)
-    cloud = cloud[remove_sparse(cloud, cfg.hand.sparse_voxel_m, cfg.hand.sparse_min_points)]
     table = cfg.table_z_m if req.table_z_m is None else req.table_z_m
     return Target(target[0], target[1], target[2], others, cloud, req.bin, table)
 

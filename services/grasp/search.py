@@ -20,7 +20,7 @@ from common.objects import ObjectModel
 from common.robot import GRIPPER
 from services.grasp.candidates import grip_geometry
 from services.grasp.checks import hand_at, part_corners, swept_hand, table_clearance
-from services.grasp.cloud import CloudChecker
+from services.grasp.cloud import CloudChecker, crop, remove_sparse
 from services.grasp.config import GraspConfig
 from services.grasp.frames import axis_frame
 from services.grasp.obstacles import FIRST_HIT_NONE, build_obstacles, first_hits, hand_shapes
@@ -67,10 +67,12 @@ class SearchResult(NamedTuple):
     timings: dict[str, float]
 
 
-def _neighbourhood(cloud: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarray:
-    box = ((cloud >= centre - radius) & (cloud <= centre + radius)).all(axis=1)
-    near = cloud[box]
-    return near[((near - centre) ** 2).sum(axis=1) <= radius * radius]
+def _near_axis(cloud: np.ndarray, origin: np.ndarray, d: np.ndarray, half: float, radius: float) -> np.ndarray:
+    """The points within ``radius`` [m] of the axis segment ``origin`` +- ``half`` ``d``: the hand's reach
+    from any TCP on the axis."""
+    rel = cloud - origin
+    s = np.clip(rel @ d, -half, half)
+    return cloud[((rel - s[:, None] * d) ** 2).sum(axis=1) <= radius * radius]
 
 
 def _back_off(cands: Candidates, table_z_m: float, h) -> tuple[Candidates, np.ndarray]:
@@ -126,7 +128,11 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     reach_m = float(np.linalg.norm(part_corners(swept_hand(hand_at(GRIPPER.max_opening, h.include_lrf,
                                                                    h.cloud_margin_m), pre_m)), axis=2).max())
     span = max(abs(frame.span[0]), abs(frame.span[1]))
-    near = _neighbourhood(tg.cloud, frame.origin, span + reach_m + h.max_backoff_m + h.neighbourhood_m)
+    rad = span + reach_m + h.max_backoff_m + h.neighbourhood_m
+    lo, hi = frame.origin - rad, frame.origin + rad
+    lo[2] = max(lo[2], tg.table_z_m + h.table_band_m)  # the table's points: the table is checked exactly
+    near = _near_axis(crop(tg.cloud, lo, hi), frame.origin, frame.direction, span, rad - span)
+    near = near[remove_sparse(near, h.sparse_voxel_m, h.sparse_min_points)]
     own = target_points(near, tg.model, tg.T_base_object, h.target_margin_m) if len(near) else np.zeros(0, bool)
     checker = CloudChecker(near[~own], h.cloud_octree_m)
     obstacles = build_obstacles(tg.others, tg.bin, tg.table_z_m, h.object_margin_m)
@@ -155,7 +161,10 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
         t3 = time.perf_counter()
         clock["hand_s"] += t2 - t
         clock["obstacles_s"] += t3 - t2
-        acc, rej = ik_and_arm(ch, T[ch], T_pre[ch], dist[ch], ctx)
+        key = np.column_stack([bins[ch], tie[ch]]) if ranking != "phi_s" else np.column_stack(
+            [np.zeros(len(ch)), dist[ch]])
+        need = max_grasps - len(accepted) if by_rank else len(ch) + 1
+        acc, rej = ik_and_arm(ch, T[ch], T_pre[ch], dist[ch], key, ctx, need)
         accepted += acc
         rejects += [Reject(i, reason, detail) for i, reason, detail in rej]
     if ranking == "phi_s":

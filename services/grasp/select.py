@@ -13,9 +13,10 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from common.collision.hand_check import target_points
-from common.collision.octree import CloudOctree, build_octree
+from common.collision.octree import CloudOctree
 from services.grasp import reach as rc
 from services.grasp.arm import check_arm
+from services.grasp.cloud import crop, remove_sparse, voxel_octree
 from services.grasp.config import GraspConfig
 from services.grasp.obstacles import ObstacleSet
 
@@ -52,10 +53,13 @@ class ArmContext:
     def octree(self) -> CloudOctree:
         if self._octree is None:
             r, tg = self.cfg.reach, self.tg
-            pts = tg.cloud
+            h = self.cfg.hand
+            big = np.full(3, np.inf)
+            pts = crop(tg.cloud, np.array([-np.inf, -np.inf, tg.table_z_m + h.table_band_m]), big)
+            pts = pts[remove_sparse(pts, h.sparse_voxel_m, h.sparse_min_points)]
             if r.arm_ignore_target and len(pts):
                 pts = pts[~target_points(pts, tg.model, tg.T_base_object, self.cfg.hand.target_margin_m)]
-            self._octree = build_octree(pts, r.arm_octree_m)
+            self._octree = voxel_octree(pts, r.arm_octree_m)
         return self._octree
 
     def arm(self, q: np.ndarray) -> tuple[np.ndarray, list[str]]:
@@ -65,10 +69,13 @@ class ArmContext:
         return check_arm(q, self.octree(), self.obstacles, self.tg.table_z_m, r.arm_margin_m)
 
 
-def ik_and_arm(idx: np.ndarray, T: np.ndarray, T_pre: np.ndarray, dist: np.ndarray, ctx: ArmContext
-               ) -> tuple[list[Accepted], list[tuple[int, str, str]]]:
-    """Candidates ``idx`` (n,) with grasp / pre-grasp poses (n, 4, 4) and distances (n,) [m]: the accepted
-    grasps and the rejections (candidate, reason, detail)."""
+def ik_and_arm(idx: np.ndarray, T: np.ndarray, T_pre: np.ndarray, dist: np.ndarray, key: np.ndarray,
+               ctx: ArmContext, need: int, batch: int = 8) -> tuple[list[Accepted], list[tuple[int, str, str]]]:
+    """Candidates ``idx`` (n,) with grasp / pre-grasp poses (n, 4, 4), distances (n,) [m] and rank keys
+    ``key`` (n, 2) (tie group, tie-break): the accepted grasps and the rejections (candidate, reason,
+    detail). The arm is checked ``batch`` candidates at a time in rank order (tie group, least phi_s of any
+    branch, tie-break); once ``need`` are accepted and no unchecked candidate can rank above them (its least
+    phi_s bounds the phi_s of the branch it would be accepted with), the rest stays unchecked."""
     accepted: list[Accepted] = []
     rejected: list[tuple[int, str, str]] = []
     if len(idx) == 0:
@@ -80,21 +87,44 @@ def ik_and_arm(idx: np.ndarray, T: np.ndarray, T_pre: np.ndarray, dist: np.ndarr
         reason, detail = _IK_DETAIL[int(rch.status[j])]
         rejected.append((int(idx[j]), reason, detail))
     t = time.perf_counter()
-    pending = np.flatnonzero(rch.status == rc.OK).tolist()
+    ok = np.flatnonzero(rch.status == rc.OK)
+    low = rch.phi[ok, rch.order[ok, 0]]  # least phi_s: a lower bound on the accepted branch's
+    ok = ok[np.lexsort((key[ok, 1], low, key[ok, 0]))]
+    done: list[tuple[tuple, Accepted]] = []
+    for a in range(0, len(ok), batch):
+        if len(done) >= need:
+            kth = sorted(k for k, _ in done)[need - 1]
+            j = ok[a]
+            if (key[j, 0], rch.phi[j, rch.order[j, 0]], key[j, 1]) > kth:
+                break
+        for j, acc, fail in _arm_batch(ok[a:a + batch], rch, ctx):
+            if acc is None:
+                rejected.append((int(idx[j]), *fail))
+            else:
+                acc = acc._replace(candidate=int(idx[j]), distance_m=float(dist[j]))
+                done.append(((key[j, 0], acc.phi_s, key[j, 1]), acc))
+    ctx.arm_s += time.perf_counter() - t
+    return [acc for _, acc in done], rejected
+
+
+def _arm_batch(rows: np.ndarray, rch: rc.Reach, ctx: ArmContext):
+    """For candidates ``rows`` of ``rch``: (row, Accepted or None, (reason, detail) or None), trying the
+    usable branches by ascending phi_s until the arm is free at grasp and pre-grasp."""
+    out = []
+    pending = rows.tolist()
     first_fail: dict[int, tuple[str, str]] = {}
     for rank in range(8):
-        rows = np.array([j for j in pending if rch.usable[j, rch.order[j, rank]]], dtype=int)
+        sel = np.array([j for j in pending if rch.usable[j, rch.order[j, rank]]], dtype=int)
         pending = []
-        if len(rows) == 0:
+        if len(sel) == 0:
             break
-        br = rch.order[rows, rank]
-        q, q_pre = rch.q[rows, br], rch.q_pre[rows, br]
+        br = rch.order[sel, rank]
+        q, q_pre = rch.q[sel, br], rch.q_pre[sel, br]
         bad, what = ctx.arm(np.concatenate([q, q_pre]))
-        n = len(rows)
-        for m, j in enumerate(rows.tolist()):
+        n = len(sel)
+        for m, j in enumerate(sel.tolist()):
             if not bad[m] and not bad[n + m]:
-                accepted.append(Accepted(int(idx[j]), int(br[m]), q[m], q_pre[m], float(rch.phi[j, br[m]]),
-                                         float(dist[j])))
+                out.append((j, Accepted(-1, int(br[m]), q[m], q_pre[m], float(rch.phi[j, br[m]]), 0.0), None))
                 continue
             if j not in first_fail:
                 first_fail[j] = ("arm_grasp", what[m]) if bad[m] else ("arm_pregrasp", what[n + m])
@@ -102,7 +132,6 @@ def ik_and_arm(idx: np.ndarray, T: np.ndarray, T_pre: np.ndarray, dist: np.ndarr
                 pending.append(j)
             else:
                 reason, detail = first_fail[j]
-                rejected.append((int(idx[j]), reason, f"{detail} (best branch {int(rch.order[j, 0])}; "
-                                 f"{int(rch.usable[j].sum())} branches tried)"))
-    ctx.arm_s += time.perf_counter() - t
-    return accepted, rejected
+                out.append((j, None, (reason, f"{detail} (best branch {int(rch.order[j, 0])}; "
+                                              f"{int(rch.usable[j].sum())} branches tried)")))
+    return out
