@@ -27,12 +27,14 @@ class ModelCloud:
     points: np.ndarray
     normals: np.ndarray
     index: GridIndex
+    offsets: np.ndarray  # q . n of every point [m]: its tangent plane is {x : x . n = offset}
 
     @classmethod
     def sample(cls, model, spacing_m: float, seed: int = 0, margin_m: float = 0.025) -> ModelCloud:
         p, n = model.sample_surface(spacing_m, seed)
         p = np.asarray(p, float)
-        return cls(p, np.asarray(n, float), GridIndex(p, max(0.002, 0.5 * spacing_m), margin_m, 4))
+        n = np.asarray(n, float)
+        return cls(p, n, GridIndex(p, max(0.002, 0.5 * spacing_m), margin_m, 4), np.einsum("ij,ij->i", p, n))
 
 
 @dataclass(frozen=True)
@@ -103,22 +105,27 @@ def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.nd
         R, t = T[:3, :3], T[:3, 3]
         pm = (points - t) @ R  # into the model frame
         om = (origins - t) @ R
-        idx, d = model.index.knn(pm)
-        q, n = model.points[idx], model.normals[idx]  # (P, k, 3); idx -1 rows have d = inf
-        facing = np.einsum("pkj,pkj->pk", q - om[:, None, :], n) < 0  # Eq. 2 for each point's own origin
+        idx, d = model.index.knn(pm)  # (P, k); idx -1 rows have d = inf
+        nrm = model.normals[idx]
+        # Eq. 2 for each point's own origin: (q - o) . n < 0, with q . n precomputed per model point
+        facing = model.offsets[idx] - np.einsum("pkj,pj->pk", nrm, om) < 0
         d = np.where(facing, d, np.inf)
         best = d.argmin(axis=1)
         rows = np.arange(len(pm))
-        dmin = d[rows, best]
-        sel = dmin < gate
+        sel = d[rows, best] < gate
         n_in = int(sel.sum())
         if n_in < 6:
             return FitResult(T, n_in, float("inf"), it, False)
-        p, q, n = pm[sel], q[rows, best][sel], n[rows, best][sel]
-        r = np.einsum("ij,ij->i", p - q, n)
+        j = idx[rows, best][sel]
+        p, n = pm[sel], model.normals[j]
+        r = np.einsum("ij,ij->i", p, n) - model.offsets[j]
         scale = max(min_scale_m, 4.685 * 1.4826 * float(np.median(np.abs(r - np.median(r)))))
         w = np.clip(1 - (r / scale) ** 2, 0, None) ** 2
-        J = np.hstack([np.cross(p, n), n])
+        J = np.empty((len(p), 6))
+        J[:, 0] = p[:, 1] * n[:, 2] - p[:, 2] * n[:, 1]
+        J[:, 1] = p[:, 2] * n[:, 0] - p[:, 0] * n[:, 2]
+        J[:, 2] = p[:, 0] * n[:, 1] - p[:, 1] * n[:, 0]
+        J[:, 3:] = n
         H = (J * w[:, None]).T @ J
         H += (1e-6 * np.trace(H) / 6 + 1e-12) * np.eye(6)
         if free_roll:
@@ -127,7 +134,10 @@ def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.nd
         if free_roll:
             g[2] = 0.0
         x = np.linalg.solve(H, -g)
-        T = T @ np.linalg.inv(_twist(x))
+        D = _twist(x)
+        Dinv = np.eye(4)
+        Dinv[:3, :3], Dinv[:3, 3] = D[:3, :3].T, -D[:3, :3].T @ D[:3, 3]
+        T = T @ Dinv
         rms = float(np.sqrt(np.sum(w * r * r) / max(w.sum(), 1e-12)))
         if np.linalg.norm(x[:3]) < 1e-3 and np.linalg.norm(x[3:]) < 1e-4 and it > iterations // 2:
             converged = True

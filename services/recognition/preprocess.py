@@ -14,7 +14,7 @@ import open3d as o3d
 from services.recognition.config import PreprocessConfig
 from services.recognition.nn import Index
 
-__all__ = ["Scene", "merge_scans", "preprocess", "voxel_downsample"]
+__all__ = ["Scene", "estimate_normals", "merge_scans", "preprocess", "voxel_downsample"]
 
 
 @dataclass(frozen=True)
@@ -61,7 +61,9 @@ def voxel_downsample(points: np.ndarray, origins: np.ndarray, voxel_m: float,
     return out_p / counts[:, None], out_o / counts[:, None]
 
 
-def _normals(points: np.ndarray, origins: np.ndarray, radius_m: float, max_nn: int = 30) -> np.ndarray:
+def estimate_normals(points: np.ndarray, origins: np.ndarray, radius_m: float, max_nn: int = 30) -> np.ndarray:
+    """Unit normals by local PCA within ``radius_m`` [m] (at most ``max_nn`` neighbours), each turned to
+    face its point's own sensor origin."""
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius_m, max_nn=max_nn))
     n = np.asarray(pc.normals).copy()
@@ -84,10 +86,12 @@ def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: Preprocess
     planes: list[np.ndarray] = []
     keep = np.ones(len(points), bool)
     o3d.utility.random.seed(seed)
+    rejected = 0
     for _ in range(cfg.plane_max_count + 3):
         idx = np.flatnonzero(keep)
-        if len(idx) < cfg.plane_min_points or len(planes) >= cfg.plane_max_count:
+        if len(idx) < cfg.plane_min_points or len(planes) >= cfg.plane_max_count or rejected >= 2:
             break
+        rejected += 1  # reset when the plane is taken
         pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[idx]))
         plane, inl = pc.segment_plane(cfg.plane_dist_m, 3, 200)
         plane = np.asarray(plane)
@@ -113,6 +117,7 @@ def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: Preprocess
         ext = np.percentile(q @ vt[:2].T, 97, axis=0) - np.percentile(q @ vt[:2].T, 3, axis=0)
         if (ext[0] > cfg.plane_extent_factor * model_extents[0]
                 and ext[1] > cfg.plane_extent_factor * model_extents[1]):
+            rejected = 0
             planes.append(plane)
             keep[np.abs(points @ plane[:3] + plane[3]) < cfg.plane_dist_m] = False
     return planes
@@ -138,7 +143,7 @@ def preprocess(points: np.ndarray, origins: np.ndarray, cfg: PreprocessConfig,
         keep = (idx >= 0).sum(axis=1) > cfg.outlier_min_neighbours
     full_keep = keep[inv]
     ds_p, ds_o = ds_p[keep], ds_o[keep]
-    nrm = _normals(ds_p, ds_o, cfg.normal_radius_m) if len(ds_p) >= 3 else np.zeros_like(ds_p)
+    nrm = estimate_normals(ds_p, ds_o, cfg.normal_radius_m) if len(ds_p) >= 3 else np.zeros_like(ds_p)
     planes = _environment_planes(ds_p, nrm, cfg, model_extents, seed)
     keep = np.ones(len(ds_p), bool)
     for pl in planes:

@@ -13,7 +13,7 @@ from services.recognition.axial import axial_search
 from services.recognition.config import SearchConfig
 from services.recognition.hypotheses import AxisModelInfo, axis_seeds
 from services.recognition.icp import ModelCloud, refine
-from services.recognition.preprocess import Scene, _normals, voxel_downsample
+from services.recognition.preprocess import Scene, estimate_normals, voxel_downsample
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained
 from services.recognition.verify import evaluate
 from services.recognition.visibility import eq1_error_mm, visible_mask
@@ -70,6 +70,10 @@ def _coarse(hyps: list, models: dict, clouds: dict, scene: Scene, sp: np.ndarray
         loc = _local(sp, T[:3, 3], m.bounding_radius_m + 0.015, cfg.coarse_max_points, rng)
         if len(loc) < 10:
             continue
+        _, d0 = mc.index.nearest((sp[loc] - T[:3, 3]) @ T[:3, :3])
+        if (d0 < 2 * cfg.inlier_dist_m).sum() < cfg.min_inliers * len(loc) / max(1, cfg.coarse_max_points):
+            out.skipped += 1  # hardly any measured point near the start's surface: nothing to converge to
+            continue
         out.tried += 1
         fit = refine(mc, sp[loc], so[loc], T, cfg.coarse_iterations, 0.02, cfg.inlier_dist_m,
                      free_roll=m.symmetry.continuous_z)
@@ -93,7 +97,7 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     for info in infos.values():
         rad = float(np.clip(0.6 * info.r_in, 0.012, 0.03))
         if rad not in seed_normals:
-            seed_normals[rad] = scene.normals if rad <= normal_radius_m else _normals(
+            seed_normals[rad] = scene.normals if rad <= normal_radius_m else estimate_normals(
                 scene.points, scene.origins, rad, 60)
     sp, so = voxel_downsample(scene.points, scene.origins, cfg.coarse_voxel_m) if len(scene.points) else (
         scene.points, scene.origins)
