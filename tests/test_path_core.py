@@ -162,3 +162,20 @@ def test_bad_input_is_ok_false_with_the_reason(cat, cfg, case):
     expect = {"place": "unreachable", "sub_target_limits": "outside the joint limits", "nan_cloud": "not finite",
               "target": "not among the objects", "model": "unknown model"}[case]
     assert expect in r.reason and r.rejections[0].stage == "input"
+
+
+def test_the_approach_keeps_the_target_as_an_obstacle_for_all_but_the_fingers(cat, cfg):
+    from services.path.scene import approach_checker
+
+    obj = PathObject(object_id="cyl", model_id=CYLINDER,
+                     T_base_object=Pose.from_matrix(make_T(rot_y(math.pi / 2), np.array([0.5, 0.0, 0.25]))))
+    req = scenario_request([obj], "cyl", cat)
+    world = build_world(np.asarray(req.cloud), req.objects, "cyl", cat, cfg)
+    chk = approach_checker(world, 0.09, cfg)
+    T = req.grasps[0].T_base_tcp.to_matrix()
+    q_ok = ik_branches(T, Q_WAIT)[0][1]
+    assert not chk.check(q_ok).collides  # fingers around the target: fine
+    T[2, 3] -= 0.04  # 4 cm too deep: the palm reaches into the cylinder
+    res = chk.check(ik_branches(T, Q_WAIT)[0][1])
+    assert any(h.part == "palm" and h.other == "cyl" for h in res.hits)
+    assert not any(h.part.startswith("finger") and h.other == "cyl" for h in res.hits)

@@ -157,14 +157,19 @@ def _robot_self_checker():
 
 class SceneChecker:
     """``parts`` of the robot against ``env`` items, the table plane z = ``table_z_m`` (parts of links
-    ``table_exempt`` excepted: the base stands on it) and, with ``self_pairs``, part pairs of links at
-    least 3 apart in the chain."""
+    ``table_exempt`` excepted: the base stands on it) and, with ``self_collision``, itself (the robot proper
+    through ``common.collision.robot_check``; a held object against links at least 3 away), ``skip`` pairs
+    (part name, env name) left out."""
 
     def __init__(self, parts: list[Part], env: list[EnvItem], table_z_m: float = 0.0,
-                 table_margin_m: float = 0.002, self_collision: bool = True, table_exempt: tuple[int, ...] = (0, 1)):
+                 table_margin_m: float = 0.002, self_collision: bool = True, table_exempt: tuple[int, ...] = (0, 1),
+                 skip: tuple[tuple[str, str], ...] = ()):
         import coal
 
         self.parts, self.env = parts, env
+        # (part name, env name) pairs never checked, e.g. the open fingers around the target they grasp
+        self._allowed = np.array([[(p.name, e.name) not in skip for e in env] for p in parts],
+                                 dtype=bool).reshape(len(parts), len(env))
         self.table_z = table_z_m + table_margin_m
         self._radii = np.array([p.radius_m for p in parts])
         cover = [_padded_cover(p.kind, p.size) for p in parts]
@@ -203,7 +208,7 @@ class SceneChecker:
         (``stop=False`` is for a single configuration: every hit reported). Every 16th sample is checked
         first on its own, so a blocked path costs a fraction of a free one."""
         Q = np.asarray(Q, dtype=float).reshape(-1, 6)
-        if not stop or len(Q) <= 32:
+        if not stop or len(Q) <= 64:
             return self._run(Q, stop)
         first = np.arange(0, len(Q), 16)
         res = self._run(Q[first], True)
@@ -247,7 +252,8 @@ class SceneChecker:
         u = np.clip(c, self._ulo, self._uhi) - c  # (N, P, 3): to the union of the AABBs first
         ui, up = np.nonzero(np.einsum("npi,npi->np", u, u) <= self._radii ** 2)
         d = np.clip(c[ui, up][:, None], self._lo[None], self._hi[None]) - c[ui, up][:, None]  # (M, E, 3)
-        mi, ce = np.nonzero(np.einsum("mei,mei->me", d, d) <= (self._radii[up] ** 2)[:, None])
+        near = (np.einsum("mei,mei->me", d, d) <= (self._radii[up] ** 2)[:, None]) & self._allowed[up]
+        mi, ce = np.nonzero(near)
         ci, cp = ui[mi], up[mi]
         if len(ci) and self._cloud >= 0:  # a cloud candidate must be near an occupied cell
             cl = np.flatnonzero(ce == self._cloud)

@@ -62,7 +62,7 @@ def rrt_connect(start: np.ndarray, goal: np.ndarray, checker: Checker, time_s: f
         counter[0] += 1
         for j in range(6):
             buf[j] = state[j]
-        return not checker.check(buf).collides
+        return not checker.check_many(buf[None]).collides  # stops at the first contact
 
     ss.setStateValidityChecker(valid)
     si = ss.getSpaceInformation()

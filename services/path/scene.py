@@ -2,8 +2,9 @@
 
 - ``transit``: the open hand on its way to the pre-grasp: the cloud, every fitted object (the target too),
   the bin and drop-off walls, the table.
-- ``approach``: the straight approach and the grasp: the target is left out (its fitted model and the
-  cloud points within ``target_margin_m`` of it: ``common.collision.hand_check.target_points``).
+- ``approach``: the straight approach and the grasp: the target's cloud points (within ``target_margin_m``
+  of its fitted model: ``common.collision.hand_check.target_points``) are left out, and its exact fitted
+  model is an obstacle to every part but the fingers (the palm must not press on it).
 - ``held``: after closing: the hand with the fingers on the object and the object itself (shrunk by
   ``held_shrink_m``) attached to the flange, against the cloud without the target's points, the other
   objects, the walls and the table.
@@ -86,8 +87,8 @@ def _env(world: World, with_target: bool) -> list[EnvItem]:
     return env + ([world.target] if with_target else []) + world.others
 
 
-def _checker(parts, env, cfg: PathConfig) -> SceneChecker:
-    return SceneChecker(parts, env, TABLE_Z_M, cfg.table_margin_m, cfg.self_collision)
+def _checker(parts, env, cfg: PathConfig, skip: tuple[tuple[str, str], ...] = ()) -> SceneChecker:
+    return SceneChecker(parts, env, TABLE_Z_M, cfg.table_margin_m, cfg.self_collision, skip=skip)
 
 
 def transit_checker(world: World, opening_m: float, cfg: PathConfig) -> SceneChecker:
@@ -95,7 +96,11 @@ def transit_checker(world: World, opening_m: float, cfg: PathConfig) -> SceneChe
 
 
 def approach_checker(world: World, opening_m: float, cfg: PathConfig) -> SceneChecker:
-    return _checker(robot_parts(opening_m), _env(world, False), cfg)
+    """The target's own points are left out; its exact fitted model (not grown) stays an obstacle for
+    every part but the two fingers, which close on it."""
+    exact = obstacle_items([obstacle_from_model(world.model, world.T_base_target, world.target.name)])
+    fingers = tuple((f, world.target.name) for f in ("finger_left", "finger_right"))
+    return _checker(robot_parts(opening_m), _env(world, False) + exact, cfg, fingers)
 
 
 def free_checker(world: World, cfg: PathConfig) -> SceneChecker:
