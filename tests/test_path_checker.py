@@ -78,3 +78,36 @@ def test_check_many_finds_a_blocked_stretch_and_counts_checks():
 def test_check_order_is_a_coarse_to_fine_permutation():
     o = check_order(37)
     assert sorted(o.tolist()) == list(range(37)) and o[0] == 0 and o[1] == 16
+
+
+def test_agrees_with_the_common_robot_checker_near_the_pile():
+    """Same answer as ``common.collision.robot_check.RobotChecker`` (fully open hand, no table margin) on
+    configurations reaching into the paper's pile: cloud, fitted objects, table, self."""
+    from common.collision.primitives import obstacle_from_model
+    from common.collision.robot_check import RobotChecker
+    from common.ik import ik_tcp
+    from common.robot import GRIPPER
+    from common.se3 import rot_x, rot_z
+    from services.path.inputs import default_catalogue
+    from services.path.scenarios import paper_objects, scene_cloud
+
+    cat = default_catalogue(None)
+    objs = paper_objects()
+    pts = scene_cloud(objs, cat).astype(float)
+    pts = pts[pts[:, 2] > 0.005]
+    obst = [obstacle_from_model(cat.get(o.model_id), o.T_base_object.to_matrix(), o.object_id) for o in objs]
+    ref = RobotChecker(pts, obst, table_z_m=0.0)
+    env = [cloud_item(build_octree(pts, 0.005), pts), *obstacle_items(obst)]
+    mine = SceneChecker(robot_parts(GRIPPER.max_opening), env, 0.0, 0.0)
+    rng = np.random.default_rng(3)
+    Q = []
+    for _ in range(300):
+        R = rot_z(rng.uniform(-np.pi, np.pi)) @ rot_x(np.pi + rng.uniform(-0.8, 0.8))
+        p = np.array([rng.uniform(0.35, 0.7), rng.uniform(-0.25, 0.25), rng.uniform(0.0, 0.35)])
+        sol = ik_tcp(make_T(R, p)[None])
+        Q += [sol.q[0, b] for b in np.flatnonzero(sol.valid[0])[:2]]
+    Q = np.array(Q)
+    a = np.array([mine.check_many(q[None]).collides for q in Q])
+    b = ref.collides_batch(Q)
+    assert 0.2 < a.mean() < 0.8  # a mix of free and colliding
+    np.testing.assert_array_equal(a, b)
