@@ -1,12 +1,15 @@
 """Grasp search figures for ``binpick bench planning`` (combined by ``services/path/bench.py``).
 
-Scenes: the shared recognition scan sets (``--grasp-scans DIR``: measured clouds with the truth poses as the
-fitted objects, moved to x = 540 mm in front of the robot; the clutter sets with their bin's walls), and the
-simulator's paper scene (``sim.scene.paper_scene``: its objects, their surfaces sampled as the cloud). One
-grasp request per object. Figures per set: search time per object (median, p95) [ms] as served (stopping
-once enough grasps are found), the "no grasp" answers' time, candidates generated and checked, objects with
-a grasp, and — from a second, exhaustive pass that checks every candidate — the share rejected by each
-reason. Timings are wall time on this machine (shared cores: read medians).
+Scenes: the shared recognition scan sets (``--grasp-scans DIR``: measured clouds with the truth poses as
+the fitted objects, moved to x = 540 mm in front of the robot; the clutter sets with their bin's walls),
+and simulator scans (``sim.core.SimCore``: the paper scene and ``--grasp-piles`` seeded random piles in a
+bin, settled by physics and scanned from the four viewpoints, table points included; the settled truth
+poses as the fitted objects). One grasp request per object.
+
+Figures per set: search time per object (median, p95) [ms] as served (stopping once enough grasps are
+found) and its CPU time, the "no grasp" answers' time, candidates generated and checked, objects with a
+grasp, and, from a second exhaustive pass that checks every candidate, the share rejected by each reason.
+Timings are wall time on this machine (shared cores: read medians).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import numpy as np
 from common.messages.grasp import REJECTION_REASONS, GraspRequest
 from services.grasp.config import GraspConfig
 from services.grasp.core import plan_grasps
-from services.grasp.scenes import BENCH_MODELS, bench_requests, request, sampled_cloud
+from services.grasp.scenes import bench_requests, request
 
 __all__ = ["add_arguments", "grasp_figures", "render", "run"]
 
@@ -31,8 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--grasp-scans", default=str(DEFAULT_SCANS), metavar="DIR",
                         help="directory of shared scan-set .npz files ('' to skip)")
     parser.add_argument("--grasp-repeat", type=int, default=3, help="timed runs per request (median kept)")
-    parser.add_argument("--grasp-sim-scene", action=argparse.BooleanOptionalAction, default=True,
-                        help="also the simulator's paper scene (sampled surfaces)")
+    parser.add_argument("--grasp-sim", action=argparse.BooleanOptionalAction, default=True,
+                        help="also simulator scans: the paper scene and random piles (default: yes)")
+    parser.add_argument("--grasp-piles", type=int, default=2, help="random piles of 6 objects [count]")
 
 
 def _sets(args: argparse.Namespace) -> dict[str, list[GraspRequest]]:
@@ -41,18 +45,30 @@ def _sets(args: argparse.Namespace) -> dict[str, list[GraspRequest]]:
     if scans and Path(scans).is_dir():
         for f in sorted(Path(scans).glob("*.npz")):
             sets.setdefault(f.stem.rsplit("_", 1)[0], []).extend(bench_requests(f))
-    if getattr(args, "grasp_sim_scene", True):
-        try:
-            from sim.scene import paper_scene
-        except ImportError:
-            paper_scene = None
-        if paper_scene is not None:
-            spec = paper_scene()
-            models = {o.model_id: BENCH_MODELS["cylinder"] for o in spec.objects}
-            objs = [(o.name, o.model_id, o.T_base_object.to_matrix()) for o in spec.objects]
-            cloud = sampled_cloud(objs, models, 0.003)
-            sets["sim_paper"] = [request(o[0], objs, cloud, models) for o in objs]
+    if getattr(args, "grasp_sim", True):
+        sets.update(_sim_sets(int(getattr(args, "grasp_piles", 2))))
     return sets
+
+
+def _sim_sets(n_piles: int) -> dict[str, list[GraspRequest]]:
+    """Requests on simulator scans (empty when the simulator cannot be loaded)."""
+    try:
+        from common.messages.sim import ResetRequest, ScanRequest
+        from sim.core import SimCore
+        from sim.scene import paper_scene, random_pile_scene
+    except ImportError:
+        return {}
+    core = SimCore()
+    out: dict[str, list[GraspRequest]] = {}
+    specs = [("sim_paper", paper_scene())] + [("sim_pile6", random_pile_scene(6, seed)) for seed in range(n_piles)]
+    for name, spec in specs:
+        reset = core.reset(ResetRequest(scene=spec))
+        scan = core.scan(ScanRequest())
+        if not (reset.ok and scan.ok):
+            continue
+        objs = [(o.name, o.model_id, o.T_base_object.to_matrix()) for o in reset.objects]
+        out.setdefault(name, []).extend(request(o[0], objs, scan.points, {}, spec.bin) for o in objs)
+    return out
 
 
 def _pct(a: list[float], q: float) -> float:
@@ -64,19 +80,21 @@ def grasp_figures(args: argparse.Namespace) -> dict:
     cfg = GraspConfig()
     repeat = max(1, int(getattr(args, "grasp_repeat", 3)))
     out: dict = {"sets": {}, "config": {"max_grasps": cfg.reach.max_grasps, "ranking": cfg.reach.ranking}}
-    all_t, all_fail_t = [], []
+    all_t, all_cpu, all_fail_t = [], [], []
     for name, reqs in _sets(args).items():
-        times, fail_t, cands, checked, ok = [], [], [], [], 0
+        times, cpu, fail_t, cands, checked, ok = [], [], [], [], [], 0
         rejected = dict.fromkeys(REJECTION_REASONS, 0)
         n_full = 0
         for req in reqs:
-            dts = []
+            dts, cts = [], []
             for _ in range(repeat):
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 rep = plan_grasps(req, cfg)
                 dts.append(time.perf_counter() - t)
+                cts.append(time.process_time() - c)
             dt = float(np.median(dts)) * 1e3
             times.append(dt)
+            cpu.append(float(np.median(cts)) * 1e3)
             (fail_t if not rep.ok else []).append(dt)
             ok += rep.ok
             cands.append(rep.n_candidates)
@@ -88,14 +106,16 @@ def grasp_figures(args: argparse.Namespace) -> dict:
                 rejected[k] += v
         out["sets"][name] = {
             "objects": len(reqs), "with_grasp": ok, "time_ms_median": _pct(times, 50),
-            "time_ms_p95": _pct(times, 95), "no_grasp_ms_median": _pct(fail_t, 50),
+            "time_ms_p95": _pct(times, 95), "cpu_ms_median": _pct(cpu, 50), "no_grasp_ms_median": _pct(fail_t, 50),
             "no_grasp_ms_p95": _pct(fail_t, 95), "candidates_median": _pct(cands, 50),
             "checked_median": _pct(checked, 50),
             "rejected_share": {k: v / n_full for k, v in rejected.items() if v} if n_full else {},
         }
         all_t += times
+        all_cpu += cpu
         all_fail_t += fail_t
     out["all"] = {"objects": len(all_t), "time_ms_median": _pct(all_t, 50), "time_ms_p95": _pct(all_t, 95),
+                  "cpu_ms_median": _pct(all_cpu, 50),
                   "no_grasp_ms_median": _pct(all_fail_t, 50), "no_grasp_ms_p95": _pct(all_fail_t, 95)}
     return out
 
@@ -106,15 +126,15 @@ def run(args: argparse.Namespace) -> dict:
 
 def render(figures: dict) -> str:
     g = figures.get("grasp", figures)
-    head = (f"{'grasp set':<14} {'obj':>4} {'ok':>4} {'ms med':>7} {'ms p95':>7} {'fail med':>8} "
+    head = (f"{'grasp set':<14} {'obj':>4} {'ok':>4} {'ms med':>7} {'ms p95':>7} {'cpu med':>7} {'fail med':>8} "
             f"{'cands':>6} {'checked':>7}  rejected share (exhaustive)")
     lines = [head, "-" * len(head)]
     for name, s in g["sets"].items():
         share = ", ".join(f"{k} {v:.0%}" for k, v in sorted(s["rejected_share"].items(), key=lambda kv: -kv[1]))
         lines.append(f"{name:<14} {s['objects']:>4} {s['with_grasp']:>4} {s['time_ms_median']:>7.1f} "
-                     f"{s['time_ms_p95']:>7.1f} {s['no_grasp_ms_median']:>8.1f} {s['candidates_median']:>6.0f} "
-                     f"{s['checked_median']:>7.0f}  {share}")
+                     f"{s['time_ms_p95']:>7.1f} {s['cpu_ms_median']:>7.1f} {s['no_grasp_ms_median']:>8.1f} "
+                     f"{s['candidates_median']:>6.0f} {s['checked_median']:>7.0f}  {share}")
     a = g["all"]
     lines.append(f"{'all':<14} {a['objects']:>4} {'':>4} {a['time_ms_median']:>7.1f} {a['time_ms_p95']:>7.1f} "
-                 f"{a['no_grasp_ms_median']:>8.1f}")
+                 f"{a['cpu_ms_median']:>7.1f} {a['no_grasp_ms_median']:>8.1f}")
     return "\n".join(lines)

@@ -1,0 +1,31 @@
+"""The grasp bench: figures from a scan set in the shared format, JSON-able, rendered as a table."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from common.se3 import make_T, rot_y
+from services.grasp import bench
+from services.grasp.scenes import BENCH_MODELS, sampled_cloud
+
+
+def test_grasp_figures_on_a_scan_set(tmp_path):
+    T = [make_T(rot_y(np.pi / 2), np.array([0.0, y, 0.03])) for y in (-0.05, 0.05)]
+    objs = [(f"c{i}", "cylinder", t) for i, t in enumerate(T)]
+    cloud = sampled_cloud(objs, BENCH_MODELS).astype(np.float32)
+    np.savez(tmp_path / "two_s2mm_1.npz", points=cloud, origins=np.zeros_like(cloud), truth_T=np.array(T),
+             truth_model=np.array(["cylinder", "cylinder"]), models=np.array(json.dumps(BENCH_MODELS)),
+             sigma_m=np.array(0.002))
+    p = argparse.ArgumentParser()
+    bench.add_arguments(p)
+    args = p.parse_args(["--grasp-scans", str(tmp_path), "--no-grasp-sim", "--grasp-repeat", "1"])
+    figures = bench.run(args)
+    json.dumps(figures)
+    s = figures["grasp"]["sets"]["two_s2mm"]
+    assert s["objects"] == 2 and s["with_grasp"] == 2 and s["candidates_median"] > 500
+    assert 0 < sum(s["rejected_share"].values()) <= 1
+    assert s["time_ms_median"] > 0 and figures["grasp"]["all"]["objects"] == 2
+    assert "two_s2mm" in bench.render(figures)
