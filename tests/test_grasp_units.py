@@ -154,3 +154,11 @@ def test_reach_same_branch_pre_grasp_and_unreachable():
     far = T.copy()
     far[0, :3, 3] = [2.0, 0.0, 0.3]
     assert reach(far, far, 1.0).status[0] == UNREACHABLE
+
+
+def test_arm_check_includes_self_collision():
+    obstacles = build_obstacles([], None, 0.0, 0.0)
+    folded = Q_WAIT.copy()
+    folded[2] = 2.9  # elbow folded: the forearm comes down onto the shoulder
+    bad, what = check_arm(folded[None], None, obstacles, -10.0, 0.0)
+    assert bad[0] and what[0].startswith("self:")

@@ -1,10 +1,12 @@
 """The arm (not the hand) at a configuration: its capsules against the cloud (coal octree), the table, the
-other fitted objects and the bin walls (python-fcl).
+other fitted objects and the bin walls (python-fcl), and the robot against itself.
 
-A minimal stand-in for ``common.collision.robot_check`` (whole arm vs octree), which was not in the tree
-when this was written; it uses the same ``common.robot.ARM_SHAPES`` and the link frames of
-``common.robot_chain`` (link i: DH frame i-1 turned by q_i about its z). The base and shoulder shapes are
-fixed to the table and left out. Octree leaves inflate the cloud by up to one voxel (conservative).
+Environment checks use the arm's shapes only (``common.robot.ARM_SHAPES`` on the link frames of
+``common.robot_chain``: link i is DH frame i-1 turned by q_i about its z): the hand is checked by the
+grasp search itself at its real finger opening, while ``common.collision.robot_check.RobotChecker``
+carries the hand fully open (it would reject grasps whose narrower opening clears a neighbour). Its
+self-collision check (arm links and hand) is used as is. The base and shoulder shapes are fixed to the
+table and left out. Octree leaves inflate the cloud by up to one voxel (conservative).
 Lengths [m], angles [rad].
 """
 
@@ -22,7 +24,7 @@ from common.kinematics import dh_joint_transform
 from common.robot import ARM_SHAPES, LINK_NAMES, T_BASE_DH0
 from services.grasp.obstacles import FIRST_HIT_NONE, ObstacleSet, RobotShapes, first_hits
 
-__all__ = ["arm_shape_poses", "arm_shapes", "check_arm"]
+__all__ = ["arm_shape_poses", "arm_shapes", "check_arm", "self_checker"]
 
 _SKIP = ("base_link_0", "shoulder_link_0")
 
@@ -40,6 +42,14 @@ def arm_shapes(margin_m: float) -> tuple[RobotShapes, tuple[int, ...], np.ndarra
     coal_geoms = tuple(coal.Capsule(ri, 2 * hi) for ri, hi in zip(r, h, strict=True))
     radii = np.array([ri + hi for ri, hi in zip(r, h, strict=True)])
     return RobotShapes(tuple(s.name for s in shapes), geoms, radii), links, T_link, coal_geoms
+
+
+@lru_cache(maxsize=1)
+def self_checker():
+    """The shared whole-robot checker with no environment: self-collision only (built once, ~70 ms)."""
+    from common.collision.robot_check import RobotChecker
+
+    return RobotChecker(cloud=None, obstacles=(), table_z_m=None, self_collision=True)
 
 
 def arm_shape_poses(q: np.ndarray, links: tuple[int, ...], T_link: np.ndarray) -> np.ndarray:
@@ -63,7 +73,8 @@ def check_arm(q: np.ndarray, octree: CloudOctree | None, obstacles: ObstacleSet,
               margin_m: float) -> tuple[np.ndarray, list[str]]:
     """Collision of the arm at configurations ``q`` (N, 6): (collides (N,), description per config)."""
     shapes, links, T_link, coal_geoms = arm_shapes(float(margin_m))
-    P = arm_shape_poses(np.asarray(q, dtype=float), links, T_link)
+    q = np.asarray(q, dtype=float)
+    P = arm_shape_poses(q, links, T_link)
     n, K = P.shape[:2]
     bad = np.zeros(n, dtype=bool)
     what = [""] * n
@@ -74,6 +85,10 @@ def check_arm(q: np.ndarray, octree: CloudOctree | None, obstacles: ObstacleSet,
     t_bad = low < table_z_m
     for i in np.flatnonzero(t_bad.any(axis=1)):
         bad[i], what[i] = True, f"{shapes.names[int(np.argmax(t_bad[i]))]} hits table"
+    selfc = self_checker()
+    for i in np.flatnonzero(selfc.collides_batch(q) & ~bad):
+        hit = selfc.check(q[i]).hits
+        bad[i], what[i] = True, f"self: {hit[0].part} hits {hit[0].other}" if hit else "self-collision"
     ob, sh = first_hits(P, shapes, obstacles)
     for i in np.flatnonzero((ob != FIRST_HIT_NONE) & ~bad):
         bad[i], what[i] = True, f"{shapes.names[sh[i]]} hits {obstacles.names[ob[i]]}"
