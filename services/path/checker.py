@@ -19,7 +19,7 @@ from common.collision.octree import CloudOctree
 from common.collision.primitives import Obstacle, coal_geometry
 from common.collision.results import CheckResult, Collision
 from common.robot import ARM_SHAPES, HAND_SHAPES
-from services.path.robot_parts import Part, part_poses
+from services.path.robot_parts import Part, link_poses
 
 __all__ = ["BatchCheck", "Checker", "EnvItem", "SceneChecker", "check_order", "cloud_item", "describe",
            "obstacle_items", "sphere_cover"]
@@ -96,6 +96,7 @@ def cloud_item(octree: CloudOctree, points: np.ndarray, cell_m: float = 0.08) ->
                    lo - r, hi + r)
 
 
+@lru_cache(maxsize=512)
 def check_order(n: int) -> np.ndarray:
     """Coarse-to-fine order of ``n`` path samples (every 16th first, then halving), so a blocked path is
     usually found blocked after a few checks."""
@@ -103,22 +104,27 @@ def check_order(n: int) -> np.ndarray:
     for level, stride in enumerate((16, 8, 4, 2, 1)):
         idx = np.arange(0, n, stride)
         rank[idx] = np.minimum(rank[idx], level)
-    return np.lexsort((np.arange(n), rank))
+    order = np.lexsort((np.arange(n), rank))
+    order.setflags(write=False)  # cached: shared by every caller
+    return order
 
 
-def _lowest_z(kinds: list[str], sizes: list[tuple[float, ...]], T: np.ndarray) -> np.ndarray:
-    """Lowest z [m] of each part (N, P) from its pose T (N, P, 4, 4)."""
-    cz = T[..., 2, 3]
-    R2 = np.abs(T[..., 2, :3])  # |row z of R|
-    out = np.empty(cz.shape)
-    for p, (kind, size) in enumerate(zip(kinds, sizes, strict=True)):
-        if kind == "box":
-            out[:, p] = cz[:, p] - R2[:, p] @ np.asarray(size)
-        elif kind == "capsule":
-            out[:, p] = cz[:, p] - R2[:, p, 2] * size[1] - size[0]
-        else:
-            out[:, p] = cz[:, p] - R2[:, p, 2] * size[1] - size[0] * np.sqrt(np.clip(1 - R2[:, p, 2] ** 2, 0, 1))
-    return out
+class _LowestZ:
+    """The lowest z [m] of every part (N, P) from its pose T (N, P, 4, 4), exact, vectorised over kinds:
+    a box reaches sum_k |R_zk| h_k below its centre, a capsule |R_zz| h + r, a cylinder
+    |R_zz| h + r sqrt(1 - R_zz^2)."""
+
+    def __init__(self, parts: list[Part]):
+        self.half = np.array([p.size if p.kind == "box" else (0.0, 0.0, 0.0) for p in parts])
+        self.h = np.array([p.size[1] if p.kind != "box" else 0.0 for p in parts])
+        self.r_cap = np.array([p.size[0] if p.kind == "capsule" else 0.0 for p in parts])
+        self.r_cyl = np.array([p.size[0] if p.kind == "cylinder" else 0.0 for p in parts])
+
+    def __call__(self, T: np.ndarray) -> np.ndarray:
+        R2 = np.abs(T[..., 2, :3])
+        zz = R2[..., 2]
+        return (T[..., 2, 3] - np.einsum("npk,pk->np", R2, self.half) - zz * self.h - self.r_cap
+                - self.r_cyl * np.sqrt(np.clip(1.0 - zz * zz, 0.0, 1.0)))
 
 
 @lru_cache(maxsize=256)
@@ -176,8 +182,9 @@ class SceneChecker:
         self._s_local = np.stack([c for c, _ in cover])  # (P, K, 4) homogeneous sphere centres
         self._s_r = np.stack([r for _, r in cover])  # (P, K)
         self._table_parts = np.array([p.link not in table_exempt for p in parts])
-        self._kinds = [p.kind for p in parts]
-        self._sizes = [p.size for p in parts]
+        self._lowest = _LowestZ(parts)
+        self._links = np.array([p.link for p in parts])
+        self._T_lp = np.stack([p.T_link_part for p in parts])
         self._lo = np.array([e.lo for e in env]).reshape(-1, 3)
         self._hi = np.array([e.hi for e in env]).reshape(-1, 3)
         clouds = [i for i, e in enumerate(env) if e.cells_lo is not None]
@@ -205,8 +212,8 @@ class SceneChecker:
 
     def check_many(self, Q: np.ndarray, stop: bool = True) -> BatchCheck:
         """Check ``Q`` (N, 6) [rad] coarse to fine, returning at the first colliding configuration
-        (``stop=False`` is for a single configuration: every hit reported). Every 16th sample is checked
-        first on its own, so a blocked path costs a fraction of a free one."""
+        (``stop=False`` is for a single configuration: every hit reported). On paths of more than 64
+        samples every 16th is checked first on its own, so a blocked path costs a fraction of a free one."""
         Q = np.asarray(Q, dtype=float).reshape(-1, 6)
         if not stop or len(Q) <= 64:
             return self._run(Q, stop)
@@ -229,12 +236,12 @@ class SceneChecker:
         n = len(Q)
         if n == 0:
             return BatchCheck(False, -1, CheckResult.free(), 0)
-        T = part_poses(Q, self.parts)
+        T = link_poses(Q)[:, self._links] @ self._T_lp[None]  # part poses (N, P, 4, 4)
         c = T[..., :3, 3]
         order = check_order(n)
         rank = np.empty(n, dtype=int)
         rank[order] = np.arange(n)
-        table = (_lowest_z(self._kinds, self._sizes, T) < self.table_z) & self._table_parts  # (N, P) exact
+        table = (self._lowest(T) < self.table_z) & self._table_parts  # (N, P) exact
         t_cfg = np.flatnonzero(table.any(axis=1))
         if len(t_cfg) and stop:  # an exact answer: no narrow phase needed
             i = int(t_cfg[np.argmin(rank[t_cfg])])

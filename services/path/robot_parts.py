@@ -74,22 +74,20 @@ def held_part(model: ObjectModel, T_flange_object: np.ndarray, shrink_m: float, 
     return Part(name, 7, ob.kind, size, ob.T_base_obstacle, _radius(ob.kind, size), coal_geometry(ob.kind, size))
 
 
-def _rot_z(q: np.ndarray) -> np.ndarray:
-    c, s = np.cos(q), np.sin(q)
-    T = np.zeros((len(q), 4, 4))
-    T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = c, -s, s, c
-    T[:, 2, 2] = T[:, 3, 3] = 1.0
-    return T
-
-
 def link_poses(Q: np.ndarray) -> np.ndarray:
     """T_base_link (N, 8, 4, 4) for configurations ``Q`` (N, 6) [rad]: base_link, the 6 links, flange."""
     Q = np.asarray(Q, dtype=float).reshape(-1, 6)
-    out = np.empty((len(Q), 8, 4, 4))
+    n = len(Q)
+    Rz = np.zeros((6, n, 4, 4))  # every joint's Rz(q) in one allocation
+    c, s = np.cos(Q.T), np.sin(Q.T)
+    Rz[:, :, 0, 0], Rz[:, :, 0, 1], Rz[:, :, 1, 0], Rz[:, :, 1, 1] = c, -s, s, c
+    Rz[:, :, 2, 2] = Rz[:, :, 3, 3] = 1.0
+    out = np.empty((n, 8, 4, 4))
     out[:, 0] = np.eye(4)
-    T = np.broadcast_to(T_BASE_DH0, (len(Q), 4, 4))
+    T = T_BASE_DH0 @ Rz[0]
     for i in range(6):
-        T = T @ _rot_z(Q[:, i])
+        if i:
+            T = T @ Rz[i]
         out[:, i + 1] = T
         T = T @ _DH_FIXED[i]
     out[:, 7] = T
