@@ -23,6 +23,11 @@ __all__ = ["SERVICES", "ProcessInfo", "StackSpec", "Supervisor"]
 SERVICES: dict[str, str] = {
     "router": "services.router",
     "recorder": "services.recorder",
+    "sim": "sim",
+    "recognition": "services.recognition",
+    "grasp": "services.grasp",
+    "path": "services.path",
+    "cell": "services.cell",
 }
 
 

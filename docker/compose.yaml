@@ -24,3 +24,18 @@ services:
     <<: *service
     command: ["python", "-m", "services.recorder"]
     volumes: ["../recordings:/opt/binpick/recordings"]
+  sim:
+    <<: *service
+    command: ["python", "-m", "sim"]
+  recognition:
+    <<: *service
+    command: ["python", "-m", "services.recognition"]
+  grasp:
+    <<: *service
+    command: ["python", "-m", "services.grasp"]
+  path:
+    <<: *service
+    command: ["python", "-m", "services.path"]
+  cell:
+    <<: *service
+    command: ["python", "-m", "services.cell"]

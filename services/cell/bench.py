@@ -1,0 +1,123 @@
+"""``binpick bench clearing --piles N --objects M --seed S``: clear random piles of mixed cylinders and square
+pillars with the whole stack (every service a real process under supervisord) and report pick success per
+attempt, the share of objects cleared, contacts with non-targets, retries, compute time per pick by phase and
+each service's peak memory."""
+
+from __future__ import annotations
+
+import argparse
+import socket
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+from common.bus_config import BusConfig
+from common.messages.cell import RunReply, RunRequest
+from common.supervisor import SERVICES, StackSpec, Supervisor
+
+__all__ = ["add_arguments", "peak_rss_mb", "render", "run"]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--piles", type=int, default=20)
+    p.add_argument("--objects", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0, help="pile i uses seed S + i")
+    p.add_argument("--recordings", default=None, help="keep the session MCAP here (default: a temp dir)")
+    p.add_argument("--session-timeout", type=float, default=900.0, help="per pile [s]")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def peak_rss_mb(pid: int) -> float:
+    """Peak resident memory of a process [MiB] (VmHWM)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return float("nan")
+
+
+def _pct(a: list[float], q: float) -> float:
+    return float(np.percentile(a, q)) if a else float("nan")
+
+
+def run(args: argparse.Namespace) -> dict:
+    from common.bus import Bus
+    from sim.scene import random_pile_scene
+
+    tmp = Path(tempfile.mkdtemp(prefix="binpick-clearing-"))
+    rec_dir = Path(args.recordings) if args.recordings else tmp / "recordings"
+    spec = StackSpec(run_dir=tmp / "run", port=_free_port(), namespace="clear" + uuid.uuid4().hex[:6],
+                     services=tuple(SERVICES), session="clearing", recordings=rec_dir)
+    sup = Supervisor(spec.run_dir)
+    sup.start(spec)
+    replies: list[RunReply] = []
+    wall: list[float] = []
+    try:
+        with Bus(BusConfig.client(spec.router, namespace=spec.namespace), "bench") as bus:
+            bus.wait_alive(list(spec.services), timeout_s=120)
+            for i in range(args.piles):
+                scene = random_pile_scene(args.objects, args.seed + i)
+                t0 = time.perf_counter()
+                r = bus.call("cell/run", RunRequest(scene=scene, session=f"pile{i}"), RunReply,
+                             timeout_s=args.session_timeout)
+                wall.append(time.perf_counter() - t0)
+                replies.append(r)
+                print(f"  pile {i + 1}/{args.piles} ({scene.name}): picked {r.picked}/{r.objects_in_scene} in "
+                      f"{r.attempts} attempts, {wall[-1]:.0f} s; {r.stop_reason}", file=sys.stderr, flush=True)
+        memory = {p.name: round(peak_rss_mb(p.pid), 1) for p in sup.processes() if p.pid}
+    finally:
+        sup.stop()
+    picks = [p for r in replies for p in r.picks]
+    ok = [p for p in picks if p.result == "picked"]
+    total = sum(r.objects_in_scene for r in replies)
+    phase = {k: [getattr(p.times, k) for p in ok] for k in ("scan_s", "recognize_s", "grasp_s", "path_s",
+                                                               "pick_s", "place_s")}
+    compute = [p.times.compute_s for p in ok]
+    reasons: dict[str, int] = {}
+    for p in picks:
+        if p.result != "picked":
+            reasons[p.result] = reasons.get(p.result, 0) + 1
+    return {
+        "piles": args.piles, "objects_per_pile": args.objects, "seed": args.seed,
+        "objects": total, "picked": len(ok), "attempts": len(picks),
+        "pick_success_per_attempt": len(ok) / len(picks) if picks else 0.0,
+        "cleared_share": len(ok) / total if total else 0.0,
+        "piles_cleared": sum(r.remaining_detected == 0 and r.picked == r.objects_in_scene for r in replies),
+        "contacts_non_target": sum(r.contacts_non_target for r in replies),
+        "retries": len(picks) - len(ok), "failures_by_result": reasons,
+        "compute_per_pick_s": {"median": _pct(compute, 50), "p90": _pct(compute, 90)},
+        "phase_median_s": {k[:-2]: _pct(v, 50) for k, v in phase.items()},
+        "pile_wall_s": {"median": _pct(wall, 50), "max": max(wall) if wall else 0.0},
+        "peak_rss_mb": memory,
+        "stop_reasons": [r.stop_reason for r in replies],
+        "recordings": str(rec_dir),
+    }
+
+
+def render(f: dict) -> str:
+    ph = f["phase_median_s"]
+    return "\n".join([
+        f"clearing: {f['piles']} piles x {f['objects_per_pile']} objects (seed {f['seed']})",
+        f"  pick success per attempt  {f['pick_success_per_attempt']:.1%}  ({f['picked']}/{f['attempts']})"
+        "   goal >= 95 %",
+        f"  objects cleared           {f['cleared_share']:.1%}  ({f['picked']}/{f['objects']}), piles cleared "
+        f"{f['piles_cleared']}/{f['piles']}   goal >= 98 %",
+        f"  contacts with non-targets {f['contacts_non_target']}   goal 0",
+        f"  retries                   {f['retries']}  {f['failures_by_result']}",
+        f"  compute per pick          median {f['compute_per_pick_s']['median']:.2f} s, p90 "
+        f"{f['compute_per_pick_s']['p90']:.2f} s   goal <= 1 s median",
+        "  phase medians [s]         " + ", ".join(f"{k} {v:.3f}" for k, v in ph.items()),
+        f"  pile wall time            median {f['pile_wall_s']['median']:.0f} s, max {f['pile_wall_s']['max']:.0f} s",
+        "  peak memory [MiB]         " + ", ".join(f"{k} {v:.0f}" for k, v in f["peak_rss_mb"].items()),
+    ])

@@ -1,0 +1,48 @@
+"""Cell configuration: the loop's policies, bounds and timeouts."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["CellConfig", "Timeouts"]
+
+
+class Timeouts(BaseModel):
+    """Per-call timeouts [s]: every call has one, so the cell never hangs."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    reset_s: float = Field(60.0, gt=0)
+    scan_s: float = Field(60.0, gt=0)
+    recognize_s: float = Field(60.0, gt=0)
+    grasp_s: float = Field(30.0, gt=0)
+    path_s: float = Field(30.0, gt=0)
+    execute_s: float = Field(300.0, gt=0)
+    service_return_s: float = Field(60.0, gt=0, description="how long to wait for a vanished service's "
+                                    "liveliness token (the supervisor restarts it) before giving up")
+
+
+class CellConfig(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    viewpoints: tuple[str, ...] = Field(("front", "up", "left", "right"), description="the paper's 4 views")
+    model_ids: tuple[str, ...] = Field(("cylinder_r30_l150", "pillar_s40_l150"),
+                                       description="catalogue models recognition looks for")
+    target_policy: Literal["upper_then_nearest", "nearest", "upper"] = Field(
+        "upper_then_nearest", description="the paper: upper objects first, then the one nearest the robot")
+    upper_tolerance_m: float = Field(0.02, ge=0, description="centres this close to the highest one count as "
+                                     "'upper' [m]")
+    attempts_per_object: int = Field(3, ge=1, le=10, description="next grasp candidate, then a re-scan")
+    max_attempts: int = Field(60, ge=1, description="attempts per session")
+    max_cycles: int = Field(60, ge=1, description="scan-recognise cycles per session")
+    max_failed_cycles: int = Field(4, ge=1, description="consecutive cycles without a pick before stopping")
+    grasps_to_try: int = Field(4, ge=1, le=50, description="ranked grasps handed to path planning")
+    min_lift_m: float = Field(0.03, gt=0, description="a pick counts when the held object rose this much [m]")
+    table_z_m: float = Field(0.0, description="table top height in the base frame [m]")
+    table_band_m: float = Field(0.012, ge=0, description="points below the table top plus this are the table "
+                                "(4 sigma of the LRF's 3 mm noise); the planners get the cloud without them and "
+                                "check the table as a plane [m]")
+    call_retries: int = Field(3, ge=0, le=20, description="retries of a call whose service vanished")
+    timeouts: Timeouts = Field(default_factory=Timeouts)

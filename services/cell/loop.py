@@ -1,0 +1,252 @@
+"""The paper's loop (Fig. 2), the cell's only job: measure -> recognise -> choose the target -> grasp -> path
+-> execute the pick -> verify held and lifted -> place -> measure again, until recognition finds nothing.
+
+Every call has a timeout; a service that vanished is waited for (the supervisor restarts it) and the call
+retried; a bounded number of attempts per object and per session, and of cycles without progress, ends the
+session with a reason. The ground truth is never read here, only what the hardware reports.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from common.errors import BusError, RemoteError
+from common.messages.cell import CellEvent, PhaseTimes, PickRecord, RunReply, RunRequest
+from common.messages.grasp import GraspObject, GraspOptions, GraspReply, GraspRequest
+from common.messages.path import PathGrasp, PathObject, PathReply, PathRequest
+from common.messages.recognition import Detection, RecognizeReply, RecognizeRequest, Scan
+from common.messages.sim import ExecuteReply, ResetReply, ResetRequest, ScanReply, ScanRequest
+from common.robot import Q_WAIT
+from common.se3 import rpy_deg_from_matrix
+from services.cell.calls import ResilientCaller, ServiceLost
+from services.cell.choose import order_targets
+from services.cell.config import CellConfig
+from services.cell.trajectory import split_at_lift
+
+__all__ = ["run_session"]
+
+log = logging.getLogger(__name__)
+
+
+def _scans(reply: ScanReply) -> list[Scan]:
+    out, start = [], 0
+    for n in reply.view_counts or (len(reply.points),):
+        out.append(Scan(points=reply.points[start:start + n], origins=reply.origins[start:start + n]))
+        start += n
+    return out
+
+
+def _objects(dets: list[Detection]) -> list[tuple[str, Detection]]:
+    return [(f"obj{i}", d) for i, d in enumerate(dets)]
+
+
+class _Session:
+    def __init__(self, bus: Any, cfg: CellConfig, req: RunRequest, emit: Callable[[CellEvent], None]):
+        self.bus, self.cfg, self.req = bus, cfg, req
+        self.emit_fn = emit
+        self.calls = ResilientCaller(bus, cfg.call_retries, cfg.timeouts.service_return_s,
+                                     on_wait=lambda s, why: self.emit("service_wait", ok=False,
+                                                                      message=f"waiting for {s}: {why}"))
+        self.picks: list[PickRecord] = []
+        self.cycle = 0
+        self.q_now = None
+
+    def emit(self, kind: str, **kw: Any) -> None:
+        self.emit_fn(CellEvent(session=self.req.session, kind=kind, cycle=self.cycle, **kw))
+
+    def timed(self, phase: str, fn: Callable[[], Any]) -> tuple[Any, float]:
+        t0 = time.perf_counter()
+        out = fn()
+        dt = time.perf_counter() - t0
+        ok = getattr(out, "ok", True)
+        self.emit("phase", phase=phase, duration_s=dt, ok=ok, message=getattr(out, "reason", ""))
+        return out, dt
+
+    # -- the phases ------------------------------------------------------------------------------------
+    def scan(self) -> tuple[ScanReply, float]:
+        t = self.cfg.timeouts
+        return self.timed("scan", lambda: self.calls.call(
+            "sim/scan", ScanRequest(viewpoints=self.cfg.viewpoints), ScanReply, t.scan_s))
+
+    def recognize(self, scan: ScanReply) -> tuple[RecognizeReply, float]:
+        req = RecognizeRequest(scans=_scans(scan), model_ids=list(self.cfg.model_ids))
+        return self.timed("recognize", lambda: self.calls.call(
+            "recognition/recognize", req, RecognizeReply, self.cfg.timeouts.recognize_s))
+
+    def grasp(self, target: str, objs: list[tuple[str, Detection]], cloud: np.ndarray, bin_spec):
+        req = GraspRequest(target_id=target, objects=[GraspObject(object_id=i, model_id=d.model_id,
+                                                                  T_base_object=d.T_base_object) for i, d in objs],
+                           cloud=cloud, bin=bin_spec, options=GraspOptions(max_grasps=self.cfg.grasps_to_try))
+        return self.timed("grasp", lambda: self.calls.call("grasp/plan", req, GraspReply,
+                                                           self.cfg.timeouts.grasp_s))
+
+    def path(self, target: str, objs, cloud: np.ndarray, grasps: GraspReply) -> tuple[PathReply, float]:
+        pg = [PathGrasp(T_base_tcp=g.T_base_hand, approach_dir=g.approach_dir,
+                        pregrasp_distance_m=g.pre_grasp_distance_m, opening_m=g.opening_m, pattern=g.pattern,
+                        q_rad=g.q_rad, branch=g.ik_branch, phi_s_rad=g.phi_s_rad)
+              for g in grasps.grasps[:self.cfg.grasps_to_try]]
+        req = PathRequest(grasps=pg, q_current_rad=self.q_now, cloud=cloud, target_id=target,
+                          objects=[PathObject(object_id=i, model_id=d.model_id, T_base_object=d.T_base_object)
+                                   for i, d in objs])
+        return self.timed("path", lambda: self.calls.call("path/plan", req, PathReply, self.cfg.timeouts.path_s))
+
+    def execute(self, phase: str, req) -> tuple[ExecuteReply, float]:
+        out, dt = self.timed(phase, lambda: self.calls.call("sim/execute", req, ExecuteReply,
+                                                            self.cfg.timeouts.execute_s))
+        if out.ok:
+            self.q_now = tuple(out.q_final_rad)
+        return out, dt
+
+
+def _record(cycle: int, attempt: int, oid: str, det: Detection, times: PhaseTimes, result: str, reason: str = "",
+            grasps: GraspReply | None = None, plan: PathReply | None = None, exe: list[ExecuteReply] = (),
+            ) -> PickRecord:
+    T = det.T_base_object.to_matrix()
+    g = grasps.grasps[plan.grasp_index] if grasps and plan and plan.ok and plan.grasp_index >= 0 else None
+    last = exe[0] if exe else None
+    held = last.held if last else None
+    # the hardware names what the hand touched; touching the object it ends up holding is the grasp itself
+    contacts = tuple(f"{c.robot_part}~{c.other}" for e in exe for c in e.contacts if c.other != held)
+    return PickRecord(
+        cycle=cycle, attempt=attempt, object_id=oid, model_id=det.model_id, T_base_object=det.T_base_object,
+        xyz_mm=tuple(float(x) for x in T[:3, 3] * 1e3), rpy_deg=tuple(float(a) for a in rpy_deg_from_matrix(T[:3, :3])),
+        e_mm=det.e_mm, pattern=g.pattern if g else "", phi_s_rad=plan.phi_s_rad if plan and plan.ok else 0.0,
+        planner=plan.planner if plan and plan.ok else "", times=times, result=result, reason=reason,
+        held=last.held if last else None, lifted_m=last.lifted_m if last else 0.0, contacts=contacts)
+
+
+def run_session(bus: Any, cfg: CellConfig, req: RunRequest, emit: Callable[[CellEvent], None],
+                current_q: Callable[[], tuple[float, ...] | None] = lambda: None) -> RunReply:
+    """Clear the scene of ``req``; never raises for expected failures (they end the session with a reason).
+    ``current_q()`` is the arm's last reported configuration (the joint_state stream), if any."""
+    s = _Session(bus, cfg, req, emit)
+    s.remaining = 0
+    s.q_now = tuple(float(x) for x in Q_WAIT) if req.reset else (current_q() or tuple(float(x) for x in Q_WAIT))
+    t_start = time.perf_counter()
+    s.emit("session_start", message=f"scene {req.scene.name if req.scene else 'paper (default)'}")
+    n_objects, remaining, stop = 0, 0, ""
+    bin_spec = req.scene.bin if req.scene else None
+    try:
+        if req.reset:
+            reset, _ = s.timed("reset", lambda: s.calls.call("sim/reset", ResetRequest(scene=req.scene),
+                                                              ResetReply, cfg.timeouts.reset_s))
+            if not reset.ok:
+                raise _Stop(f"the hardware could not load the scene: {reset.reason}")
+            n_objects = len(reset.objects)
+        stop = _loop(s, req.max_cycles or cfg.max_cycles, bin_spec)
+    except _Stop as why:
+        stop = str(why)
+    except (ServiceLost, BusError) as exc:
+        stop = f"unrecoverable: {exc}"
+    remaining = s.remaining
+    picked = sum(p.result == "picked" for p in s.picks)
+    reply = RunReply(ok=picked > 0 or remaining == 0, reason=stop if picked == 0 and remaining else "",
+                     session=req.session, picks=s.picks, picked=picked, attempts=len(s.picks), cycles=s.cycle,
+                     objects_in_scene=n_objects, remaining_detected=remaining,
+                     contacts_non_target=sum(len(p.contacts) for p in s.picks), stop_reason=stop,
+                     wall_s=time.perf_counter() - t_start, waits=s.calls.waits)
+    s.emit("session_end", ok=reply.ok, duration_s=reply.wall_s, message=f"{picked} picked; {stop}")
+    return reply
+
+
+class _Stop(Exception):
+    pass
+
+
+def _loop(s: _Session, max_cycles: int, bin_spec) -> str:
+    cfg = s.cfg
+    failures: dict[str, int] = {}  # a coarse key of the object's position -> failed attempts
+    failed_cycles = 0
+    s.remaining = 0
+    while s.cycle < max_cycles:
+        s.cycle += 1
+        s.emit("cycle_start")
+        scan, t_scan = s.scan()
+        if not scan.ok:
+            raise _Stop(f"scan failed: {scan.reason}")
+        rec, t_rec = s.recognize(scan)
+        if not rec.ok:
+            raise _Stop(f"recognition failed: {rec.reason}")
+        s.remaining = len(rec.detections)
+        if not rec.detections:
+            return "recognition finds nothing: the pile is cleared"
+        objs = _objects(rec.detections)
+        order = [i for i in order_targets(rec.detections, cfg.target_policy, cfg.upper_tolerance_m)
+                 if failures.get(_key(rec.detections[i]), 0) < cfg.attempts_per_object]
+        if not order:
+            return f"every remaining object failed {cfg.attempts_per_object} attempts ({s.remaining} left)"
+        picked = _attempt(s, objs, order, scan, t_scan, t_rec, failures, bin_spec)
+        failed_cycles = 0 if picked else failed_cycles + 1
+        s.emit("cycle_end", ok=picked)
+        if failed_cycles >= cfg.max_failed_cycles:
+            return f"{failed_cycles} cycles in a row without a pick ({s.remaining} objects left)"
+        if len(s.picks) >= cfg.max_attempts:
+            return f"attempt budget of {cfg.max_attempts} used ({s.remaining} objects left)"
+    return f"cycle bound of {max_cycles} reached"
+
+
+def _key(d: Detection) -> str:
+    p = np.round(np.asarray(d.T_base_object.position_m) / 0.03).astype(int)
+    return f"{d.model_id}@{p[0]},{p[1]},{p[2]}"
+
+
+def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float, t_rec: float,
+             failures: dict[str, int], bin_spec) -> bool:
+    """Try targets in order until one is picked or one fails after execution (the pile changed: re-scan)."""
+    # the planners check the table as a plane; its points (most of a scan) would only be noise to them
+    cloud = scan.points[scan.points[:, 2] > s.cfg.table_z_m + s.cfg.table_band_m]
+    for idx in order:
+        oid, det = objs[idx]
+        key = _key(det)
+        attempt = failures.get(key, 0) + 1
+        s.emit("target", message=f"{oid} {det.model_id} at {np.round(np.asarray(det.T_base_object.position_m) * 1e3)}"
+               f" mm, e {det.e_mm:.1f} mm (attempt {attempt})")
+        times = PhaseTimes(scan_s=t_scan, recognize_s=t_rec)
+        try:
+            grasps, t_g = s.grasp(oid, objs, cloud, bin_spec)
+        except RemoteError as exc:
+            grasps, t_g = GraspReply(ok=False, reason=f"grasp service error: {exc}"), 0.0
+        times = times.model_copy(update={"grasp_s": t_g})
+        if not grasps.ok or not grasps.grasps:
+            failures[key] = attempt
+            s.picks.append(_record(s.cycle, attempt, oid, det, times, "no_grasp", grasps.reason))
+            s.emit("pick_result", ok=False, pick=s.picks[-1])
+            continue
+        try:
+            plan, t_p = s.path(oid, objs, cloud, grasps)
+        except RemoteError as exc:
+            plan, t_p = PathReply(ok=False, reason=f"path service error: {exc}"), 0.0
+        times = times.model_copy(update={"path_s": t_p})
+        if not plan.ok:
+            failures[key] = attempt
+            s.picks.append(_record(s.cycle, attempt, oid, det, times, "no_path", plan.reason, grasps, plan))
+            s.emit("pick_result", ok=False, pick=s.picks[-1])
+            continue
+        pick_req, place_req = split_at_lift(plan)
+        pick, t_pick = s.execute("pick", pick_req)
+        times = times.model_copy(update={"pick_s": t_pick})
+        held_ok = pick.ok and pick.held is not None and pick.lifted_m >= s.cfg.min_lift_m
+        exe = [pick]
+        if held_ok:
+            place, t_place = s.execute("place", place_req)
+            exe.append(place)
+            times = times.model_copy(update={"place_s": t_place})
+            result = "picked" if place.ok and place.completed else "execute_failed"
+            reason = "" if result == "picked" else (place.reason or "place not completed")
+        else:
+            result = "execute_failed" if not pick.ok else "not_held"
+            reason = pick.reason or (f"held {pick.held}, lifted {pick.lifted_m * 1e3:.0f} mm"
+                                     if pick.held else "nothing between the fingers after closing")
+            # back off to the waiting posture through the rest of the plan (opens and retreats)
+            place, _ = s.execute("place", place_req)
+            exe.append(place)
+        failures[key] = 0 if result == "picked" else attempt
+        s.picks.append(_record(s.cycle, attempt, oid, det, times, result, reason, grasps, plan, exe))
+        s.emit("pick_result", ok=result == "picked", pick=s.picks[-1])
+        return result == "picked"  # after any execution the pile may have moved: measure again
+    return False
