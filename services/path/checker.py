@@ -2,10 +2,10 @@
 implementation on coal primitives (the cloud octree, fitted objects, bin walls, the table plane, self).
 
 The planner only needs ``Checker``: ``check(q) -> CheckResult`` and ``check_many(Q) -> BatchCheck`` (a path's
-dense configurations, stopping at the first collision). ``SceneChecker`` is a numpy broad phase (bounding
-spheres of the parts against the environment's AABBs, the table as an exact lowest-point test) and a coal
-narrow phase on the surviving pairs only, so configurations far from everything cost no coal call.
-``common.collision.robot_check`` can replace it behind the same interface when it lands.
+dense configurations, stopping at the first collision). ``SceneChecker`` runs the numpy broad phase
+(``broadphase``) and a coal narrow phase on the surviving pairs only, so configurations far from
+everything cost no coal call. Self-collision of the robot proper is ``common.collision.robot_check``'s
+(its pair list, batched in C++); it agrees with that checker on whole-robot answers (tested).
 """
 
 from __future__ import annotations
@@ -15,29 +15,14 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from common.collision.octree import CloudOctree
-from common.collision.primitives import Obstacle, coal_geometry
 from common.collision.results import CheckResult, Collision
 from common.robot import ARM_SHAPES, HAND_SHAPES
-from services.path.robot_parts import Part, link_poses
+from services.path.broadphase import Broadphase, Candidates, sphere_cover
+from services.path.environment import EnvItem, cloud_item, obstacle_items
+from services.path.robot_parts import Part
 
 __all__ = ["BatchCheck", "Checker", "EnvItem", "SceneChecker", "check_order", "cloud_item", "describe",
            "obstacle_items", "sphere_cover"]
-
-
-class EnvItem(NamedTuple):
-    """A static obstacle: ``kind`` "cloud" or "obstacle", a coal ``geom`` at ``tf``, AABB ``lo``/``hi`` [m];
-    a cloud also has the tight AABBs of its occupied grid cells (``cells_lo``/``cells_hi`` (C, 3)), so a
-    part near the cloud's overall box but far from every point costs no octree call."""
-
-    name: str
-    kind: str
-    geom: object
-    tf: object
-    lo: np.ndarray
-    hi: np.ndarray
-    cells_lo: np.ndarray | None = None
-    cells_hi: np.ndarray | None = None
 
 
 class BatchCheck(NamedTuple):
@@ -56,46 +41,6 @@ class Checker(Protocol):
     def check_many(self, Q: np.ndarray) -> BatchCheck: ...
 
 
-def _tf(T: np.ndarray):
-    import coal
-
-    return coal.Transform3s(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
-
-
-def obstacle_items(obstacles: list[Obstacle]) -> list[EnvItem]:
-    """Exact primitives (fitted objects, walls) with their world AABBs."""
-    items = []
-    for ob in obstacles:
-        T = np.asarray(ob.T_base_obstacle, dtype=float)
-        if ob.kind == "box":
-            ext = np.abs(T[:3, :3]) @ np.asarray(ob.size, dtype=float)
-        else:  # cylinder / capsule along local z
-            r, h = ob.size[0], ob.size[1] + (ob.size[0] if ob.kind == "capsule" else 0.0)
-            z = np.abs(T[:3, 2])
-            ext = z * h + r * np.sqrt(np.clip(1.0 - z * z, 0.0, 1.0))
-        items.append(EnvItem(ob.name, "obstacle", coal_geometry(ob.kind, ob.size), _tf(T),
-                             T[:3, 3] - ext, T[:3, 3] + ext))
-    return items
-
-
-def cloud_item(octree: CloudOctree, points: np.ndarray, cell_m: float = 0.08) -> EnvItem | None:
-    """The cloud octree (None when the cloud is empty): its AABB and its occupied ``cell_m`` [m] grid cells'
-    point AABBs, all grown by one voxel."""
-    if len(points) == 0:
-        return None
-    r = octree.resolution_m
-    cell = np.floor(points / cell_m).astype(np.int64)
-    cell -= cell.min(axis=0)
-    key = (cell[:, 0] * (cell[:, 1].max() + 1) + cell[:, 1]) * (cell[:, 2].max() + 1) + cell[:, 2]
-    _, inv = np.unique(key, return_inverse=True)
-    lo = np.full((inv.max() + 1, 3), np.inf)
-    hi = np.full((inv.max() + 1, 3), -np.inf)
-    np.minimum.at(lo, inv, points)
-    np.maximum.at(hi, inv, points)
-    return EnvItem("cloud", "cloud", octree.tree, _tf(np.eye(4)), points.min(axis=0) - r, points.max(axis=0) + r,
-                   lo - r, hi + r)
-
-
 @lru_cache(maxsize=512)
 def check_order(n: int) -> np.ndarray:
     """Coarse-to-fine order of ``n`` path samples (every 16th first, then halving), so a blocked path is
@@ -109,49 +54,12 @@ def check_order(n: int) -> np.ndarray:
     return order
 
 
-class _LowestZ:
-    """The lowest z [m] of every part (N, P) from its pose T (N, P, 4, 4), exact, vectorised over kinds:
-    a box reaches sum_k |R_zk| h_k below its centre, a capsule |R_zz| h + r, a cylinder
-    |R_zz| h + r sqrt(1 - R_zz^2)."""
-
-    def __init__(self, parts: list[Part]):
-        self.half = np.array([p.size if p.kind == "box" else (0.0, 0.0, 0.0) for p in parts])
-        self.h = np.array([p.size[1] if p.kind != "box" else 0.0 for p in parts])
-        self.r_cap = np.array([p.size[0] if p.kind == "capsule" else 0.0 for p in parts])
-        self.r_cyl = np.array([p.size[0] if p.kind == "cylinder" else 0.0 for p in parts])
-
-    def __call__(self, T: np.ndarray) -> np.ndarray:
-        R2 = np.abs(T[..., 2, :3])
-        zz = R2[..., 2]
-        return (T[..., 2, 3] - np.einsum("npk,pk->np", R2, self.half) - zz * self.h - self.r_cap
-                - self.r_cyl * np.sqrt(np.clip(1.0 - zz * zz, 0.0, 1.0)))
-
-
-@lru_cache(maxsize=256)
-def sphere_cover(kind: str, size: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """Spheres covering a primitive (centres (K, 3) in its frame, radii (K,)) [m]: centres along its long
-    axis at spacing s, radius sqrt(cross-section half-diagonal^2 + (s/2)^2), so the union holds it."""
-    if kind == "box":
-        ax = int(np.argmax(size))
-        half_len = size[ax]
-        cross2 = sum(size[i] ** 2 for i in range(3) if i != ax)
-    else:  # capsule / cylinder on z: (radius, half_length)
-        ax, half_len, cross2 = 2, size[1], size[0] ** 2
-    k = max(1, int(np.ceil(2 * half_len / max(np.sqrt(cross2), 1e-3))))
-    t = np.linspace(-half_len, half_len, k + 1)
-    centres = np.zeros((k + 1, 3))
-    centres[:, ax] = t
-    return centres, np.full(k + 1, np.sqrt(cross2 + (half_len / k) ** 2))
-
-
-_K = 12  # spheres a part, padded (repeating the last)
-
-
-@lru_cache(maxsize=256)
-def _padded_cover(kind: str, size: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
-    c, r = sphere_cover(kind, size)
-    idx = np.minimum(np.arange(max(_K, len(r))), len(r) - 1)
-    return np.c_[c, np.ones(len(c))][idx], r[idx]
+def describe(result: CheckResult) -> str:
+    """'free', or the hits as 'part hits other' joined by '; ' (cloud hits without a point count: the
+    octree answers occupied or not)."""
+    if not result.collides:
+        return "free"
+    return "; ".join(f"{h.part} hits {h.other}" for h in result.hits)
 
 
 @lru_cache(maxsize=1)
@@ -173,36 +81,17 @@ class SceneChecker:
         import coal
 
         self.parts, self.env = parts, env
-        # (part name, env name) pairs never checked, e.g. the open fingers around the target they grasp
-        self._allowed = np.array([[(p.name, e.name) not in skip for e in env] for p in parts],
-                                 dtype=bool).reshape(len(parts), len(env))
-        self.table_z = table_z_m + table_margin_m
-        self._radii = np.array([p.radius_m for p in parts])
-        cover = [_padded_cover(p.kind, p.size) for p in parts]
-        self._s_local = np.stack([c for c, _ in cover])  # (P, K, 4) homogeneous sphere centres
-        self._s_r = np.stack([r for _, r in cover])  # (P, K)
-        self._table_parts = np.array([p.link not in table_exempt for p in parts])
-        self._lowest = _LowestZ(parts)
-        self._links = np.array([p.link for p in parts])
-        self._T_lp = np.stack([p.T_link_part for p in parts])
-        self._lo = np.array([e.lo for e in env]).reshape(-1, 3)
-        self._hi = np.array([e.hi for e in env]).reshape(-1, 3)
-        clouds = [i for i, e in enumerate(env) if e.cells_lo is not None]
-        self._cloud = clouds[0] if clouds else -1
-        if clouds:
-            self._clo, self._chi = env[self._cloud].cells_lo, env[self._cloud].cells_hi
-        self._ulo = self._lo.min(axis=0) if len(env) else np.full(3, np.inf)  # union AABB
-        self._uhi = self._hi.max(axis=0) if len(env) else np.full(3, -np.inf)
-        # Self-collision of the robot proper: the geometry engineer's checker (its pair list, in C++);
-        # here only the parts it does not know (a held object) against links at least 3 away.
+        allowed = np.array([[(p.name, e.name) not in skip for e in env] for p in parts],
+                           dtype=bool).reshape(len(parts), len(env))
         self._robot_self = _robot_self_checker() if self_collision else None
         known = {s.name for s in (*ARM_SHAPES, *HAND_SHAPES)}
         pairs = [(a, b) for a in range(len(parts)) for b in range(a + 1, len(parts))
                  if abs(parts[a].link - parts[b].link) >= 3
                  and not (parts[a].name in known and parts[b].name in known)] if self_collision else []
         self._pairs = np.array(pairs, dtype=int).reshape(-1, 2)
-        self._req = coal.CollisionRequest()
-        self._res = coal.CollisionResult()
+        table_parts = np.array([p.link not in table_exempt for p in parts])
+        self._bp = Broadphase(parts, env, allowed, self._pairs, table_parts, table_z_m + table_margin_m)
+        self._req, self._res = coal.CollisionRequest(), coal.CollisionResult()
         self._tfs = [coal.Transform3s() for _ in parts]
         self._collide = coal.collide
 
@@ -232,82 +121,49 @@ class SceneChecker:
         tf.setTranslation(T[i, p, :3, 3])
         return tf
 
+    def _narrow(self, cand: Candidates, k: int) -> Collision | None:
+        """The exact test of candidate ``k``: the hit, or None."""
+        i, p, w = int(cand.cfg[k]), int(cand.part[k]), int(cand.what[k])
+        if w < len(self.env):
+            item = self.env[w]
+            g, tf, name, kind = item.geom, item.tf, item.name, item.kind
+        else:
+            pb = int(self._pairs[w - len(self.env), 1])
+            g, tf, name, kind = self.parts[pb].geom, self._set(pb, cand.T, i), self.parts[pb].name, "self"
+        self._res.clear()
+        self._collide(self.parts[p].geom, self._set(p, cand.T, i), g, tf, self._req, self._res)
+        return Collision(self.parts[p].name, name, kind) if self._res.isCollision() else None
+
     def _run(self, Q: np.ndarray, stop: bool) -> BatchCheck:
         n = len(Q)
         if n == 0:
             return BatchCheck(False, -1, CheckResult.free(), 0)
-        T = link_poses(Q)[:, self._links] @ self._T_lp[None]  # part poses (N, P, 4, 4)
-        c = T[..., :3, 3]
+        T = self._bp.poses(Q)
         order = check_order(n)
         rank = np.empty(n, dtype=int)
         rank[order] = np.arange(n)
-        table = (self._lowest(T) < self.table_z) & self._table_parts  # (N, P) exact
+        table = self._bp.table(T)  # (N, P) exact
         t_cfg = np.flatnonzero(table.any(axis=1))
         if len(t_cfg) and stop:  # an exact answer: no narrow phase needed
             i = int(t_cfg[np.argmin(rank[t_cfg])])
             hits = [Collision(self.parts[p].name, "table", "table") for p in np.flatnonzero(table[i])]
             return BatchCheck(True, i, CheckResult.of(hits), int(rank[i]) + 1)
+        selfhit = np.zeros(0, dtype=int)
         if self._robot_self is not None:
             selfhit = np.flatnonzero(self._robot_self.collides_batch(Q))
             if len(selfhit) and stop:
                 i = int(selfhit[np.argmin(rank[selfhit])])
                 hits = [h._replace(kind="self") for h in self._robot_self.check(Q[i]).hits]
                 return BatchCheck(True, i, CheckResult.of(hits), int(rank[i]) + 1)
-        else:
-            selfhit = np.zeros(0, dtype=int)
-        # broad phase 1: one bounding sphere per part; 2: the part's sphere cover, on the survivors only
-        u = np.clip(c, self._ulo, self._uhi) - c  # (N, P, 3): to the union of the AABBs first
-        ui, up = np.nonzero(np.einsum("npi,npi->np", u, u) <= self._radii ** 2)
-        d = np.clip(c[ui, up][:, None], self._lo[None], self._hi[None]) - c[ui, up][:, None]  # (M, E, 3)
-        near = (np.einsum("mei,mei->me", d, d) <= (self._radii[up] ** 2)[:, None]) & self._allowed[up]
-        mi, ce = np.nonzero(near)
-        ci, cp = ui[mi], up[mi]
-        if len(ci) and self._cloud >= 0:  # a cloud candidate must be near an occupied cell
-            cl = np.flatnonzero(ce == self._cloud)
-            if len(cl):
-                x = c[ci[cl], cp[cl]][:, None]
-                d = np.clip(x, self._clo[None], self._chi[None]) - x  # (M, C, 3)
-                near = (np.einsum("mci,mci->mc", d, d) <= (self._radii[cp[cl]] ** 2)[:, None]).any(axis=1)
-                keep = np.ones(len(ci), dtype=bool)
-                keep[cl[~near]] = False
-                ci, cp, ce = ci[keep], cp[keep], ce[keep]
-        if len(ci):
-            sc = np.einsum("mij,mkj->mki", T[ci, cp, :3, :], self._s_local[cp])  # (M, k, 3)
-            d = np.maximum(self._lo[ce][:, None] - sc, 0) + np.maximum(sc - self._hi[ce][:, None], 0)
-            keep = ((d * d).sum(-1) <= self._s_r[cp] ** 2).any(axis=1)
-            ci, cp, ce = ci[keep], cp[keep], ce[keep]
-        if len(self._pairs):
-            a, b = self._pairs[:, 0], self._pairs[:, 1]
-            si, sk = np.nonzero(np.linalg.norm(c[:, a] - c[:, b], axis=-1) <= self._radii[a] + self._radii[b])
-            if len(si):
-                pa, pb = self._pairs[sk, 0], self._pairs[sk, 1]
-                ca = np.einsum("mij,mkj->mki", T[si, pa, :3, :], self._s_local[pa])
-                cb = np.einsum("mij,mkj->mki", T[si, pb, :3, :], self._s_local[pb])
-                dist = np.linalg.norm(ca[:, :, None] - cb[:, None], axis=-1)  # (M, k, k)
-                keep = (dist <= self._s_r[pa][:, :, None] + self._s_r[pb][:, None]).any(axis=(1, 2))
-                si, sk = si[keep], sk[keep]
-        else:
-            si = sk = np.zeros(0, dtype=int)
-        cfg = np.concatenate([ci, si])
-        what = np.concatenate([ce, len(self.env) + sk])  # env index, or len(env) + self-pair index
-        part = np.concatenate([cp, self._pairs[sk, 0] if len(sk) else sk])
-        by = np.argsort(rank[cfg], kind="stable")
+        cand = self._bp.candidates(T, table)
         hit_cfg, hits = -1, []
-        for k in by:
-            i = int(cfg[k])
+        for k in np.argsort(rank[cand.cfg], kind="stable"):
+            i = int(cand.cfg[k])
             if hit_cfg >= 0 and i != hit_cfg:
                 break
-            p, w = int(part[k]), int(what[k])
-            if w < len(self.env):
-                other, name, kind = self.env[w], self.env[w].name, self.env[w].kind
-                g, tf = other.geom, other.tf
-            else:
-                pb = int(self._pairs[w - len(self.env), 1])
-                g, tf, name, kind = self.parts[pb].geom, self._set(pb, T, i), self.parts[pb].name, "self"
-            self._res.clear()
-            self._collide(self.parts[p].geom, self._set(p, T, i), g, tf, self._req, self._res)
-            if self._res.isCollision():
-                hits.append(Collision(self.parts[p].name, name, kind))
+            hit = self._narrow(cand, k)
+            if hit is not None:
+                hits.append(hit)
                 if stop:
                     hit_cfg = i
         if not stop:  # one configuration (``check``): every hit, the table's and the robot's own too
@@ -318,11 +174,3 @@ class SceneChecker:
         if hit_cfg >= 0:
             return BatchCheck(True, hit_cfg, CheckResult.of(hits), int(rank[hit_cfg]) + 1)
         return BatchCheck(False, -1, CheckResult.free(), n)
-
-
-def describe(result: CheckResult) -> str:
-    """'free', or the hits as 'part hits other' joined by '; ' (cloud hits without a point count: the
-    octree answers occupied or not)."""
-    if not result.collides:
-        return "free"
-    return "; ".join(f"{h.part} hits {h.other}" for h in result.hits)

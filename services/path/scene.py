@@ -29,8 +29,9 @@ from common.messages.path import PathObject
 from common.messages.sim import BoxSpec
 from common.objects import ObjectModel
 from common.robot import GRIPPER, TABLE_Z_M
-from services.path.checker import EnvItem, SceneChecker, cloud_item, obstacle_items
+from services.path.checker import SceneChecker
 from services.path.config import PathConfig
+from services.path.environment import EnvItem, cloud_item, obstacle_items
 from services.path.robot_parts import held_part, link_poses, robot_parts
 
 __all__ = ["World", "box_obstacles", "build_world", "closed_opening", "held_checker"]
