@@ -162,3 +162,17 @@ def test_arm_check_includes_self_collision():
     folded[2] = 2.9  # elbow folded: the forearm comes down onto the shoulder
     bad, what = check_arm(folded[None], None, obstacles, -10.0, 0.0)
     assert bad[0] and what[0].startswith("self:")
+
+
+def test_all_pairs_counts_match_the_shared_exact_count():
+    from services.grasp.cloud import all_pairs_counts
+
+    rng = np.random.default_rng(5)
+    pts = rng.uniform([0.45, -0.1, 0.0], [0.65, 0.1, 0.2], (300, 3))
+    hand = hand_model(0.06, True, 0.002)
+    T = tcp_poses(Q_WAIT + rng.normal(0, 0.05, (300, 6)))
+    T[:, :3, 3] = rng.uniform([0.5, -0.05, 0.05], [0.6, 0.05, 0.15], (300, 3))
+    counts = all_pairs_counts(T, pts, hand, chunk=64)
+    assert np.array_equal(counts, count_hand_points(T, pts, hand).counts) and counts.sum() > 0
+    ch = CloudChecker(pts, 0.002)
+    assert ch.exact and np.array_equal(ch.hits(T, hand).bad, counts.sum(axis=1) > 0)

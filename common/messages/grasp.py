@@ -169,5 +169,6 @@ class GraspReply(Reply):
                              "the returned grasps, so left unchecked (or surplus) once enough were found")
     rejected: dict[str, int] = Field(default_factory=dict, description="reason -> candidates rejected")
     rejections: Rejections = Field(default_factory=Rejections, description="per-candidate records (capped)")
-    n_points_used: int = Field(0, ge=0, description="cloud points near the target that the hand checks used")
+    n_points_used: int = Field(0, ge=0, description="cloud points the hand checks used: near the target, not "
+                               "the table's, not explained by a fitted object or bin wall (checked exactly)")
     timings: GraspTimings = Field(default_factory=GraspTimings)

@@ -41,7 +41,13 @@ def arm_shapes(margin_m: float) -> tuple[RobotShapes, tuple[int, ...], np.ndarra
     geoms = tuple(fcl.Capsule(ri, 2 * hi) for ri, hi in zip(r, h, strict=True))
     coal_geoms = tuple(coal.Capsule(ri, 2 * hi) for ri, hi in zip(r, h, strict=True))
     radii = np.array([ri + hi for ri, hi in zip(r, h, strict=True)])
-    return RobotShapes(tuple(s.name for s in shapes), geoms, radii), links, T_link, coal_geoms
+    n = 6  # a tighter cover for the cull: n spheres along each capsule's segment
+    t = (np.arange(n) + 0.5) / n * 2 - 1  # in (-1, 1)
+    offsets = np.zeros((len(shapes), n, 3))
+    offsets[:, :, 2] = np.outer(h, t)
+    sub_r = np.array(r) + np.array(h) / n
+    return (RobotShapes(tuple(s.name for s in shapes), geoms, radii, offsets, sub_r), links, T_link,
+            coal_geoms)
 
 
 @lru_cache(maxsize=1)

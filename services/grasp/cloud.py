@@ -1,6 +1,8 @@
 """The hand's interference model against the cloud (Fig. 9), fast enough for ~1,000 poses per request.
 
-Deciding collides / free: the hand's boxes against a coal octree of the non-target points, one
+The cloud left to these checks is what no fitted object or bin wall explains (those are checked exactly);
+when it is small (a few hundred points) every pose is tested against every point at once, exactly, with
+counts. Otherwise, deciding collides / free: the hand's boxes against a coal octree of the non-target points, one
 ``coal.collide`` per part, fingers first, stopping at the first part that hits (a colliding pose rarely
 needs more than one call). Octree leaves inflate the cloud by up to one voxel, so the answer is
 conservative: a pose called free is free; one called colliding may be up to a voxel clear.
@@ -20,7 +22,7 @@ import numpy as np
 from common.collision.hand_check import HandModel, count_hand_points
 from common.collision.octree import CloudOctree, build_octree
 
-__all__ = ["CloudChecker", "OctreeHits", "crop", "remove_sparse", "voxel_octree"]
+__all__ = ["CloudChecker", "OctreeHits", "all_pairs_counts", "crop", "remove_sparse", "voxel_octree"]
 
 
 def crop(cloud: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -84,12 +86,33 @@ class OctreeHits(NamedTuple):
     part: np.ndarray
 
 
-class CloudChecker:
-    """The non-target points near the target: an octree for decisions, the points for exact counts."""
+def all_pairs_counts(T: np.ndarray, points: np.ndarray, hand: HandModel, chunk: int = 256) -> np.ndarray:
+    """Exact points (P, K) inside each part at poses ``T`` (P, 4, 4), every pose against every point at
+    once (for small clouds), the region between the fingers left out."""
+    P, K = len(T), len(hand.names)
+    counts = np.zeros((P, K), dtype=np.int64)
+    if P == 0 or len(points) == 0:
+        return counts
+    for a in range(0, P, chunk):
+        Tc = T[a:a + chunk]
+        L = np.einsum("pji,pnj->pni", Tc[:, :3, :3], points[None] - Tc[:, None, :3, 3])  # (p, N, 3)
+        gap = (np.abs(L - hand.between_centre) <= hand.between_half).all(axis=2)
+        for k in range(K):
+            inside = (np.abs(L - hand.centres[k]) <= hand.halves[k]).all(axis=2) & ~gap
+            counts[a:a + chunk, k] = inside.sum(axis=1)
+    return counts
 
-    def __init__(self, points: np.ndarray, resolution_m: float):
+
+class CloudChecker:
+    """The points left to the cloud checks: exact all-pairs counts when they are few (a well-recognised
+    scene leaves little unexplained), else an octree for decisions and exact counts on request."""
+
+    def __init__(self, points: np.ndarray, resolution_m: float, max_all_pairs: int = 400):
         self.points = np.asarray(points, dtype=float).reshape(-1, 3)
-        self.octree: CloudOctree | None = build_octree(self.points, resolution_m) if len(self.points) else None
+        self.exact = len(self.points) <= max_all_pairs
+        self.octree: CloudOctree | None = None
+        if len(self.points) and not self.exact:
+            self.octree = build_octree(self.points, resolution_m)
         self._req = coal.CollisionRequest()
         self._eye = coal.Transform3s()
 
@@ -98,6 +121,10 @@ class CloudChecker:
         P = len(T)
         bad = np.zeros(P, dtype=bool)
         part = np.full(P, -1)
+        if self.exact:
+            counts = all_pairs_counts(T, self.points, hand)
+            total = counts.sum(axis=1)
+            return OctreeHits(total > 0, np.where(total > 0, counts.argmax(axis=1), -1))
         if self.octree is None or P == 0:
             return OctreeHits(bad, part)
         names = hand.names
@@ -119,4 +146,6 @@ class CloudChecker:
         """Exact points (P, K) inside each part at poses ``T``, the region between the fingers left out."""
         if len(T) == 0 or len(self.points) == 0:
             return np.zeros((len(T), len(hand.names)), dtype=np.int64)
+        if self.exact:
+            return all_pairs_counts(T, self.points, hand)
         return count_hand_points(T, self.points, hand).counts

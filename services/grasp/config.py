@@ -62,8 +62,9 @@ class HandConfig(BaseModel):
                                   "neighbourhood count")
     sparse_min_points: int = Field(4, ge=1, description="fewer points in a point's neighbourhood: an outlier, "
                                    "dropped before every cloud check (1: keep all)")
-    target_margin_m: float = Field(0.006, ge=0, description="points this close to the fitted target are its "
-                                   "own and left out [m] (recognition error + noise)")
+    target_margin_m: float = Field(0.006, ge=0, description="points this close to a fitted object (the "
+                                   "target: its own, left out; the others and the bin walls: left to their exact "
+                                   "checks) are that object's [m] (recognition error + noise)")
     object_margin_m: float = Field(0.003, ge=0, description="hand vs fitted objects and walls margin [m]")
     table_margin_m: float = Field(0.005, ge=0, description="every hand part stays this far above the table")
     max_backoff_m: float = Field(0.015, ge=0, description="a TCP whose fingertips would come below the table "

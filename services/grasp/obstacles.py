@@ -19,7 +19,8 @@ from common.collision.primitives import bin_walls, fcl_geometry, obstacle_from_m
 from common.messages.sim import BoxSpec
 from common.objects import ObjectModel
 
-__all__ = ["FIRST_HIT_NONE", "ObstacleSet", "RobotShapes", "build_obstacles", "first_hits", "hand_shapes"]
+__all__ = ["FIRST_HIT_NONE", "ObstacleSet", "RobotShapes", "build_obstacles", "explained", "first_hits",
+           "hand_shapes"]
 
 FIRST_HIT_NONE = -1
 _WALL_NAMES = {"near": "wall_-x", "far": "wall_+x", "left": "wall_+y", "right": "wall_-y"}
@@ -53,11 +54,49 @@ def _distance_to(obstacles: ObstacleSet, m: int, p: np.ndarray) -> np.ndarray:
 
 
 class RobotShapes(NamedTuple):
-    """Robot primitives: ``names`` (K,), fcl ``geoms`` (K,), bounding ``radii`` (K,) [m]."""
+    """Robot primitives: ``names`` (K,), fcl ``geoms`` (K,), bounding ``radii`` (K,) [m]; optionally a
+    tighter cover of each by ``S`` spheres: centres ``sub_offsets`` (K, S, 3) in the shape's frame and
+    ``sub_radii`` (K,) [m] (None: the bounding sphere alone)."""
 
     names: tuple[str, ...]
     geoms: tuple
     radii: np.ndarray
+    sub_offsets: np.ndarray | None = None
+    sub_radii: np.ndarray | None = None
+
+
+def sphere_cover(halves: np.ndarray, n: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` equal spheres along each box's longest axis that cover it: offsets (K, n, 3), radii (K,)."""
+    halves = np.asarray(halves, dtype=float).reshape(-1, 3)
+    K = len(halves)
+    axis = halves.argmax(axis=1)
+    step = 2 * halves[np.arange(K), axis] / n
+    t = (np.arange(n) + 0.5) * step[:, None] - halves[np.arange(K), axis][:, None]  # (K, n)
+    offsets = np.zeros((K, n, 3))
+    offsets[np.arange(K)[:, None], np.arange(n)[None, :], axis[:, None]] = t
+    rest = halves.copy()
+    rest[np.arange(K), axis] = step / 2
+    return offsets, np.linalg.norm(rest, axis=1)
+
+
+def explained(points: np.ndarray, obstacles: ObstacleSet, margin_m: float) -> np.ndarray:
+    """Mask (N,) of the points within ``margin_m`` [m] of an obstacle (a fitted object, a bin wall): the
+    cloud checks leave them to the exact checks against that obstacle. Only the points near each
+    obstacle's bounding box are evaluated."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    out = np.zeros(len(p), dtype=bool)
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    for m in range(len(obstacles.names)):
+        size = obstacles.sizes[m]
+        half = np.asarray(size if obstacles.kinds[m] == "box" else (size[0], size[0], size[1]), dtype=float)
+        T = obstacles.T_base[m]
+        c, lim = T[:3, 3], np.abs(T[:3, :3]) @ half + margin_m  # the obstacle's axis-aligned box in base
+        idx = np.flatnonzero((np.abs(x - c[0]) <= lim[0]) & (np.abs(y - c[1]) <= lim[1])
+                             & (np.abs(z - c[2]) <= lim[2]))
+        idx = idx[~out[idx]]
+        if len(idx):
+            out[idx[_distance_to(obstacles, m, p[idx]) <= margin_m]] = True
+    return out
 
 
 def build_obstacles(others: list[tuple[str, ObjectModel, np.ndarray]], box: BoxSpec | None, floor_z_m: float,
@@ -92,7 +131,8 @@ def hand_shapes(hand: HandModel, with_between: bool) -> tuple[RobotShapes, np.nd
         centres.append(hand.between_centre)
     geoms = tuple(fcl.Box(*(2 * np.asarray(h, dtype=float))) for h in halves)
     radii = np.array([float(np.linalg.norm(h)) for h in halves])
-    return RobotShapes(tuple(names), geoms, radii), np.array(centres)
+    offsets, sub_r = sphere_cover(np.array(halves))
+    return RobotShapes(tuple(names), geoms, radii, offsets, sub_r), np.array(centres)
 
 
 def first_hits(T_shapes: np.ndarray, shapes: RobotShapes, obstacles: ObstacleSet) -> tuple[np.ndarray, np.ndarray]:
@@ -104,11 +144,17 @@ def first_hits(T_shapes: np.ndarray, shapes: RobotShapes, obstacles: ObstacleSet
     if n == 0 or not obstacles.names:
         return hit_ob, hit_sh
     p = T_shapes[:, :, :3, 3]  # (N, K, 3)
-    # cull: the distance from each shape's bounding-sphere centre to each obstacle, exact for its primitive
+    # cull: the distance from the shape's covering spheres to each obstacle, exact for its primitive
+    if shapes.sub_offsets is not None:
+        S = shapes.sub_offsets.shape[1]
+        q = p[:, :, None, :] + np.einsum("nkij,ksj->nksi", T_shapes[:, :, :3, :3], shapes.sub_offsets)
+        rad = shapes.sub_radii
+    else:
+        S, q, rad = 1, p[:, :, None, :], shapes.radii
     ii, kk, mm = [], [], []
     for m in range(len(obstacles.names)):
-        d = _distance_to(obstacles, m, p.reshape(-1, 3)).reshape(p.shape[:2])
-        i, k = np.nonzero(d <= shapes.radii[None, :])
+        d = _distance_to(obstacles, m, q.reshape(-1, 3)).reshape(n, -1, S).min(axis=2)
+        i, k = np.nonzero(d <= rad[None, :])
         ii.append(i)
         kk.append(k)
         mm.append(np.full(len(i), m))

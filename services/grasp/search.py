@@ -23,7 +23,7 @@ from services.grasp.checks import hand_at, part_corners, swept_hand, table_clear
 from services.grasp.cloud import CloudChecker, crop, remove_sparse
 from services.grasp.config import GraspConfig
 from services.grasp.frames import axis_frame
-from services.grasp.obstacles import FIRST_HIT_NONE, build_obstacles, first_hits, hand_shapes
+from services.grasp.obstacles import FIRST_HIT_NONE, build_obstacles, explained, first_hits, hand_shapes
 from services.grasp.patterns import Candidates, generate
 from services.grasp.rank import distance_bins, distances
 from services.grasp.select import Accepted, ArmContext, ik_and_arm
@@ -119,9 +119,9 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
         hand = hand_at(float(op), h.include_lrf, h.cloud_margin_m)
         zmin, part = table_clearance(T[grp], swept_hand(hand, pre_m))
         low = zmin < tg.table_z_m + h.table_margin_m
-        rejects += [Reject(int(i), "table", f"{hand.names[p]} comes to {(z - tg.table_z_m) * 1e3:.0f} mm above "
-                           "the table (grasp or approach)") for i, z, p in zip(grp[low], zmin[low], part[low],
-                                                                                strict=True)]
+        z_mm = np.round((zmin[low] - tg.table_z_m) * 1e3).astype(int).tolist()
+        rejects += [Reject(i, "table", f"{hand.names[p]} comes to {z} mm above the table (grasp or approach)")
+                    for i, z, p in zip(grp[low].tolist(), z_mm, part[low].tolist(), strict=True)]
         alive[grp[low]] = False
     t1 = time.perf_counter()
     clock["candidates_s"] = t1 - t0
@@ -132,10 +132,12 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     lo, hi = frame.origin - rad, frame.origin + rad
     lo[2] = max(lo[2], tg.table_z_m + h.table_band_m)  # the table's points: the table is checked exactly
     near = _near_axis(crop(tg.cloud, lo, hi), frame.origin, frame.direction, span, rad - span)
-    near = near[remove_sparse(near, h.sparse_voxel_m, h.sparse_min_points)]
-    own = target_points(near, tg.model, tg.T_base_object, h.target_margin_m) if len(near) else np.zeros(0, bool)
-    checker = CloudChecker(near[~own], h.cloud_octree_m)
     obstacles = build_obstacles(tg.others, tg.bin, tg.table_z_m, h.object_margin_m)
+    if len(near):  # what the fitted target and obstacles explain is left to their own (exact) checks
+        near = near[~target_points(near, tg.model, tg.T_base_object, h.target_margin_m)]
+        near = near[~explained(near, obstacles, max(0.0, h.target_margin_m - h.object_margin_m))]
+        near = near[remove_sparse(near, h.sparse_voxel_m, h.sparse_min_points)]
+    checker = CloudChecker(near, h.cloud_octree_m)
     ctx = ArmContext(tg, obstacles, cfg, check_arm)
     T_pre = T.copy()
     T_pre[:, :3, 3] -= pre_m * T[:, :3, 2]

@@ -18,7 +18,7 @@ from services.grasp import reach as rc
 from services.grasp.arm import check_arm
 from services.grasp.cloud import crop, remove_sparse, voxel_octree
 from services.grasp.config import GraspConfig
-from services.grasp.obstacles import ObstacleSet
+from services.grasp.obstacles import ObstacleSet, explained
 
 if TYPE_CHECKING:
     from services.grasp.search import Target
@@ -56,6 +56,7 @@ class ArmContext:
             h = self.cfg.hand
             big = np.full(3, np.inf)
             pts = crop(tg.cloud, np.array([-np.inf, -np.inf, tg.table_z_m + h.table_band_m]), big)
+            pts = pts[~explained(pts, self.obstacles, max(0.0, h.target_margin_m - h.object_margin_m))]
             pts = pts[remove_sparse(pts, h.sparse_voxel_m, h.sparse_min_points)]
             if r.arm_ignore_target and len(pts):
                 pts = pts[~target_points(pts, tg.model, tg.T_base_object, self.cfg.hand.target_margin_m)]
