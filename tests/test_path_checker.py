@@ -111,3 +111,34 @@ def test_agrees_with_the_common_robot_checker_near_the_pile():
     b = ref.collides_batch(Q)
     assert 0.2 < a.mean() < 0.8  # a mix of free and colliding
     np.testing.assert_array_equal(a, b)
+
+
+def test_the_fallbacks_c_predicate_agrees_with_the_checker():
+    """``SceneChecker.predicate()`` (pinocchio, for OMPL) gives the same answers as ``check_many`` on the
+    same world, held object included (fingers fully open, where the self pairs are the same)."""
+    from common.ik import ik_tcp
+    from common.robot import GRIPPER
+    from common.se3 import rot_x, rot_z
+    from services.path.config import PathConfig
+    from services.path.inputs import default_catalogue, ik_branches
+    from services.path.scenarios import paper_objects, scenario_request
+    from services.path.scene import build_world, held_checker, transit_checker
+
+    cat, cfg = default_catalogue(None), PathConfig()
+    req = scenario_request(paper_objects(), "cyl_top", cat)
+    world = build_world(np.asarray(req.cloud), req.objects, "cyl_top", cat, cfg)
+    q_grasp = ik_branches(req.grasps[0].T_base_tcp.to_matrix(), Q_WAIT)[0][1]
+    rng = np.random.default_rng(5)
+    Q = []
+    for _ in range(150):
+        R = rot_z(rng.uniform(-np.pi, np.pi)) @ rot_x(np.pi + rng.uniform(-0.9, 0.9))
+        p = np.array([rng.uniform(0.3, 0.75), rng.uniform(-0.3, 0.3), rng.uniform(0.0, 0.45)])
+        sol = ik_tcp(make_T(R, p)[None])
+        Q += [sol.q[0, b] for b in np.flatnonzero(sol.valid[0])[:3]]
+    for chk in (transit_checker(world, GRIPPER.max_opening, cfg),
+                held_checker(world, q_grasp, GRIPPER.max_opening, cfg, width_m=GRIPPER.max_opening)):
+        fast = chk.predicate()
+        a = np.array([chk.check_many(q[None]).collides for q in Q])
+        b = np.array([fast(q) for q in Q])
+        assert 0.2 < a.mean() < 0.9
+        np.testing.assert_array_equal(a, b)

@@ -36,6 +36,15 @@ class BatchCheck(NamedTuple):
 
 
 class Checker(Protocol):
+    def predicate(self):
+        """``collides(q) -> bool`` for one configuration, in C++ (pinocchio): the same world, ~10x faster
+        a call than ``check_many`` of one state; built on first use (the sampling fallback's)."""
+        if self._predicate is None:
+            from services.path.pin_checker import pin_predicate
+
+            self._predicate = pin_predicate(*self._pin_args)
+        return self._predicate
+
     def check(self, q: np.ndarray) -> CheckResult: ...
 
     def check_many(self, Q: np.ndarray) -> BatchCheck: ...
@@ -91,9 +100,21 @@ class SceneChecker:
         self._pairs = np.array(pairs, dtype=int).reshape(-1, 2)
         table_parts = np.array([p.link not in table_exempt for p in parts])
         self._bp = Broadphase(parts, env, allowed, self._pairs, table_parts, table_z_m + table_margin_m)
+        self._pin_args = (parts, env, allowed, table_z_m + table_margin_m, table_parts, self_collision,
+                          {p.name for p in parts if p.name not in known})
+        self._predicate = None
         self._req, self._res = coal.CollisionRequest(), coal.CollisionResult()
         self._tfs = [coal.Transform3s() for _ in parts]
         self._collide = coal.collide
+
+    def predicate(self):
+        """``collides(q) -> bool`` for one configuration, in C++ (pinocchio): the same world, ~10x faster
+        a call than ``check_many`` of one state; built on first use (the sampling fallback's)."""
+        if self._predicate is None:
+            from services.path.pin_checker import pin_predicate
+
+            self._predicate = pin_predicate(*self._pin_args)
+        return self._predicate
 
     def check(self, q: np.ndarray) -> CheckResult:
         """The answer for one configuration ``q`` (6,) [rad], every hit named."""

@@ -1,9 +1,11 @@
 """The sampling fallback: OMPL RRTConnect in joint space with the planner's own checker, under a time bound.
 
-States are checked with ``Checker.check``; OMPL's motion checks run at an L2 joint resolution of
-``joint_step_rad`` [rad]. The solution is shortcut (OMPL's simplifier, within the same time bound) and then
-re-checked densely leg by leg with the route checker (``densify`` + ``check_many``), so an OMPL route is held
-to exactly the same standard as the paper's direct and sub-target routes.
+States are checked with the planner's ``Checker``: its C++ ``predicate()`` of the same world when it has
+one (``services.path.pin_checker``), else ``check_many`` of one state. OMPL's motion checks run at an L2
+joint resolution of ``joint_step_rad / 2`` [rad]. RRTConnect gets 80 % of the time bound; the path is then
+shortcut (OMPL's simplifier) in what is left but a 50 ms reserve, and re-checked densely leg by leg with
+the route checker (``densify`` + ``check_many``), so an OMPL route is held to exactly the same standard as
+the paper's direct and sub-target routes.
 """
 
 from __future__ import annotations
@@ -20,6 +22,10 @@ from services.path.routes import Route
 from services.path.segments import densify, route_cost
 
 __all__ = ["FallbackResult", "rrt_connect"]
+
+
+_SOLVE_SHARE = 0.8  # of the time bound for RRTConnect itself; the rest shortcuts and re-checks the path
+_RESERVE_S = 0.05  # [s] kept for the dense re-check
 
 
 class FallbackResult(NamedTuple):
@@ -57,28 +63,32 @@ def rrt_connect(start: np.ndarray, goal: np.ndarray, checker: Checker, time_s: f
     ss = og.SimpleSetup(space)
     counter = [0]
     buf = np.zeros(6)
+    fast = checker.predicate() if hasattr(checker, "predicate") else None
 
     def valid(state) -> bool:
         counter[0] += 1
         for j in range(6):
             buf[j] = state[j]
+        if fast is not None:
+            return not fast(buf)
         return not checker.check_many(buf[None]).collides  # stops at the first contact
 
     ss.setStateValidityChecker(valid)
     si = ss.getSpaceInformation()
-    si.setStateValidityCheckingResolution(joint_step_rad / space.getMaximumExtent())
+    # motions checked every joint_step_rad / 2 (L2): the dense re-check's TCP bound is then rarely violated
+    si.setStateValidityCheckingResolution(0.5 * joint_step_rad / space.getMaximumExtent())
     s, g = space.allocState(), space.allocState()
     for j in range(6):
         s[j], g[j] = float(start[j]), float(goal[j])
     ss.setStartAndGoalStates(s, g)
     ss.setPlanner(og.RRTConnect(si))
-    status = ss.solve(max(1e-3, time_s - (time.perf_counter() - t0)))
+    status = ss.solve(max(1e-3, _SOLVE_SHARE * time_s - (time.perf_counter() - t0)))
     if not ss.haveExactSolutionPath():
         return FallbackResult(None, f"RRTConnect found no path in {time_s:g} s ({status})",
                               time.perf_counter() - t0, counter[0])
-    left = time_s - (time.perf_counter() - t0)
+    left = time_s - _RESERVE_S - (time.perf_counter() - t0)
     if simplify and left > 0.01:
-        ss.simplifySolution(left * 0.5)
+        ss.simplifySolution(left)
     path = ss.getSolutionPath()
     wps = [np.array([path.getState(i)[j] for j in range(6)]) for i in range(path.getStateCount())]
     wps[0], wps[-1] = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
