@@ -28,8 +28,11 @@ class PreprocessConfig(BaseModel):
     plane_max_count: int = Field(6, ge=0, description="at most this many environment planes are removed")
     plane_min_points: int = Field(400, gt=0, description="a smaller plane (search cloud points) is no table")
     plane_extent_factor: float = Field(
-        1.3, gt=0, description="a plane is environment (table, wall) when both of its in-plane extents exceed "
-        "this factor times the largest model's two largest extents")
+        1.3, gt=0, description="a connected plane is environment (table, wall) when it is longer than this "
+        "factor times the largest model's length ...")
+    plane_width_factor: float = Field(
+        0.5, gt=0, description="... and wider than this factor times the model's second extent (a partly "
+        "hidden bin wall is still a wall; a strip of tangent points along a cylinder is not)")
 
 
 class SearchConfig(BaseModel):
@@ -40,6 +43,8 @@ class SearchConfig(BaseModel):
     model_spacing_m: float = Field(0.005, gt=0, description="model sampling for the coarse fit [m]")
     fine_spacing_m: float = Field(0.0025, gt=0, description="model sampling for the final fit [m]")
     seeds_per_model: int = Field(60, gt=0, description="seeds per model, round 1 (round 2: half)")
+    seed_spacing_m: float = Field(0.035, gt=0, description="more seeds until they are this close [m]")
+    max_seeds: int = Field(240, gt=0, description="at most this many seeds per model and round")
     coarse_voxel_m: float = Field(0.006, gt=0, description="voxel of the cloud for coarse fits [m]")
     coarse_iterations: int = Field(6, gt=0)
     coarse_max_points: int = Field(160, gt=0, description="measured points per coarse fit (seeded subset)")

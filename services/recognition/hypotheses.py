@@ -33,15 +33,20 @@ class AxisModelInfo:
         self.roll_order = 0 if sym.continuous_z else max(1, int(sym.z_order))
 
 
-def farthest_points(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
-    """Indices of ``n`` points by farthest-point sampling (first point random)."""
+def farthest_points(points: np.ndarray, n: int, rng: np.random.Generator, spacing_m: float = 0.0,
+                    n_max: int = 0) -> np.ndarray:
+    """Indices by farthest-point sampling (first point random): ``n`` of them, then more while some point is
+    farther than ``spacing_m`` [m] from every pick, up to ``n_max`` — so that large scenes get as dense a
+    covering as small ones."""
     if len(points) == 0:
         return np.zeros(0, np.int64)
-    n = min(n, len(points))
+    n_max = min(max(n, n_max), len(points))
     out = [int(rng.integers(len(points)))]
     d = np.linalg.norm(points - points[out[0]], axis=1)
-    for _ in range(n - 1):
+    while len(out) < n_max:
         i = int(d.argmax())
+        if len(out) >= n and d[i] <= spacing_m:
+            break
         out.append(i)
         d = np.minimum(d, np.linalg.norm(points - points[i], axis=1))
     return np.asarray(out, np.int64)
@@ -81,8 +86,10 @@ def _rz(a: float) -> np.ndarray:
 
 
 def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_seeds: int,
-               rng: np.random.Generator, lateral_noise_m: float = 0.006) -> list[np.ndarray]:
-    """Hypotheses ``T_base_object`` for one model from the search cloud (points, outward normals) [m]."""
+               rng: np.random.Generator, lateral_noise_m: float = 0.006, spacing_m: float = 0.0,
+               max_seeds: int = 0) -> list[np.ndarray]:
+    """Hypotheses ``T_base_object`` for one model from the search cloud (points, outward normals) [m]:
+    ``n_seeds`` seed points, more (up to ``max_seeds``) until they are ``spacing_m`` [m] apart."""
     if len(points) < 10:
         return []
     A = points - info.r_in * normals
@@ -94,7 +101,7 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
     first = np.sort(first)
     thin, thin_n = A[first], normals[first]
     index = Index(thin)
-    seeds = farthest_points(points, n_seeds, rng)
+    seeds = farthest_points(points, n_seeds, rng, spacing_m, max_seeds)
     nb, _ = index.radius(A[seeds], radius, 256)
     out: list[np.ndarray] = []
     lines: list[tuple[np.ndarray, np.ndarray]] = []

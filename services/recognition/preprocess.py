@@ -79,32 +79,54 @@ def _viewpoints(origins: np.ndarray) -> np.ndarray:
     return vp
 
 
+def _ransac_plane(points: np.ndarray, normals: np.ndarray, dist_m: float, rng: np.random.Generator,
+                  n_hyp: int = 200, n_score: int = 1500) -> np.ndarray:
+    """The plane (a, b, c, d), unit normal, with the most points within ``dist_m`` [m]. Hypotheses are the
+    tangent planes of random points (their estimated normals), so a wall holding a sixth of the points is
+    hit dozens of times where random triplets would rarely be all on it; scored on a subset, refit by
+    least squares on the inliers."""
+    pick = rng.integers(0, len(points), size=n_hyp)
+    n, d = normals[pick], -np.einsum("ij,ij->i", normals[pick], points[pick])
+    sub = points[rng.choice(len(points), min(n_score, len(points)), replace=False)]
+    best = int((np.abs(sub @ n.T + d) < dist_m).sum(axis=0).argmax())
+    plane = np.append(n[best], d[best])
+    for _ in range(2):
+        inl = points[np.abs(points @ plane[:3] + plane[3]) < dist_m]
+        if len(inl) < 3:
+            break
+        c = inl.mean(axis=0)
+        normal = np.linalg.eigh((inl - c).T @ (inl - c))[1][:, 0]
+        plane = np.append(normal, -normal @ c)
+    return plane
+
+
 def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: PreprocessConfig,
                         model_extents: tuple[float, float], seed: int) -> list[np.ndarray]:
     """Planes (a, b, c, d) whose largest connected piece of normal-consistent inliers extends past every
     model (table, walls)."""
     planes: list[np.ndarray] = []
     keep = np.ones(len(points), bool)
-    o3d.utility.random.seed(seed)
+    rng = np.random.default_rng(seed)
     rejected = 0
-    for _ in range(cfg.plane_max_count + 3):
+    for _ in range(cfg.plane_max_count + 10):
         idx = np.flatnonzero(keep)
-        if len(idx) < cfg.plane_min_points or len(planes) >= cfg.plane_max_count or rejected >= 2:
+        if len(idx) < cfg.plane_min_points or len(planes) >= cfg.plane_max_count or rejected >= 8:
             break
         rejected += 1  # reset when the plane is taken
-        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[idx]))
-        plane, inl = pc.segment_plane(cfg.plane_dist_m, 3, 200)
-        plane = np.asarray(plane)
-        raw = idx[np.asarray(inl, dtype=np.int64)]
+        plane = _ransac_plane(points[idx], normals[idx], cfg.plane_dist_m, rng)
+        raw = idx[np.abs(points[idx] @ plane[:3] + plane[3]) < cfg.plane_dist_m]
         if len(raw) < cfg.plane_min_points:
             break  # RANSAC's best plane is small: no table or wall is left
         keep[raw] = False  # a rejected plane's points are not searched again
         inl = raw[np.abs(normals[raw] @ plane[:3]) > 0.85]  # not the objects' surfaces crossing the band
-        if len(inl) < 50:
-            continue
+        if len(inl) < cfg.plane_min_points // 2:
+            continue  # mostly surfaces crossing the band: no table or wall
         # connectivity and extent on a thinned copy (at most ~4000 points, spread evenly)
         thin_m = cfg.voxel_m * max(1.0, float(np.sqrt(len(inl) / 4000)))
-        _, first = np.unique(np.floor(points[inl] / thin_m).astype(np.int64), axis=0, return_index=True)
+        key = np.floor(points[inl] / thin_m).astype(np.int64)
+        key -= key.min(axis=0)
+        _, first = np.unique((key[:, 0] * (key[:, 1].max() + 1) + key[:, 1]) * (key[:, 2].max() + 1) + key[:, 2],
+                             return_index=True)
         inl = inl[np.sort(first)]
         # only one connected piece counts: coplanar faces of separate objects must not add up to a table
         labels = np.asarray(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[inl]))
@@ -115,8 +137,7 @@ def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: Preprocess
         q = points[inl] - points[inl].mean(axis=0)
         _, _, vt = np.linalg.svd(q, full_matrices=False)
         ext = np.percentile(q @ vt[:2].T, 97, axis=0) - np.percentile(q @ vt[:2].T, 3, axis=0)
-        if (ext[0] > cfg.plane_extent_factor * model_extents[0]
-                and ext[1] > cfg.plane_extent_factor * model_extents[1]):
+        if ext[0] > cfg.plane_extent_factor * model_extents[0] and ext[1] > cfg.plane_width_factor * model_extents[1]:
             rejected = 0
             planes.append(plane)
             keep[np.abs(points @ plane[:3] + plane[3]) < cfg.plane_dist_m] = False

@@ -114,7 +114,8 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
         hyps = []
         for mid, info in infos.items():
             nrm = seed_normals[float(np.clip(0.6 * info.r_in, 0.012, 0.03))]
-            hyps += [(mid, T) for T in axis_seeds(scene.points[idx], nrm[idx], info, n_seeds, rng)]
+            hyps += [(mid, T) for T in axis_seeds(scene.points[idx], nrm[idx], info, n_seeds, rng,
+                                                  spacing_m=cfg.seed_spacing_m, max_seeds=cfg.max_seeds)]
         t_seed += time.perf_counter() - ts
         _coarse(hyps, models, clouds, scene, sp, so, cfg, rng, cands, out)
         cands = prune_explained(nms(cands))
