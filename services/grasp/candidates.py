@@ -21,7 +21,8 @@ __all__ = ["Grip", "grip_geometry"]
 
 class Grip(NamedTuple):
     """Per candidate (N,): ``width`` [m] of the object between the fingers, ``opening`` [m] of the fingers
-    while approaching (rounded up to the quantum, capped at the gripper's maximum), ``too_wide``."""
+    while approaching (the gripper's maximum, or with ``opening='fit'`` the width plus the clearance
+    rounded up to the quantum, capped at the maximum), ``too_wide``."""
 
     width: np.ndarray
     opening: np.ndarray
@@ -43,5 +44,7 @@ def grip_geometry(model: ObjectModel, T_base_object: np.ndarray, T_base_tcp: np.
     need = width + 2 * cfg.clearance_m
     q = cfg.opening_quantum_m
     opening = np.minimum(np.ceil(need / q - 1e-9) * q, GRIPPER.max_opening)
+    if cfg.opening == "max":
+        opening = np.full(len(width), GRIPPER.max_opening)
     too_wide = width + 2 * cfg.min_clearance_m > GRIPPER.max_opening
     return Grip(width, opening, too_wide)

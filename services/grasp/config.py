@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 __all__ = ["GraspConfig", "HandConfig", "PatternConfig", "ReachConfig"]
 
@@ -48,7 +48,12 @@ class HandConfig(BaseModel):
 
     model_config = _FROZEN
 
-    clearance_m: float = Field(0.01, ge=0, description="finger gap beyond the object's width, each side [m]")
+    opening: Literal["max", "fit"] = Field(
+        "max", description="finger gap while approaching: 'max' the gripper fully open (the simulator's "
+        "gripper only opens fully); 'fit' the object's width plus the clearance each side (a gripper "
+        "commanded to a width: tighter spots become graspable)")
+    clearance_m: float = Field(0.01, ge=0, description="'fit': finger gap beyond the object's width, each "
+                               "side [m]")
     min_clearance_m: float = Field(0.003, ge=0, description="less room than this each side: too wide [m]")
     opening_quantum_m: float = Field(0.005, gt=0, description="openings are rounded up to this step [m]")
     cloud_margin_m: float = Field(0.002, ge=0, description="hand parts grown by this against the cloud [m] "
@@ -82,6 +87,20 @@ class ReachConfig(BaseModel):
 
     ranking: Literal["closest", "phi_s"] = Field("closest", description="'closest' (the paper): nearest "
                                                  "the robot, phi_s as tie-break; 'phi_s': least joint motion")
+    pattern_rank: dict[str, int] = Field(
+        default_factory=lambda: {"horizontal": 0, "roll": 0, "pitch": 1, "pitch_end": 1, "yaw_end": 2},
+        description="within a distance tie, lower ranks first, then phi_s: X_E along the axis holds best; "
+        "a yawed grasp near the end of the axis slips most often in the simulator (0..9)")
+
+    @field_validator("pattern_rank")
+    @classmethod
+    def _ranks(cls, v: dict[str, int]) -> dict[str, int]:
+        names = ("horizontal", "pitch", "roll", "yaw_end", "pitch_end")
+        bad = {k: r for k, r in v.items() if k not in names or not 0 <= r <= 9}
+        if bad:
+            raise ValueError(f"pattern_rank: {bad} invalid; patterns: {', '.join(names)}; ranks 0..9")
+        return v
+
     tie_m: float = Field(0.005, gt=0, description="distances within this bin count as a tie [m]")
     robot_point_m: tuple[float, float, float] = Field(
         (0.0, 0.0, 0.0), description="distance is measured horizontally from this point's vertical [m]")

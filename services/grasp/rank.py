@@ -3,7 +3,8 @@
 ``closest``: the horizontal distance of the TCP from the vertical through ``robot_point_m``, in tie groups
 of ``tie_m`` (candidates on one axis point, differing only in orientation, tie), then phi_s [rad]. A tie
 group starts at the nearest candidate not yet grouped and takes every one within ``tie_m`` of it, so no
-fixed bin edge splits candidates a hair apart (backed-off TCPs move by micrometres).
+fixed bin edge splits candidates a hair apart (backed-off TCPs move by micrometres). Within a tie group the
+configured pattern ranks order first (``ReachConfig.pattern_rank``), then phi_s.
 ``phi_s``: least joint motion from the waiting posture, then distance. Lengths [m].
 """
 

@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from common.collision.hand_check import target_points
+from common.messages.grasp import PATTERN_NAMES
 from common.messages.sim import BoxSpec
 from common.objects import ObjectModel
 from common.robot import GRIPPER
@@ -145,6 +146,8 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     bins = np.zeros(len(dist), dtype=np.int64)
     bins[alive] = distance_bins(dist[alive], rcfg.tie_m)
     tie = cands.pattern * 10.0 + np.abs(cands.angle)  # the paper's pattern order, then small turns first
+    prank = np.array([rcfg.pattern_rank.get(p, 0) for p in PATTERN_NAMES])[cands.pattern]
+    group = bins * 10 + prank  # within a distance tie group, the preferred patterns first
     surv = np.flatnonzero(alive)
     by_rank = ranking == "closest" and not exhaustive
     order = surv[np.lexsort((tie[surv], bins[surv]))]
@@ -163,7 +166,7 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
         t3 = time.perf_counter()
         clock["hand_s"] += t2 - t
         clock["obstacles_s"] += t3 - t2
-        key = np.column_stack([bins[ch], tie[ch]]) if ranking != "phi_s" else np.column_stack(
+        key = np.column_stack([group[ch], tie[ch]]) if ranking != "phi_s" else np.column_stack(
             [np.zeros(len(ch)), dist[ch]])
         need = max_grasps - len(accepted) if by_rank else len(ch) + 1
         acc, rej = ik_and_arm(ch, T[ch], T_pre[ch], dist[ch], key, ctx, need)
@@ -172,7 +175,7 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     if ranking == "phi_s":
         accepted.sort(key=lambda a: (a.phi_s, a.distance_m, tie[a.candidate]))
     else:
-        accepted.sort(key=lambda a: (bins[a.candidate], a.phi_s, tie[a.candidate]))
+        accepted.sort(key=lambda a: (group[a.candidate], a.phi_s, tie[a.candidate]))
     chosen = accepted[:max_grasps]
     clock.update(ik_s=ctx.ik_s, arm_s=ctx.arm_s, total_s=time.perf_counter() - t0)
     n_unchecked = len(cands.pattern) - len(rejects) - len(chosen)
