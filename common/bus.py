@@ -191,15 +191,14 @@ class Bus:
                 except Exception:  # the queryable was undeclared: the bus is closing
                     return
                 payload = query.payload.to_bytes() if query.payload is not None else b""
-                out = handle_request(key, payload, request_type, handler, self.cfg.max_payload_bytes)
+                out = handle_request(key, payload, request_type, handler, self.cfg.max_payload_bytes,
+                                     on_valid=lambda _r, p=payload: self._put_raw(taps["request"], request_type, p))
                 try:
                     if out.ok:
                         query.reply(key, out.payload, encoding=_encoding(type(out.reply)))
                     else:
                         query.reply_err(out.payload, encoding=_encoding(type(out.error)))
                     query.drop()
-                    if out.request is not None:
-                        self._put_raw(taps["request"], request_type, payload)
                     if out.ok:
                         self._put_raw(taps["reply"], type(out.reply), out.payload)
                     else:

@@ -107,11 +107,10 @@ class MemoryBus:
         if entry is None:
             raise CallTimeout(key, timeout_s, self.alive())
         request_type, handler, lock, limit = entry
-        with lock:  # one request at a time per service, as the Zenoh worker thread does
-            out = handle_request(key, payload, request_type, handler, limit)
         taps = tap_keys(key)
-        if out.request is not None:
-            self._deliver(taps["request"], wire_name(request_type), payload)
+        with lock:  # one request at a time per service, as the Zenoh worker thread does
+            out = handle_request(key, payload, request_type, handler, limit, on_valid=lambda _r: self._deliver(
+                taps["request"], wire_name(request_type), payload))
         if out.ok:
             self._deliver(taps["reply"], wire_name(type(out.reply)), out.payload)
         else:

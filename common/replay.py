@@ -57,8 +57,9 @@ class RecordedCall(NamedTuple):
     error: bool
 
 
-def recorded_calls(path: str | Path, service: str) -> list[RecordedCall]:
-    """Requests ``service`` got, each with the reply (or error reply) it gave, in order."""
+def recorded_calls(path: str | Path, service: str, verbs: tuple[str, ...] | None = None) -> list[RecordedCall]:
+    """Requests ``service`` got, each with the reply (or error reply) it gave, in order. ``verbs=None``: every
+    verb but ``config`` (which answers with the process's own pid and argv, not behaviour)."""
     prefix = f"binpick/tap/{service}/"
     requests: list[tuple[str, RecordedMessage]] = []
     replies: dict[str, tuple[RecordedMessage, bool]] = {}
@@ -66,6 +67,8 @@ def recorded_calls(path: str | Path, service: str) -> list[RecordedCall]:
         if not m.topic.startswith(prefix):
             continue
         verb, _, kind = m.topic[len(prefix):].rpartition("/")
+        if (verbs is None and verb == "config") or (verbs is not None and verb not in verbs):
+            continue
         rid = json.loads(m.data).get("request_id", "")
         if kind == "request":
             requests.append((verb, m))
@@ -84,14 +87,15 @@ class DriveResult(NamedTuple):
     request_id: str
     identical: bool
     differences: list[str]
-    recorded_ms: float  # recorded request -> reply log time
+    recorded_ms: float  # recorded request tap -> reply tap: the service's time then
     live_ms: float
 
 
 def drive_service(bus: Any, path: str | Path, service: str, timeout_s: float = 60.0,
-                  progress: Callable[[int, int], None] | None = None) -> Iterator[DriveResult]:
+                  progress: Callable[[int, int], None] | None = None, verbs: tuple[str, ...] | None = None,
+                  ) -> Iterator[DriveResult]:
     """Send each recorded request of ``service`` to the live one; yield how its reply compares."""
-    calls = recorded_calls(path, service)
+    calls = recorded_calls(path, service, verbs)
     for i, c in enumerate(calls):
         t0 = time.perf_counter()
         ok, payload = bus.call_raw(f"{service}/{c.verb}", c.request.data, timeout_s,

@@ -78,8 +78,11 @@ def handle_request(
     request_type: type[Request],
     handler: Callable[[Request], Reply],
     max_payload_bytes: int,
+    on_valid: Callable[[Request], None] | None = None,
 ) -> Outcome:
-    """Validate ``payload`` as ``request_type``, run ``handler`` and encode its reply (or an error reply)."""
+    """Validate ``payload`` as ``request_type``, run ``handler`` and encode its reply (or an error reply).
+    ``on_valid(request)`` runs between validation and the handler (the request tap, so that a recording shows
+    when the work started)."""
     key = full_key(key)
     payload = payload or b""
     if len(payload) > max_payload_bytes:
@@ -95,6 +98,8 @@ def handle_request(
                            for e in exc.errors()[:8])
         return _error(key, "invalid", f"payload is not a valid {request_type.__name__}: {fields}",
                       _request_id_of(payload))
+    if on_valid is not None:
+        on_valid(request)
     try:
         reply = handler(request)
         if not isinstance(reply, Reply):

@@ -20,7 +20,7 @@ from pydantic import BaseModel
 
 from common.bus_config import BusConfig, add_bus_arguments
 from common.errors import ConfigError
-from common.messages.infra import LogRecord, ServiceStarted
+from common.messages.infra import LogRecord, ServiceConfig, ServiceStarted, StatusRequest
 
 __all__ = ["BusLogHandler", "load_config", "main_parser", "run_service"]
 
@@ -98,6 +98,8 @@ def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[
                                                      config_json=cfg.model_dump_json(),
                                                      argv=list(sys.argv)))
         on_stop = register(bus, cfg)
+        bus.serve(f"{name}/config", StatusRequest, lambda _req: ServiceConfig(
+            service=name, pid=os.getpid(), config_json=cfg.model_dump_json(), argv=list(sys.argv)))
         bus.announce(name)
         log.info("%s ready (pid %d, router %s, namespace '%s')", name, os.getpid(),
                  ",".join(bus_cfg.connect) or "-", bus_cfg.namespace)

@@ -18,4 +18,4 @@ def test_infra_messages_become_entities(tmp_path):
     st = convert(path)
     assert st.path.endswith("v.rrd") and sum(st.drawn.values()) == 3 and not st.failed
     ents = rrd_entities(st.path)
-    assert {"/logs/sim", "/logs/liveliness", "/logs/errors", "/timings/alive/sim"} <= ents
+    assert {"/logs/sim", "/logs/liveliness", "/logs/errors", "/status/alive/sim"} <= ents

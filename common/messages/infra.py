@@ -8,7 +8,7 @@ from pydantic import Field
 
 from common.messages.base import Message, Reply, Request
 
-__all__ = ["ErrorReply", "LivelinessChange", "LogRecord", "RecorderStatus", "ServiceStarted", "StatusRequest"]
+__all__ = ["ErrorReply", "LivelinessChange", "LogRecord", "RecorderStatus", "ServiceConfig", "ServiceStarted", "StatusRequest"]
 
 
 class ErrorReply(Message):
@@ -61,3 +61,13 @@ class RecorderStatus(Reply):
     dropped: int = Field(ge=0, description="samples lost because the writer queue was full")
     channels: int = Field(ge=0)
     queued: int = Field(ge=0)
+
+
+class ServiceConfig(Reply):
+    """A service's answer on ``binpick/<service>/config``: its resolved config (the recorder asks every service
+    whose liveliness token appears, so the recording's metadata holds them all, whatever the start order)."""
+
+    service: str
+    pid: int = Field(ge=0)
+    config_json: str
+    argv: list[str] = Field(default_factory=list)

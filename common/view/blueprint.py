@@ -13,8 +13,9 @@ def blueprint() -> rrb.Blueprint:
             rrb.Spatial3DView(name="cell", origin="world"),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="phase timings [ms]", origin="timings"),
+                rrb.TimeSeriesView(name="services alive, gripper opening [mm]", origin="status"),
                 rrb.TextLogView(name="events and logs", origin="logs"),
-                row_shares=[1, 1],
+                row_shares=[3, 2, 3],
             ),
             column_shares=[3, 2],
         ),

@@ -20,7 +20,7 @@ def log_record(rec: rr.RecordingStream, m: LogRecord, ctx: ViewContext) -> None:
 def liveliness(rec: rr.RecordingStream, m: LivelinessChange, ctx: ViewContext) -> None:
     rec.log("logs/liveliness", rr.TextLog(f"{m.service} {'appeared' if m.alive else 'VANISHED'}",
                                           level=rr.TextLogLevel.INFO if m.alive else rr.TextLogLevel.WARN))
-    rec.log(f"timings/alive/{m.service}", rr.Scalars(1.0 if m.alive else 0.0))
+    rec.log(f"status/alive/{m.service}", rr.Scalars(1.0 if m.alive else 0.0))
 
 
 @mapper("binpick.ErrorReply")

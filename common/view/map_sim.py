@@ -36,7 +36,7 @@ def joint_state(rec: rr.RecordingStream, m: JointState, ctx: ViewContext) -> Non
         ctx.state["robot_logged"] = True
     for link, T in arm_link_poses(np.asarray(m.q_rad)).items():
         rec.log(f"world/robot/{link}", rr.Transform3D(translation=T[:3, 3], quaternion=rr_quat(T[:3, :3])))
-    rec.log("timings/gripper_opening_mm", rr.Scalars(m.gripper_opening_m * 1e3))
+    rec.log("status/gripper_opening_mm", rr.Scalars(m.gripper_opening_m * 1e3))
 
 
 @mapper("binpick.Truth")

@@ -5,6 +5,8 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import os
+import queue
+import threading
 import socket
 import subprocess
 import sys
@@ -13,7 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from common.messages import wire_name
-from common.messages.infra import LivelinessChange, RecorderStatus, ServiceStarted, StatusRequest
+from common.errors import BusError
+from common.messages.infra import LivelinessChange, RecorderStatus, ServiceConfig, StatusRequest
 from services.recorder.config import RecorderConfig
 from services.recorder.writer import McapSessionWriter
 
@@ -55,15 +58,25 @@ def register(bus: Any, cfg: RecorderConfig) -> Callable[[], None]:
 
     bus.subscribe_raw(cfg.keys, lambda s: writer.put(s.key, s.schema, s.payload, s.stamp_ns))
 
+    asks: queue.Queue[str | None] = queue.Queue()
+
     def on_alive(service: str, alive: bool) -> None:
         msg = LivelinessChange(service=service, alive=alive)
         writer.put(f"binpick/alive/{service}", wire_name(LivelinessChange), msg.model_dump_json().encode())
+        if alive and service not in ("router", "recorder"):
+            asks.put(service)
 
+    def ask_configs() -> None:  # not in the liveliness callback: a call from a Zenoh callback thread can block it
+        while (service := asks.get()) is not None:
+            try:
+                c = bus.call(f"{service}/config", StatusRequest(), ServiceConfig, timeout_s=5)
+                writer.add_metadata(f"config/{service}", {"config": c.config_json, "pid": str(c.pid),
+                                                          "argv": " ".join(c.argv)})
+            except BusError as exc:
+                log.warning("no config from %s: %s", service, exc)
+
+    threading.Thread(target=ask_configs, name="recorder-configs", daemon=True).start()
     bus.on_liveliness(on_alive, history=True)
-    bus.subscribe("config/*", ServiceStarted,
-                  lambda m: writer.add_metadata(f"config/{m.service}", {"config": m.config_json,
-                                                                        "pid": str(m.pid),
-                                                                        "argv": " ".join(m.argv)}))
 
     def status(_req: StatusRequest) -> RecorderStatus:
         st = writer.stats()
@@ -73,6 +86,7 @@ def register(bus: Any, cfg: RecorderConfig) -> Callable[[], None]:
     bus.serve("recorder/status", StatusRequest, status)
 
     def finish() -> None:
+        asks.put(None)
         st = writer.close()
         log.info("recording finished: %s (%d messages, %d dropped)", path, st.written, st.dropped)
 

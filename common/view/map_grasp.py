@@ -1,0 +1,33 @@
+"""Mappings of grasp planning: the ranked grasps, the chosen hand, the candidates by rejection reason."""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+
+from common.messages.grasp import GraspReply
+from common.view.convert import ViewContext, mapper
+from common.view.draw import REASON_COLORS, draw_hand
+
+
+@mapper("binpick.GraspReply")
+def grasp_reply(rec: rr.RecordingStream, m: GraspReply, ctx: ViewContext) -> None:
+    rec.log("world/grasp", rr.Clear(recursive=True))
+    if m.grasps:
+        T = np.array([g.T_base_hand.to_matrix() for g in m.grasps])
+        origins = T[:, :3, 3] - 0.06 * T[:, :3, 2]
+        rec.log("world/grasp/ranked", rr.Arrows3D(origins=origins, vectors=0.06 * T[:, :3, 2],
+                                                  colors=REASON_COLORS["ok"],
+                                                  labels=[f"#{i} {g.pattern}" for i, g in enumerate(m.grasps)]))
+        best = m.grasps[0]
+        draw_hand(rec, "world/grasp/chosen_hand", best.T_base_hand.to_matrix(), (40, 200, 60), best.opening_m)
+    pos = [r for r in m.rejections if getattr(r, "tcp_position_m", None) is not None]
+    if pos:
+        rec.log("world/grasp/rejected", rr.Points3D([r.tcp_position_m for r in pos], radii=0.002,
+                                                    colors=[REASON_COLORS.get(r.reason, (255, 255, 255)) for r in pos],
+                                                    labels=[f"{r.reason} {r.detail}" for r in pos]))
+    counts = ", ".join(f"{k} {v}" for k, v in sorted(m.rejected.items(), key=lambda kv: -kv[1]))
+    rec.log("logs/grasp", rr.TextLog(f"{m.target_id}: {len(m.grasps)} grasps of {m.n_candidates} candidates; "
+                                     f"rejected: {counts or 'none'}" + ("" if m.ok else f"; {m.reason}"),
+                                     level=rr.TextLogLevel.INFO if m.ok else rr.TextLogLevel.WARN))
+    rec.log("timings/grasp/total", rr.Scalars(m.timings.total_s * 1e3))
