@@ -8,7 +8,8 @@ from pydantic import Field
 
 from common.messages.base import Message, Reply, Request
 
-__all__ = ["ErrorReply", "LivelinessChange", "LogRecord", "RecorderStatus", "ServiceConfig", "ServiceStarted", "StatusRequest"]
+__all__ = ["ErrorReply", "LivelinessChange", "LogRecord", "RecorderStatus", "ServiceConfig", "ServiceStarted",
+           "StatusRequest"]
 
 
 class ErrorReply(Message):

@@ -6,16 +6,16 @@ import datetime as dt
 import logging
 import os
 import queue
-import threading
 import socket
 import subprocess
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from common.messages import wire_name
 from common.errors import BusError
+from common.messages import wire_name
 from common.messages.infra import LivelinessChange, RecorderStatus, ServiceConfig, StatusRequest
 from services.recorder.config import RecorderConfig
 from services.recorder.writer import McapSessionWriter
