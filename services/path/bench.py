@@ -6,7 +6,8 @@ in four with blockers on every route of the paper's method (direct and each sub-
 a top grasp on the highest object. Figures:
 - ``plans``: whole ``plan_path`` calls (every segment, timed trajectory) with the paper's method only: success,
   the planner needed (direct / sub_target), median and p90 wall time [ms], per stage; the goal is a median
-  <= 10 ms for direct or sub-target plans (2 shared cores: medians, re-measure side by side).
+  <= 10 ms for direct or sub-target plans (2 shared cores: medians, re-measure side by side). The queries it
+  could not plan are planned again with the OMPL fallback allowed (``failed_then_fallback``).
 - ``routes``: the waiting posture -> pre-grasp route of the same queries, side by side on the same checker:
   the paper's route search (direct, each sub-target, pairs), the same then the OMPL RRTConnect fallback
   bounded at ``--fallback-time`` s (success rate reported), and plain OMPL RRTConnect alone.
@@ -131,6 +132,14 @@ def _plan_figures(queries, cfg: PathConfig, repeat: int) -> dict:
                         "ms_p90": _pct([r["ms"] for r in sel], 90),
                         "cpu_ms_median": _pct([r["cpu_ms"] for r in sel], 50),
                         "checked_median": _pct([r["n_checked"] for r in sel], 50)}
+    fb_t, fb_ok = [], []  # the failed ones again, the OMPL fallback allowed
+    for (_, req), r in zip(queries, rows, strict=True):
+        if not r["ok"]:
+            t = time.perf_counter()
+            rep = plan_path(req.model_copy(update={"allow_fallback": True}), cfg, cat)
+            fb_t.append(time.perf_counter() - t)
+            fb_ok.append(rep.ok)
+    out["failed_then_fallback"] = _stats(fb_t, fb_ok)
     okr = [r for r in rows if r["ok"]]
     out["paper_ms_median"] = _pct([r["ms"] for r in okr], 50)
     out["paper_cpu_ms_median"] = _pct([r["cpu_ms"] for r in okr], 50)
@@ -157,7 +166,7 @@ def _route_query(req, cfg: PathConfig):
 
 
 def _route_figures(queries, cfg: PathConfig, fallback_s: float, seed: int) -> dict:
-    paper_t, paper_ok, both_t, both_ok, plain_t, plain_ok, fb_t, fb_ok = ([] for _ in range(8))
+    paper_t, paper_ok, both_t, both_ok, plain_t, plain_ok, fb_t, fb_ok, hard_t, hard_ok = ([] for _ in range(10))
     paper_cost, plain_cost = [], []
     for k, (_, req) in enumerate(queries):
         q = _route_query(req, cfg)
@@ -183,10 +192,14 @@ def _route_figures(queries, cfg: PathConfig, fallback_s: float, seed: int) -> di
         plain = rrt_connect(start, goal, chk, fallback_s, seed + k, cfg.joint_step_rad, cfg.tcp_step_m)
         plain_t.append(plain.elapsed_s)
         plain_ok.append(plain.route is not None)
+        if found.route is None:
+            hard_t.append(plain.elapsed_s)
+            hard_ok.append(plain.route is not None)
         if plain.route is not None and found.route is not None:
             plain_cost.append(plain.route.cost_rad)
     return {"paper": _stats(paper_t, paper_ok), "paper_then_fallback": _stats(both_t, both_ok),
             "fallback_only_where_paper_failed": _stats(fb_t, fb_ok), "plain_rrt_connect": _stats(plain_t, plain_ok),
+            "plain_rrt_connect_where_paper_failed": _stats(hard_t, hard_ok),
             "cost_rad_median": {"paper": _pct(paper_cost, 50), "plain_rrt_connect": _pct(plain_cost, 50)},
             "fallback_time_bound_s": fallback_s}
 
@@ -216,14 +229,18 @@ def render(figures: dict) -> str:
         s = p[k]
         lines.append(f"{k:<12} {s['count']:>5} {s['ms_median']:>7.1f} {s['ms_p90']:>7.1f} {s['cpu_ms_median']:>7.1f} "
                      f"{s['checked_median']:>7.0f}")
+    f = p["failed_then_fallback"]
+    lines.append(f"not planned by the paper's method, again with the OMPL fallback: {f['success']}/{f['queries']} "
+                 f"planned, median {f['ms_median']:.0f} ms, max {f['ms_max']:.0f} ms")
     lines.append("stages (ms, median): " + ", ".join(f"{k[:-2]} {v:.2f}" for k, v in p["stages_ms_median"].items()))
     r = figures["routes"]
     bound = r["fallback_time_bound_s"]
     lines += ["", f"waiting -> pre-grasp routes (same queries, same checker; OMPL bound {bound} s)",
-              f"{'method':<34} {'ok':>7} {'rate':>5} {'ms med':>7} {'ms p90':>7} {'ms max':>7}"]
-    for k in ("paper", "paper_then_fallback", "fallback_only_where_paper_failed", "plain_rrt_connect"):
+              f"{'method':<38} {'ok':>7} {'rate':>5} {'ms med':>7} {'ms p90':>7} {'ms max':>7}"]
+    for k in ("paper", "paper_then_fallback", "fallback_only_where_paper_failed", "plain_rrt_connect",
+              "plain_rrt_connect_where_paper_failed"):
         s = r[k]
-        lines.append(f"{k:<34} {s['success']:>3}/{s['queries']:<3} {s['success_rate']:>5.0%} {s['ms_median']:>7.1f} "
+        lines.append(f"{k:<38} {s['success']:>3}/{s['queries']:<3} {s['success_rate']:>5.0%} {s['ms_median']:>7.1f} "
                      f"{s['ms_p90']:>7.1f} {s['ms_max']:>7.1f}")
     c = r["cost_rad_median"]
     lines.append(f"joint travel, median [rad]: paper {c['paper']:.2f}, plain RRTConnect {c['plain_rrt_connect']:.2f}")

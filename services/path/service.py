@@ -16,9 +16,23 @@ KEY = "path/plan"
 log = logging.getLogger(__name__)
 
 
+def _warm_up(cfg: PathConfig) -> None:
+    """Fill the caches the first request would otherwise pay for (~0.2 s): the robot's self-collision model,
+    the IK of the configured sub-targets and place pose."""
+    from services.path.checker import _robot_self_checker
+    from services.path.inputs import ik_branches
+
+    _robot_self_checker()
+    for st in cfg.sub_targets:
+        if st.T_base_tcp is not None:
+            ik_branches(st.T_base_tcp.to_matrix(), cfg.q_wait)
+    ik_branches(cfg.T_base_place.to_matrix(), cfg.q_wait)
+
+
 def register(bus: Any, cfg: PathConfig) -> None:
     """Serve path planning on ``KEY``; the catalogue is loaded once here, not per request."""
     catalogue = default_catalogue(cfg.catalogue_file)
+    _warm_up(cfg)
 
     def handle(req: PathRequest) -> PathReply:
         reply = plan_path(req, cfg, catalogue)
