@@ -138,3 +138,12 @@ def test_phi_s_ranking_prefers_least_joint_motion():
 def test_bad_input_is_ok_false_with_the_reason(mutate, needle):
     rep = plan_grasps(mutate(request("t", [TARGET])), CFG)
     assert not rep.ok and needle in rep.reason
+
+
+def test_rejection_records_carry_candidate_poses_and_round_trip():
+    rep = _plan(request("t", [TARGET], exhaustive=True))
+    back = GraspReply.model_validate_json(rep.model_dump_json())
+    rows = list(back.rejections)
+    assert len(rows) == len(rep.rejections) == sum(rep.rejected.values())
+    r = rows[0]
+    assert r.tcp_position_m is not None and np.isclose(np.linalg.norm(r.approach_dir), 1.0, atol=1e-5)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from common.messages.base import Float32Array, Pose, Reply, Request
@@ -118,12 +119,14 @@ class Rejection(_Part):
     detail: str = ""
     count: int = Field(0, ge=0)
     other: str = ""
+    tcp_position_m: Vec3 | None = Field(None, description="the candidate's TCP [m], base frame")
+    approach_dir: Vec3 | None = Field(None, description="the candidate's Z_E, base frame")
 
 
 class Rejections(_Part):
     """The per-candidate records, column-wise (row i: ``candidate[i]`` was rejected for ``reason[i]``...):
-    about ten times cheaper to build and parse than a list of objects for ~1,000 candidates. ``rows()``
-    gives them as ``Rejection`` values."""
+    about ten times cheaper to build and parse than a list of objects for ~1,000 candidates. Iterating
+    (or ``rows()``) gives them as ``Rejection`` values."""
 
     candidate: list[int] = Field(default_factory=list)
     pattern: list[PatternName] = Field(default_factory=list)
@@ -131,11 +134,15 @@ class Rejections(_Part):
     detail: list[str] = Field(default_factory=list)
     count: list[int] = Field(default_factory=list)
     other: list[str] = Field(default_factory=list)
+    tcp_position_m: Float32Array(3) = Field(default_factory=lambda: np.zeros((0, 3), np.float32),
+                                            description="(N, 3) each candidate's TCP [m], base frame")
+    approach_dir: Float32Array(3) = Field(default_factory=lambda: np.zeros((0, 3), np.float32),
+                                          description="(N, 3) each candidate's Z_E, base frame")
 
     @model_validator(mode="after")
     def _same_lengths(self) -> Rejections:
         n = {len(self.candidate), len(self.pattern), len(self.reason), len(self.detail), len(self.count),
-             len(self.other)}
+             len(self.other), len(self.tcp_position_m), len(self.approach_dir)}
         if len(n) != 1:
             raise ValueError("rejection columns must have equal lengths")
         return self
@@ -143,9 +150,15 @@ class Rejections(_Part):
     def __len__(self) -> int:
         return len(self.candidate)
 
+    def __iter__(self):  # rows, not (field, value) pairs: ``for r in reply.rejections``
+        return iter(self.rows())
+
     def rows(self) -> list[Rejection]:
-        return [Rejection(candidate=c, pattern=p, reason=r, detail=d, count=n, other=o) for c, p, r, d, n, o in
-                zip(self.candidate, self.pattern, self.reason, self.detail, self.count, self.other, strict=True)]
+        pos, app = self.tcp_position_m.tolist(), self.approach_dir.tolist()
+        return [Rejection(candidate=c, pattern=p, reason=r, detail=d, count=n, other=o, tcp_position_m=tuple(x),
+                          approach_dir=tuple(a))
+                for c, p, r, d, n, o, x, a in zip(self.candidate, self.pattern, self.reason, self.detail,
+                                                  self.count, self.other, pos, app, strict=True)]
 
 
 class GraspTimings(_Part):

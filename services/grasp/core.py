@@ -99,10 +99,12 @@ def reply_from_search(req: GraspRequest, res: SearchResult, pre_m: float, max_re
     for r in res.rejects:
         counts[r.reason] += 1
     rows = sorted(res.rejects)[:max_records]
-    pats = np.asarray(PATTERN_NAMES)[c.pattern[[r.candidate for r in rows]]].tolist() if rows else []
+    ids = np.array([r.candidate for r in rows], dtype=int)
+    pats = np.asarray(PATTERN_NAMES)[c.pattern[ids]].tolist() if rows else []
     records = Rejections(candidate=[r.candidate for r in rows], pattern=pats, reason=[r.reason for r in rows],
                          detail=[r.detail for r in rows], count=[r.count for r in rows],
-                         other=[r.other for r in rows])
+                         other=[r.other for r in rows], tcp_position_m=c.T[ids, :3, 3].astype(np.float32),
+                         approach_dir=c.T[ids, :3, 2].astype(np.float32))
     ok = bool(grasps)
     reason = ""
     if not ok:
@@ -123,10 +125,13 @@ def plan_grasps(req: GraspRequest, cfg: GraspConfig) -> GraspReply:
         return _fail(req, str(exc), t0)
     o = req.options
     pre_m = cfg.hand.pre_grasp_distance_m if o.pre_grasp_distance_m is None else o.pre_grasp_distance_m
-    res = search(tg, cfg, tuple(o.patterns) if o.patterns is not None else None, pre_m,
-                 o.max_grasps or cfg.reach.max_grasps, o.ranking or cfg.reach.ranking,
-                 cfg.reach.check_arm if o.check_arm is None else o.check_arm,
-                 cfg.reach.exhaustive if o.exhaustive is None else o.exhaustive)
+    try:
+        res = search(tg, cfg, tuple(o.patterns) if o.patterns is not None else None, pre_m,
+                     o.max_grasps or cfg.reach.max_grasps, o.ranking or cfg.reach.ranking,
+                     cfg.reach.check_arm if o.check_arm is None else o.check_arm,
+                     cfg.reach.exhaustive if o.exhaustive is None else o.exhaustive)
+    except BinpickError as exc:  # e.g. a degenerate fitted pose that passed the message checks
+        return _fail(req, f"grasp search failed: {exc}", t0)
     cap = cfg.max_rejection_records if o.max_rejection_records is None else o.max_rejection_records
     rep = reply_from_search(req, res, pre_m, cap)
     return rep.model_copy(update={"timings": rep.timings.model_copy(update={"total_s": time.perf_counter() - t0})})
