@@ -59,3 +59,20 @@ def test_bad_input_is_answered_and_the_service_keeps_serving(grasp_bus):
     ok, payload = client.call_raw(KEY, b"{not json", timeout_s=30)
     assert not ok and "not valid JSON" in payload.decode()
     assert client.call(KEY, good, GraspReply, timeout_s=30).ok  # still serving
+
+
+def test_python_m_services_grasp_serves_and_stops_cleanly(router, namespace, make_bus):
+    import signal
+
+    from conftest import run_module
+
+    proc = run_module("services.grasp", "--router", router, "--namespace", namespace)
+    try:
+        client = make_bus("client")
+        client.wait_alive(["grasp"], timeout_s=60)
+        rep = client.call(KEY, request("t", [TARGET]), GraspReply, timeout_s=60)
+        assert rep.ok and rep.grasps
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
