@@ -80,10 +80,12 @@ def remove_sparse(points: np.ndarray, voxel_m: float, min_points: int) -> np.nda
 
 
 class OctreeHits(NamedTuple):
-    """Per pose: ``bad`` (P,) and ``part`` (P,) the first part found colliding (-1 where free)."""
+    """Per pose: ``bad`` (P,) and ``part`` (P,) the first part found colliding (-1 where free); ``counts``
+    (P, K) the exact points per part when the checker is exact (else None)."""
 
     bad: np.ndarray
     part: np.ndarray
+    counts: np.ndarray | None = None
 
 
 def all_pairs_counts(T: np.ndarray, points: np.ndarray, hand: HandModel, chunk: int = 256) -> np.ndarray:
@@ -124,7 +126,7 @@ class CloudChecker:
         if self.exact:
             counts = all_pairs_counts(T, self.points, hand)
             total = counts.sum(axis=1)
-            return OctreeHits(total > 0, np.where(total > 0, counts.argmax(axis=1), -1))
+            return OctreeHits(total > 0, np.where(total > 0, counts.argmax(axis=1), -1), counts)
         if self.octree is None or P == 0:
             return OctreeHits(bad, part)
         names = hand.names

@@ -191,9 +191,12 @@ def _cloud_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, checker: Cl
         hand = swept_hand(hand_at(float(op), h.include_lrf, h.cloud_margin_m), pre_m)
         hits = checker.hits(T[ch[sel]], hand)
         bad = sel[hits.bad]
-        n_exact = min(len(bad), budget[0])
-        budget[0] -= n_exact
-        counts = checker.exact_counts(T[ch[bad[:n_exact]]], hand)
+        if hits.counts is not None:  # exact already, for every pose
+            n_exact, counts = len(bad), hits.counts[hits.bad]
+        else:
+            n_exact = min(len(bad), budget[0])
+            budget[0] -= n_exact
+            counts = checker.exact_counts(T[ch[bad[:n_exact]]], hand)
         prefix = "swept " if pre_m > 0 else ""
         for m, j in enumerate(bad.tolist()):
             if m < n_exact:
