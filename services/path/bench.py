@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from common.kinematics import tcp_poses
+from common.kinematics import dh_flange_poses
 from common.robot import Q_WAIT
 from services.path.config import PathConfig
 from services.path.core import plan_path
@@ -52,23 +52,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _blockers(req, cfg: PathConfig, rng: np.random.Generator, every_route: bool) -> np.ndarray | None:
-    """4 cm cubes of cloud points around the TCP 20-70 % along the waiting -> pre-grasp leg of the
-    least-phi_s branch (and, with ``every_route``, along each sub-target -> pre-grasp leg, so no route of
-    the paper's method is left), each placed where the pre-grasp and the approach stay free (None if the
-    first cannot be placed in 10 tries)."""
+    """4 cm cubes of cloud points around the palm 20-70 % along the direct waiting -> pre-grasp leg of each
+    of the first four IK branches (and, with ``every_route``, along each sub-target -> pre-grasp leg of the
+    least-phi_s branch, so no route of the paper's method is left), each placed where the waiting posture,
+    the least-phi_s pre-grasp and its approach stay free (None if none can be placed in 20 tries a leg)."""
     cat = default_catalogue(None)
     g = req.grasps[0]
     _, T_pre, a = grasp_frames(g)
-    b, q_pre, _ = ik_branches(T_pre, Q_WAIT)[0]
+    branches = ik_branches(T_pre, Q_WAIT)
+    b, q_pre, _ = branches[0]
     s = np.arange(-0.02, 0.0201, 0.01)
     cube = np.stack(np.meshgrid(s, s, s), axis=-1).reshape(-1, 3)
-    starts = [Q_WAIT]
+    legs = [(Q_WAIT, q) for _, q, _ in branches[:4]]
     if every_route:
-        starts += [v.q for v in resolve(req, cfg.sub_targets, cfg.T_base_place.to_matrix(), Q_WAIT, cat).vias]
+        vias = resolve(req, cfg.sub_targets, cfg.T_base_place.to_matrix(), Q_WAIT, cat).vias
+        legs += [(v.q, q_pre) for v in vias]
     cloud, placed = np.asarray(req.cloud), []
-    for q0 in starts:
-        for _ in range(10):
-            c = tcp_poses(q0 + float(rng.uniform(0.2, 0.7)) * (q_pre - q0))[:3, 3]
+    for q0, q1 in legs:
+        for _ in range(20):
+            T = dh_flange_poses(q0 + float(rng.uniform(0.2, 0.7)) * (q1 - q0))
+            c = T[:3, 3] + 0.03 * T[:3, 2]  # the palm's centre (a cube at the TCP fits between the fingers)
             blob = (cube + c).astype(np.float32)
             world = build_world(np.vstack([cloud, *placed, blob]), req.objects, req.target_id, cat, cfg)
             transit = transit_checker(world, g.opening_m, cfg)
@@ -79,9 +82,7 @@ def _blockers(req, cfg: PathConfig, rng: np.random.Generator, every_route: bool)
             if not isinstance(seg, Refusal):
                 placed.append(blob)
                 break
-        if not placed:
-            return None
-    return np.vstack(placed)
+    return np.vstack(placed) if placed else None
 
 
 def _queries(n: int, seed: int, cfg: PathConfig):

@@ -83,6 +83,10 @@ def plan_route_segment(name: str, start: np.ndarray, goal: np.ndarray, checker: 
     n = found.n_checked
     route = found.route
     reason = "; ".join(f"{label}: {why}" for label, why in found.blocked[:3])
+    ends = checker.check_many(np.stack([start, goal])) if route is None else None
+    if ends is not None and ends.collides:  # no planner can help: say so, spend nothing
+        which = "start" if ends.index == 0 else "goal"
+        return Refusal(name, f"the {which} configuration collides: {describe(ends.result)}", n)
     if route is None and budget.enabled and budget.left_s > 0.01:
         fb = rrt_connect(start, goal, checker, min(cfg.fallback_time_s, budget.left_s), cfg.fallback_seed,
                          cfg.joint_step_rad, cfg.tcp_step_m)

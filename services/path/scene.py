@@ -34,7 +34,8 @@ from services.path.config import PathConfig
 from services.path.environment import EnvItem, cloud_item, obstacle_items
 from services.path.robot_parts import held_part, link_poses, robot_parts
 
-__all__ = ["World", "box_obstacles", "build_world", "closed_opening", "held_checker"]
+__all__ = ["World", "approach_checker", "box_obstacles", "build_world", "closed_opening", "free_checker",
+           "held_checker", "transit_checker"]
 
 
 class World(NamedTuple):

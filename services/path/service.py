@@ -1,4 +1,16 @@
-"""``register(bus, cfg)``: serve ``binpick/path/plan`` (wiring only; the planning is ``core.plan_path``)."""
+"""``register(bus, cfg)``: serve ``binpick/path/plan`` (wiring only; the planning is ``core.plan_path``).
+
+Contract (tests/test_path_service.py, tests/test_path_core.py)
+- ``PathRequest`` -> ``PathReply`` with the same ``request_id``; ok: a timed trajectory in ExecuteRequest's
+  shape (``times_s``, ``q_rad``, ``gripper``) and its segments (waiting -> [sub-target] -> pre-grasp ->
+  approach -> close -> lift -> [sub-target] -> place -> open -> retreat -> waiting), each with its planner,
+  IK branch, phi_s and check.
+- Expected failures are ``ok=False`` with a ``reason`` and ``rejections`` (stage, grasp, branch, why): an
+  unreachable place pose or sub-target, a sub-target or joint vector outside the limits, a cloud with
+  non-finite points, an unknown target or model, no free route for any grasp (also after the fallback).
+- Contract violations (not JSON, schema errors such as a NaN joint or pose) are error replies from the bus;
+  the service keeps serving.
+"""
 
 from __future__ import annotations
 
