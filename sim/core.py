@@ -42,7 +42,7 @@ from sim.execute import Trajectory, held_object, run_trajectory
 from sim.lrf import LRFScan
 from sim.scanner import Scanner
 from sim.scene import check_models, load_scene, paper_scene
-from sim.world import World, build_world
+from sim.world import World, build_world, place_clear
 
 __all__ = ["SimCore", "settle"]
 
@@ -67,9 +67,28 @@ def settle(world: World, max_s: float, lin_tol: float, ang_tol: float, calm_s: f
     keep = m.geom_contype[g].copy(), m.geom_conaffinity[g].copy()
     m.geom_contype[g], m.geom_conaffinity[g] = 0, 0
     try:
-        return _settle(world, max_s, lin_tol, ang_tol, calm_s)
+        t_pour = _pour(world)
+        ok, t = _settle(world, max_s, lin_tol, ang_tol, calm_s)
+        return ok, t + t_pour
     finally:
         m.geom_contype[g], m.geom_conaffinity[g] = keep
+
+
+def _pour(world: World) -> float:
+    """Drop the pending pile objects one by one, each onto those already there; the physics time [s]."""
+    pending = world.pending_pile
+    if not pending:
+        return 0.0
+    m, d = world.model, world.data
+    pile = world.scene.pile
+    t0 = d.time
+    for k, T in pending:
+        place_clear(world, k, T, pile.clearance_m)
+        mujoco.mj_forward(m, d)
+        for _ in range(max(1, round(pile.pour_interval_s / m.opt.timestep))):
+            mujoco.mj_step(m, d)
+    world.pending_pile = []
+    return d.time - t0
 
 
 def _settle(world: World, max_s: float, lin_tol: float, ang_tol: float, calm_s: float) -> tuple[bool, float]:

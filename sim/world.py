@@ -49,6 +49,7 @@ class World:
     object_qvel: np.ndarray  # (K,) start index of each object's 6 free-joint dofs
     geom_owner: list[str] = field(default_factory=list)  # per geom: object name, env name or robot part
     robot: object | None = None  # sim.arm.Arm once attached
+    pending_pile: list = field(default_factory=list)  # (object index, drop pose) still to pour
 
     def object_index(self, name: str) -> int:
         try:
@@ -150,25 +151,34 @@ def _geom_owners(model: mujoco.MjModel, object_names: list[str]) -> list[str]:
     return owners
 
 
-def _drop_pile(world: World, objects: list) -> None:
-    """Raise each pile object (parked far away at compile) from its drop pose until it touches nothing."""
+def place_clear(world: World, k: int, T: np.ndarray, clearance_m: float) -> None:
+    """Put object k at ``T``, raised in 5 mm steps until it touches nothing, plus ``clearance_m``."""
     m, d = world.model, world.data
-    clearance = world.scene.pile.clearance_m if world.scene.pile is not None else 0.0
-    for k, obj in enumerate(objects):
-        if not obj.in_pile:
-            continue
-        T = obj.T_base_object.copy()
-        gid = set(np.flatnonzero(m.geom_bodyid == world.object_bodies[k]).tolist())
-        for _ in range(400):  # at most 2 m up
-            world.set_object_pose(k, T)
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_collision(m, d)
-            pairs = d.contact.geom[:d.ncon]
-            if not any(int(a) in gid or int(b) in gid for a, b in pairs):
-                break
-            T[2, 3] += 0.005
-        T[2, 3] += clearance
+    T = T.copy()
+    gid = set(np.flatnonzero(m.geom_bodyid == world.object_bodies[k]).tolist())
+    for _ in range(400):  # at most 2 m up
         world.set_object_pose(k, T)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
+        pairs = d.contact.geom[:d.ncon]
+        if not any(int(a) in gid or int(b) in gid for a, b in pairs):
+            break
+        T[2, 3] += 0.005
+    T[2, 3] += clearance_m
+    world.set_object_pose(k, T)
+
+
+def _drop_pile(world: World, objects: list) -> None:
+    """Pile objects (parked far away at compile): stacked above their drop poses now, or, when the pile is
+    poured, left parked in ``world.pending_pile`` for ``sim.core.settle`` to drop one by one."""
+    pile = world.scene.pile
+    clearance = pile.clearance_m if pile is not None else 0.0
+    drops = [(k, obj.T_base_object) for k, obj in enumerate(objects) if obj.in_pile]
+    if pile is not None and pile.pour_interval_s > 0:
+        world.pending_pile = drops
+        return
+    for k, T in drops:
+        place_clear(world, k, T, clearance)
 
 
 def build_world(scene: SceneSpec, catalogue: Catalogue, robot_attach=None) -> World:

@@ -109,6 +109,9 @@ class PileSpec(_Spec):
     size_xy_m: Vec2 = Field((0.20, 0.20), description="drop region extent [m]")
     drop_height_m: float = Field(0.10, gt=0.0, le=2.0, description="lowest drop centre above the table [m]")
     clearance_m: float = Field(0.005, ge=0.0, le=0.5, description="gap to objects below at drop [m]")
+    pour_interval_s: float = Field(0.25, ge=0.0, le=5.0, description="physics time between two drops [s]: "
+                                   "objects are poured one by one onto those already there (0: all at once, "
+                                   "stacked as a tower that falls over)")
 
     @field_validator("counts")
     @classmethod
