@@ -147,3 +147,11 @@ def test_rejection_records_carry_candidate_poses_and_round_trip():
     assert len(rows) == len(rep.rejections) == sum(rep.rejected.values())
     r = rows[0]
     assert r.tcp_position_m is not None and np.isclose(np.linalg.norm(r.approach_dir), 1.0, atol=1e-5)
+
+
+def test_a_yawed_finger_on_the_target_body_is_rejected_but_axis_parallel_grasps_are_not():
+    rep = _plan(request("t", [TARGET], patterns=["yaw_end"], exhaustive=True))
+    own = [r for r in rep.rejections if r.reason == "hand_target"]
+    assert own and all(r.other == "t" and "finger" in r.detail for r in own)
+    rep = _plan(request("t", [TARGET], patterns=["horizontal", "roll"], exhaustive=True))
+    assert "hand_target" not in rep.rejected

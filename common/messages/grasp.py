@@ -32,12 +32,13 @@ __all__ = [
 PATTERN_NAMES = ("horizontal", "pitch", "roll", "yaw_end", "pitch_end")
 """The paper's five search patterns (Fig. 8 a-e)."""
 
-REJECTION_REASONS = ("too_wide", "table", "hand_cloud", "hand_object", "bin_wall", "approach",
+REJECTION_REASONS = ("too_wide", "table", "hand_cloud", "hand_object", "bin_wall", "hand_target", "approach",
                      "unreachable", "joint_limit", "arm_grasp", "arm_pregrasp")
-"""Why a candidate is rejected, in the order the checks run (cheap first)."""
+"""Why a candidate is rejected, in the order the checks run (cheap first). ``hand_target``: a part of the
+hand (not the region between the fingers) would enter the target itself, e.g. a yawed finger on its body."""
 
 PatternName = Literal["horizontal", "pitch", "roll", "yaw_end", "pitch_end"]
-ReasonName = Literal["too_wide", "table", "hand_cloud", "hand_object", "bin_wall", "approach",
+ReasonName = Literal["too_wide", "table", "hand_cloud", "hand_object", "bin_wall", "hand_target", "approach",
                      "unreachable", "joint_limit", "arm_grasp", "arm_pregrasp"]
 Vec3 = tuple[float, float, float]
 Joints = tuple[float, float, float, float, float, float]

@@ -134,6 +134,8 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     lo[2] = max(lo[2], tg.table_z_m + h.table_band_m)  # the table's points: the table is checked exactly
     near = _near_axis(crop(tg.cloud, lo, hi), frame.origin, frame.direction, span, rad - span)
     obstacles = build_obstacles(tg.others, tg.bin, tg.table_z_m, h.object_margin_m)
+    target_obs = build_obstacles([(tg.object_id, tg.model, tg.T_base_object)], None, tg.table_z_m,
+                                 h.object_margin_m)
     if len(near):  # what the fitted target and obstacles explain is left to their own (exact) checks
         near = near[~target_points(near, tg.model, tg.T_base_object, h.target_margin_m)]
         near = near[~explained(near, obstacles, max(0.0, h.target_margin_m - h.object_margin_m))]
@@ -162,7 +164,7 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
         ch = _cloud_stage(ch, T, grip.opening, checker, h, 0.0, "hand_cloud", rejects, budget)
         ch = _cloud_stage(ch, T, grip.opening, checker, h, pre_m, "approach", rejects, budget)
         t2 = time.perf_counter()
-        ch = _obstacle_stage(ch, T, grip.opening, obstacles, h.include_lrf, pre_m, rejects)
+        ch = _obstacle_stage(ch, T, grip.opening, obstacles, target_obs, h.include_lrf, pre_m, rejects)
         t3 = time.perf_counter()
         clock["hand_s"] += t2 - t
         clock["obstacles_s"] += t3 - t2
@@ -213,26 +215,31 @@ def _cloud_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, checker: Cl
     return ch[keep]
 
 
-def _obstacle_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, obstacles, include_lrf: bool,
+def _obstacle_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, obstacles, target, include_lrf: bool,
                     pre_m: float, rejects: list[Reject]) -> np.ndarray:
-    """The hand (with the region between the fingers) at the grasp, then its swept approach, vs the other
-    fitted objects and the bin walls; the survivors."""
+    """The hand vs the other fitted objects and the bin walls (with the region between the fingers: another
+    object there would be grasped too) and vs the target itself (its parts only: the target belongs between
+    the fingers), at the grasp, then along the swept approach; the survivors."""
     keep = np.ones(len(ch), dtype=bool)
+    passes = ((False, obstacles, True), (False, target, False), (True, obstacles, False), (True, target, False))
     for op in np.unique(opening[ch]):
         hand = hand_at(float(op), include_lrf, 0.0)
-        for swept in (False, True):
+        for swept, obs, with_between in passes:
             sel = np.flatnonzero((opening[ch] == op) & keep)
             model = swept_hand(hand, pre_m) if swept else hand
-            shapes, centres = hand_shapes(model, with_between=not swept)
+            shapes, centres = hand_shapes(model, with_between=with_between)
             Tc = T[ch[sel]]
             Ts = np.repeat(Tc[:, None], len(centres), axis=1)
             Ts[:, :, :3, 3] += np.einsum("nij,kj->nki", Tc[:, :3, :3], centres)
-            ob, sh = first_hits(Ts, shapes, obstacles)
+            ob, sh = first_hits(Ts, shapes, obs)
             for j, m, k in zip(sel.tolist(), ob.tolist(), sh.tolist(), strict=True):
                 if m == FIRST_HIT_NONE:
                     continue
-                name = obstacles.names[m]
-                reason = "approach" if swept else ("bin_wall" if obstacles.is_wall[m] else "hand_object")
+                name = obs.names[m]
+                if swept:
+                    reason = "approach"
+                else:
+                    reason = "hand_target" if obs is target else "bin_wall" if obs.is_wall[m] else "hand_object"
                 rejects.append(Reject(int(ch[j]), reason, f"{'swept ' if swept else ''}{shapes.names[k]} hits "
                                       f"{name}", 0, name))
                 keep[j] = False
