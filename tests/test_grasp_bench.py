@@ -23,9 +23,10 @@ def test_grasp_figures_on_a_scan_set(tmp_path):
     bench.add_arguments(p)
     args = p.parse_args(["--grasp-scans", str(tmp_path), "--no-grasp-sim", "--grasp-repeat", "1"])
     figures = bench.run(args)
-    json.dumps(figures)
+    json.loads(json.dumps(figures, allow_nan=False))  # strict JSON: no NaN
     s = figures["grasp"]["sets"]["two_s2mm"]
     assert s["objects"] == 2 and s["with_grasp"] == 2 and s["candidates_median"] > 500
     assert 0 < sum(s["rejected_share"].values()) <= 1
     assert s["time_ms_median"] > 0 and figures["grasp"]["all"]["objects"] == 2
+    assert s["no_grasp_ms_median"] is None  # both have a grasp
     assert "two_s2mm" in bench.render(figures)

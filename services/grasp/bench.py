@@ -71,8 +71,14 @@ def _sim_sets(n_piles: int) -> dict[str, list[GraspRequest]]:
     return out
 
 
-def _pct(a: list[float], q: float) -> float:
-    return float(np.percentile(a, q)) if a else float("nan")
+def _pct(a: list[float], q: float) -> float | None:
+    """The q-th percentile, or None (JSON null) for no values."""
+    return float(np.percentile(a, q)) if a else None
+
+
+def _f(v: float | None, fmt: str) -> str:
+    """``v`` formatted, or a dash of the same width for None."""
+    return format(v, fmt) if v is not None else format("-", fmt.split(".")[0])
 
 
 def grasp_figures(args: argparse.Namespace) -> dict:
@@ -131,10 +137,12 @@ def render(figures: dict) -> str:
     lines = [head, "-" * len(head)]
     for name, s in g["sets"].items():
         share = ", ".join(f"{k} {v:.0%}" for k, v in sorted(s["rejected_share"].items(), key=lambda kv: -kv[1]))
-        lines.append(f"{name:<14} {s['objects']:>4} {s['with_grasp']:>4} {s['time_ms_median']:>7.1f} "
-                     f"{s['time_ms_p95']:>7.1f} {s['cpu_ms_median']:>7.1f} {s['no_grasp_ms_median']:>8.1f} "
-                     f"{s['candidates_median']:>6.0f} {s['checked_median']:>7.0f}  {share}")
+        lines.append(f"{name:<14} {s['objects']:>4} {s['with_grasp']:>4} {_f(s['time_ms_median'], '>7.1f')} "
+                     f"{_f(s['time_ms_p95'], '>7.1f')} {_f(s['cpu_ms_median'], '>7.1f')} "
+                     f"{_f(s['no_grasp_ms_median'], '>8.1f')} {_f(s['candidates_median'], '>6.0f')} "
+                     f"{_f(s['checked_median'], '>7.0f')}  {share}")
     a = g["all"]
-    lines.append(f"{'all':<14} {a['objects']:>4} {'':>4} {a['time_ms_median']:>7.1f} {a['time_ms_p95']:>7.1f} "
-                 f"{a['cpu_ms_median']:>7.1f} {a['no_grasp_ms_median']:>8.1f}")
+    lines.append(f"{'all':<14} {a['objects']:>4} {'':>4} {_f(a['time_ms_median'], '>7.1f')} "
+                 f"{_f(a['time_ms_p95'], '>7.1f')} {_f(a['cpu_ms_median'], '>7.1f')} "
+                 f"{_f(a['no_grasp_ms_median'], '>8.1f')}")
     return "\n".join(lines)
