@@ -206,7 +206,7 @@ def _route_figures(queries, cfg: PathConfig, fallback_s: float, seed: int) -> di
 
 
 def run(args: argparse.Namespace) -> dict:
-    cfg = PathConfig(fallback_time_s=args.fallback_time)
+    cfg = PathConfig(fallback_time_s=args.fallback_time, fallback_plan_s=max(2 * args.fallback_time, 0.01))
     queries = _queries(args.queries, args.seed, cfg)
     plan_path(queries[0][1], cfg, default_catalogue(None))  # warm caches and imports
     figures = {"plans": _plan_figures(queries, cfg, max(1, args.repeat)),

@@ -1,11 +1,13 @@
-"""``plan_path(request, cfg) -> PathReply``: the path phase (section 2.5), pure and deterministic.
+"""``plan_path(request, cfg) -> PathReply``: the path phase (section 2.5), pure; deterministic unless the
+time-bounded OMPL fallback runs.
 
 1. Validate and resolve the request (``inputs``): bad input is ``ok=False`` with the reason.
 2. Build the collision world once (``scene``): the cloud octree without the floor and the target's points,
    the fitted objects, the bin and drop-off walls.
 3. For each ranked grasp, each IK branch in phi_s order (``sequence``): approach, lift, and the routes by the
    paper's method (direct, via sub-targets). Only when no grasp has a plan that way, the same again with the
-   OMPL fallback allowed (a shared ``fallback_time_s`` budget), so the fallback never replaces a paper route.
+   OMPL fallback allowed (``fallback_time_s`` a route, ``fallback_plan_s`` in all), so the fallback never
+   replaces a paper route.
 4. Time the plan (``timing``) and report every segment with its branch, phi_s, planner and check.
 """
 
@@ -83,7 +85,7 @@ def plan_path(req: PathRequest, cfg: PathConfig, catalogue: Catalogue | None = N
     world = build_world(np.asarray(req.cloud), req.objects, req.target_id, catalogue, cfg, req.bin)
     timings["scene_s"] = time.perf_counter() - t1
     t2 = time.perf_counter()
-    budget = Budget(cfg.fallback_time_s, False)
+    budget = Budget(cfg.fallback_plan_s, False)
     plan, gi = None, -1
     passes = (False, True) if req.allow_fallback else (False,)
     for fallback in passes:
