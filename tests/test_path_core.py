@@ -179,3 +179,19 @@ def test_the_approach_keeps_the_target_as_an_obstacle_for_all_but_the_fingers(ca
     res = chk.check(ik_branches(T, Q_WAIT)[0][1])
     assert any(h.part == "palm" and h.other == "cyl" for h in res.hits)
     assert not any(h.part.startswith("finger") and h.other == "cyl" for h in res.hits)
+
+
+def test_the_next_ranked_grasp_is_used_when_the_first_has_no_plan(cat, cfg):
+    objs = paper_objects()
+    good = top_grasp(objs[2])
+    far = good.model_copy(update={"T_base_tcp": Pose(position_m=(1.5, 0.0, 0.1), quat_wxyz=(0, 1, 0, 0))})
+    req = scenario_request(objs, "cyl_top", cat, grasps=[far, good])
+    r = plan_path(req, cfg, cat)
+    assert r.ok and r.grasp_index == 1
+    assert any(j.grasp_index == 0 and j.stage == "ik" for j in r.rejections)
+
+
+def test_an_empty_cloud_plans_against_the_fitted_objects_alone(cat, cfg):
+    req = scenario_request(paper_objects(), "cyl_top", cat)
+    r = plan_path(req.model_copy(update={"cloud": np.zeros((0, 3), np.float32)}), cfg, cat)
+    assert r.ok, r.reason

@@ -34,7 +34,7 @@ class _LowestZ:
         R2 = np.abs(T[..., 2, :3])
         zz = R2[..., 2]
         return (T[..., 2, 3] - np.einsum("npk,pk->np", R2, self.half) - zz * self.h - self.r_cap
-                - self.r_cyl * np.sqrt(np.clip(1.0 - zz * zz, 0.0, 1.0)))
+                - self.r_cyl * np.sqrt(np.maximum(1.0 - zz * zz, 0.0)))
 
 
 @lru_cache(maxsize=256)
@@ -109,9 +109,10 @@ class Broadphase:
     def candidates(self, T: np.ndarray, table: np.ndarray) -> Candidates:
         """The triples and pairs that need an exact test, for part poses ``T``."""
         c = T[..., :3, 3]
-        u = np.clip(c, self.ulo, self.uhi) - c  # (N, P, 3): to the union of the boxes first
+        u = np.minimum(np.maximum(c, self.ulo), self.uhi) - c  # (N, P, 3): to the union of the boxes first
         ui, up = np.nonzero(np.einsum("npi,npi->np", u, u) <= self.radii ** 2)
-        d = np.clip(c[ui, up][:, None], self.lo[None], self.hi[None]) - c[ui, up][:, None]  # (M, E, 3)
+        x = c[ui, up][:, None]
+        d = np.minimum(np.maximum(x, self.lo[None]), self.hi[None]) - x  # (M, E, 3)
         near = (np.einsum("mei,mei->me", d, d) <= (self.radii[up] ** 2)[:, None]) & self.allowed[up]
         mi, ce = np.nonzero(near)
         ci, cp = ui[mi], up[mi]
@@ -119,7 +120,7 @@ class Broadphase:
             cl = np.flatnonzero(ce == self.cloud)
             if len(cl):
                 x = c[ci[cl], cp[cl]][:, None]
-                d = np.clip(x, self.clo[None], self.chi[None]) - x  # (M, C, 3)
+                d = np.minimum(np.maximum(x, self.clo[None]), self.chi[None]) - x  # (M, C, 3)
                 near = (np.einsum("mci,mci->mc", d, d) <= (self.radii[cp[cl]] ** 2)[:, None]).any(axis=1)
                 keep = np.ones(len(ci), dtype=bool)
                 keep[cl[~near]] = False
