@@ -170,7 +170,7 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
         clock["obstacles_s"] += t3 - t2
         key = np.column_stack([group[ch], tie[ch]]) if ranking != "phi_s" else np.column_stack(
             [np.zeros(len(ch)), dist[ch]])
-        need = max_grasps - len(accepted) if by_rank else len(ch) + 1
+        need = len(ch) + 1 if exhaustive else max_grasps - len(accepted)
         acc, rej = ik_and_arm(ch, T[ch], T_pre[ch], dist[ch], key, ctx, need)
         accepted += acc
         rejects += [Reject(i, reason, detail) for i, reason, detail in rej]
