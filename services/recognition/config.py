@@ -28,7 +28,7 @@ class PreprocessConfig(BaseModel):
     plane_max_count: int = Field(6, ge=0, description="at most this many environment planes are removed")
     plane_min_points: int = Field(400, gt=0, description="a smaller plane (search cloud points) is no table")
     plane_extent_factor: float = Field(
-        1.3, gt=0, description="a connected plane is environment (table, wall) when it is longer than this "
+        1.15, gt=0, description="a connected plane is environment (table, wall) when it is longer than this "
         "factor times the largest model's length ...")
     plane_width_factor: float = Field(
         0.5, gt=0, description="... and wider than this factor times the model's second extent (a partly "

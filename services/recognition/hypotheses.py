@@ -87,9 +87,11 @@ def _rz(a: float) -> np.ndarray:
 
 def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_seeds: int,
                rng: np.random.Generator, lateral_noise_m: float = 0.006, spacing_m: float = 0.0,
-               max_seeds: int = 0) -> list[np.ndarray]:
+               max_seeds: int = 0, max_flatness: float = 0.6) -> list[np.ndarray]:
     """Hypotheses ``T_base_object`` for one model from the search cloud (points, outward normals) [m]:
-    ``n_seeds`` seed points, more (up to ``max_seeds``) until they are ``spacing_m`` [m] apart."""
+    ``n_seeds`` seed points, more (up to ``max_seeds``) until they are ``spacing_m`` [m] apart. A seed's
+    offset neighbourhood must be elongated: second PCA variance at most ``max_flatness`` of the first
+    (lenient: clutter nearby rounds it; verification rejects what is not an object)."""
     if len(points) < 10:
         return []
     A = points - info.r_in * normals
@@ -111,7 +113,7 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
             continue
         q = thin[row] - thin[row].mean(axis=0)
         w, v = np.linalg.eigh(q.T @ q)
-        if w[1] > 0.35 * w[2]:
+        if w[1] > max_flatness * w[2]:
             continue  # not elongated: no axis here
         d = v[:, 2]
         # refit on the offset points near the line through this seed's own offset point

@@ -6,7 +6,7 @@ All lengths in metres, base frame.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import open3d as o3d
@@ -32,6 +32,22 @@ class Scene:
     index: Index
     full_index: Index
     planes_removed: int
+    environment: tuple = ()
+    """Removed planes as (plane (4,) with its normal toward the sensors, footprint points (M, 3))."""
+    env_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    env_origins: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    """The search-cloud points removed with those planes, and their origins: free-space evidence still."""
+
+    def behind_environment(self, centre: np.ndarray, reach_m: float) -> bool:
+        """Is ``centre`` [m] just behind a removed table or wall (on the side away from the sensors, by less
+        than ``reach_m`` [m]) and within ``reach_m`` of its footprint? An object centred there would cut
+        through a surface the sensor saw (things well behind a bin wall, seen over it, are fine)."""
+        for plane, foot in self.environment:
+            if -reach_m < centre @ plane[:3] + plane[3] < 0:
+                foot_c = centre - (centre @ plane[:3] + plane[3]) * plane[:3]
+                if np.min(np.linalg.norm(foot - foot_c, axis=1)) < reach_m:
+                    return True
+        return False
 
 
 def merge_scans(scans: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
@@ -101,7 +117,7 @@ def _ransac_plane(points: np.ndarray, normals: np.ndarray, dist_m: float, rng: n
 
 
 def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: PreprocessConfig,
-                        model_extents: tuple[float, float], seed: int) -> list[np.ndarray]:
+                        model_extents: tuple[float, float], seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """Planes (a, b, c, d) whose largest connected piece of normal-consistent inliers extends past every
     model (table, walls)."""
     planes: list[np.ndarray] = []
@@ -117,8 +133,8 @@ def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: Preprocess
         raw = idx[np.abs(points[idx] @ plane[:3] + plane[3]) < cfg.plane_dist_m]
         if len(raw) < cfg.plane_min_points:
             break  # RANSAC's best plane is small: no table or wall is left
-        keep[raw] = False  # a rejected plane's points are not searched again
         inl = raw[np.abs(normals[raw] @ plane[:3]) > 0.85]  # not the objects' surfaces crossing the band
+        keep[inl] = False  # not searched again (the crossing surfaces stay: they may belong to a wall)
         if len(inl) < cfg.plane_min_points // 2:
             continue  # mostly surfaces crossing the band: no table or wall
         # connectivity and extent on a thinned copy (at most ~4000 points, spread evenly)
@@ -139,7 +155,7 @@ def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: Preprocess
         ext = np.percentile(q @ vt[:2].T, 97, axis=0) - np.percentile(q @ vt[:2].T, 3, axis=0)
         if ext[0] > cfg.plane_extent_factor * model_extents[0] and ext[1] > cfg.plane_width_factor * model_extents[1]:
             rejected = 0
-            planes.append(plane)
+            planes.append((plane, points[inl]))
             keep[np.abs(points @ plane[:3] + plane[3]) < cfg.plane_dist_m] = False
     return planes
 
@@ -166,12 +182,17 @@ def preprocess(points: np.ndarray, origins: np.ndarray, cfg: PreprocessConfig,
     ds_p, ds_o = ds_p[keep], ds_o[keep]
     nrm = estimate_normals(ds_p, ds_o, cfg.normal_radius_m) if len(ds_p) >= 3 else np.zeros_like(ds_p)
     planes = _environment_planes(ds_p, nrm, cfg, model_extents, seed)
+    vp = _viewpoints(org).mean(axis=0)
+    env = []
+    for pl, foot in planes:
+        env.append((pl if vp @ pl[:3] + pl[3] >= 0 else -pl, foot))
     keep = np.ones(len(ds_p), bool)
-    for pl in planes:
+    for pl, _ in planes:
         keep &= np.abs(ds_p @ pl[:3] + pl[3]) >= cfg.plane_dist_m
         full_keep &= np.abs(pts @ pl[:3] + pl[3]) >= cfg.plane_dist_m
     pts, org = pts[full_keep], org[full_keep]
+    env_p, env_o = ds_p[~keep], ds_o[~keep]
     ds_p, ds_o, nrm = ds_p[keep], ds_o[keep], nrm[keep]
     return Scene(full_points=pts, full_origins=org, points=ds_p, normals=nrm, origins=ds_o,
                  viewpoints=_viewpoints(org), index=Index(ds_p), full_index=Index(pts),
-                 planes_removed=len(planes))
+                 planes_removed=len(planes), environment=tuple(env), env_points=env_p, env_origins=env_o)

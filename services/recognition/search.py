@@ -103,29 +103,35 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
         scene.points, scene.origins)
     cands: list[Candidate] = []
     t_seed = 0.0
-    # round 1 seeds on every point; round 2 on the points no candidate explains yet (objects half hidden
-    # under others get few seeds in round 1)
-    todo = np.ones(len(scene.points), bool)
-    for n_seeds in (cfg.seeds_per_model, cfg.seeds_per_model // 2):
+    # round 1 seeds on every point; round 2, per model, on the points no candidate of that model explains
+    # (objects half hidden under others, next to clutter that rounds their offset neighbourhoods, or
+    # claimed by a look-alike of the other model), with a laxer shape test
+    todo = {mid: np.ones(len(scene.points), bool) for mid in models}
+    for n_seeds, flatness in ((cfg.seeds_per_model, 0.35), (cfg.seeds_per_model // 2, 0.6)):
         ts = time.perf_counter()
-        idx = np.flatnonzero(todo)
-        if len(idx) < cfg.min_inliers:
-            break
         hyps = []
         for mid, info in infos.items():
+            idx = np.flatnonzero(todo[mid])
+            if len(idx) < cfg.min_inliers:
+                continue
             nrm = seed_normals[float(np.clip(0.6 * info.r_in, 0.012, 0.03))]
             hyps += [(mid, T) for T in axis_seeds(scene.points[idx], nrm[idx], info, n_seeds, rng,
-                                                  spacing_m=cfg.seed_spacing_m, max_seeds=cfg.max_seeds)]
+                                                  spacing_m=cfg.seed_spacing_m, max_seeds=cfg.max_seeds,
+                                                  max_flatness=flatness)]
         t_seed += time.perf_counter() - ts
         _coarse(hyps, models, clouds, scene, sp, so, cfg, rng, cands, out)
         cands = prune_explained(nms(cands))
-        todo[:] = True
+        for mid in models:
+            todo[mid][:] = True
         for c in cands:
-            todo[c.explained] = False
+            todo[c.model_id][c.explained] = False
     cands = [c for mid in models for c in [c for c in cands if c.model_id == mid][: cfg.max_candidates]]
     t1 = t0 + t_seed
     t2 = time.perf_counter()
     fine: list[Candidate] = []
+    env_p, env_o = voxel_downsample(scene.env_points, scene.env_origins, cfg.coarse_voxel_m) if len(
+        scene.env_points) else (scene.env_points, scene.env_origins)
+    rays = (np.vstack([sp, env_p]), np.vstack([so, env_o]))  # the removed table and walls were seen too
     for c in cands:
         m, (mc, mf) = models[c.model_id], clouds[c.model_id]
         loc = _local(scene.full_points, c.T[:3, 3], m.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
@@ -136,9 +142,10 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
         fit = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations,
                      0.015, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
         ev = evaluate(m, mc, fit.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                      cfg.inlier_dist_m, (sp, so))
+                      cfg.inlier_dist_m, rays, scene.env_points)
         if (ev.n_explained >= cfg.min_inliers and ev.support >= cfg.min_support
-                and ev.see_through <= cfg.max_see_through):
+                and ev.see_through <= cfg.max_see_through
+                and not scene.behind_environment(fit.T[:3, 3], 0.5 * m.bounding_radius_m)):
             fine.append(Candidate(c.model_id, fit.T, ev.explained, ev.support, ev.see_through,
                                   ev.score))
     fine = nms(fine)

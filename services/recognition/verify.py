@@ -77,10 +77,13 @@ def see_through_rays(model, T: np.ndarray, points: np.ndarray, origins: np.ndarr
 
 def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray,
              origins: np.ndarray, viewpoints: np.ndarray, inlier_dist_m: float,
-             rays: tuple[np.ndarray, np.ndarray] | None = None) -> Evidence:
+             rays: tuple[np.ndarray, np.ndarray] | None = None,
+             also_hidden: np.ndarray | None = None) -> Evidence:
     """All the evidence for one pose against the search cloud (points, normals, origins) [m]. ``rays``:
     (points, origins) to test free space with; None gives the cheap form (explained points and score
-    only; support and see_through 0)."""
+    only; support and see_through 0). ``also_hidden``: more measured points (e.g. the removed table) that
+    count against the pose when inside the solid. With rays, every violating ray also costs the score
+    one point."""
     c = T[:3, 3]
     near = np.flatnonzero(np.linalg.norm(points - c, axis=1) < model.bounding_radius_m + inlier_dist_m)
     ok, d = explained_mask(mc, T, points[near], normals[near], inlier_dist_m)
@@ -100,4 +103,8 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
         support = float((d < inlier_dist_m).mean())
     n_thru = see_through_rays(model, T, rays[0], rays[1], inlier_dist_m)
     st = n_thru / max(1, n_thru + len(ex))
-    return Evidence(ex, support, st, n_vis, score, n_inside)
+    if also_hidden is not None and len(also_hidden):
+        h = also_hidden[np.linalg.norm(also_hidden - c, axis=1) < model.bounding_radius_m]
+        n_h = int((model.signed_distance((h - c) @ T[:3, :3]) < -inlier_dist_m).sum())
+        n_inside, score = n_inside + n_h, score - n_h
+    return Evidence(ex, support, st, n_vis, score - n_thru, n_inside)
