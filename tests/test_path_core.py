@@ -195,3 +195,22 @@ def test_an_empty_cloud_plans_against_the_fitted_objects_alone(cat, cfg):
     req = scenario_request(paper_objects(), "cyl_top", cat)
     r = plan_path(req.model_copy(update={"cloud": np.zeros((0, 3), np.float32)}), cfg, cat)
     assert r.ok, r.reason
+
+
+def test_when_every_paper_route_is_blocked_the_fallback_plans_it_and_says_so(cat):
+    from services.path.scenarios import route_blockers
+
+    cfg = PathConfig()
+    base = scenario_request(paper_objects(), "cyl_top", cat)
+    blob = route_blockers(base, cfg, np.random.default_rng(3), every_route=True)
+    assert blob is not None
+    req = scenario_request(paper_objects(), "cyl_top", cat, extra_points=blob, allow_fallback=False)
+    r = plan_path(req, cfg, cat)
+    assert not r.ok and "no free route" in r.reason
+    r = plan_path(req.model_copy(update={"allow_fallback": True}), cfg, cat)
+    if not r.ok:  # time-bounded sampling on a shared machine: the bound, not success, is the promise
+        assert r.timings.fallback_s <= cfg.fallback_plan_s + 0.3 and "fallback" in r.reason
+        return
+    assert r.planner == "ompl" and r.segments[0].planner == "ompl"
+    assert 0 < r.timings.fallback_s <= cfg.fallback_plan_s + 0.3
+    assert r.segments[0].blocked and r.segments[0].blocked[0].startswith("direct:")

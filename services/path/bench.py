@@ -21,7 +21,6 @@ import time
 
 import numpy as np
 
-from common.kinematics import dh_flange_poses
 from common.robot import Q_WAIT
 from services.path.config import PathConfig
 from services.path.core import plan_path
@@ -29,7 +28,7 @@ from services.path.fallback import rrt_connect
 from services.path.inputs import default_catalogue, ik_branches, resolve
 from services.path.pick import Refusal, line_segment
 from services.path.routes import search_route
-from services.path.scenarios import paper_objects, random_objects, scenario_request
+from services.path.scenarios import paper_objects, random_objects, route_blockers, scenario_request
 from services.path.scene import approach_checker, build_world, transit_checker
 from services.path.sequence import grasp_frames
 
@@ -51,40 +50,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         grasp_bench.add_arguments(parser)
 
 
-def _blockers(req, cfg: PathConfig, rng: np.random.Generator, every_route: bool) -> np.ndarray | None:
-    """4 cm cubes of cloud points around the palm 20-70 % along the direct waiting -> pre-grasp leg of each
-    of the first four IK branches (and, with ``every_route``, along each sub-target -> pre-grasp leg of the
-    least-phi_s branch, so no route of the paper's method is left), each placed where the waiting posture,
-    the least-phi_s pre-grasp and its approach stay free (None if none can be placed in 20 tries a leg)."""
-    cat = default_catalogue(None)
-    g = req.grasps[0]
-    _, T_pre, a = grasp_frames(g)
-    branches = ik_branches(T_pre, Q_WAIT)
-    b, q_pre, _ = branches[0]
-    s = np.arange(-0.02, 0.0201, 0.01)
-    cube = np.stack(np.meshgrid(s, s, s), axis=-1).reshape(-1, 3)
-    legs = [(Q_WAIT, q) for _, q, _ in branches[:4]]
-    if every_route:
-        vias = resolve(req, cfg.sub_targets, cfg.T_base_place.to_matrix(), Q_WAIT, cat).vias
-        legs += [(v.q, q_pre) for v in vias]
-    cloud, placed = np.asarray(req.cloud), []
-    for q0, q1 in legs:
-        for _ in range(20):
-            T = dh_flange_poses(q0 + float(rng.uniform(0.2, 0.7)) * (q1 - q0))
-            c = T[:3, 3] + 0.03 * T[:3, 2]  # the palm's centre (a cube at the TCP fits between the fingers)
-            blob = (cube + c).astype(np.float32)
-            world = build_world(np.vstack([cloud, *placed, blob]), req.objects, req.target_id, cat, cfg)
-            transit = transit_checker(world, g.opening_m, cfg)
-            if transit.check(q_pre).collides or transit.check(Q_WAIT).collides:
-                continue
-            seg = line_segment("approach", q_pre, T_pre, a, g.pregrasp_distance_m,
-                               approach_checker(world, g.opening_m, cfg), cfg, b)
-            if not isinstance(seg, Refusal):
-                placed.append(blob)
-                break
-    return np.vstack(placed) if placed else None
-
-
 def _queries(n: int, seed: int, cfg: PathConfig):
     """(name, PathRequest) pairs: the paper scene, then seeded piles; every other one with a blocker."""
     cat = default_catalogue(None)
@@ -95,7 +60,7 @@ def _queries(n: int, seed: int, cfg: PathConfig):
         target = max(objs, key=lambda o: o.T_base_object.position_m[2]).object_id
         extra = None
         if i % 2 == 1:  # blocked: the direct route (1 in 4), or every route of the paper's method (1 in 4)
-            extra = _blockers(scenario_request(objs, target, cat), cfg, rng, every_route=i % 4 == 3)
+            extra = route_blockers(scenario_request(objs, target, cat), cfg, rng, every_route=i % 4 == 3)
         out.append((f"q{i}{'' if extra is None else '_all_blocked' if i % 4 == 3 else '_blocked'}",
                     scenario_request(objs, target, cat, extra_points=extra, allow_fallback=False)))
     return out

@@ -3,14 +3,13 @@
 States are checked with the planner's ``Checker``: its C++ ``predicate()`` of the same world when it has
 one (``services.path.pin_checker``), else ``check_many`` of one state. OMPL's motion checks run at an L2
 joint resolution of ``joint_step_rad / 2`` [rad]. RRTConnect gets 80 % of the time bound; the path is then
-shortcut (OMPL's simplifier) in what is left but a 50 ms reserve, and re-checked densely leg by leg with
-the route checker (``densify`` + ``check_many``), so an OMPL route is held to exactly the same standard as
-the paper's direct and sub-target routes.
+shortcut greedily with the route checker itself (``densify`` + ``check_many`` of each straight leg) in what
+is left but a 50 ms reserve, so every leg of an OMPL route is checked exactly like the paper's direct and
+sub-target routes.
 """
 
 from __future__ import annotations
 
-import itertools
 import time
 from typing import NamedTuple
 
@@ -35,6 +34,30 @@ class FallbackResult(NamedTuple):
     reason: str
     elapsed_s: float
     n_checked: int
+
+
+def _shortcut(wps: list[np.ndarray], checker: Checker, deadline: float, joint_step_rad: float,
+              tcp_step_m: float) -> tuple[list[np.ndarray], list[np.ndarray] | None, int, str]:
+    """Greedy shortcutting with the dense route check itself: from each kept waypoint, the farthest later
+    one joined by a free straight leg (tried while time is left before ``deadline``, else the next one).
+    Returns (waypoints, dense legs or None if an RRT edge fails the dense check, configurations checked,
+    the failure)."""
+    out, legs, n, i = [wps[0]], [], 0, 0
+    while i < len(wps) - 1:
+        for j in range(len(wps) - 1, i, -1):
+            if j > i + 1 and time.perf_counter() > deadline:
+                continue  # out of time: the RRT's own next edge
+            Q = densify(wps[i], wps[j], joint_step_rad, tcp_step_m)
+            res = checker.check_many(Q)
+            n += res.n_checked
+            if not res.collides:
+                out.append(wps[j])
+                legs.append(Q)
+                i = j
+                break
+            if j == i + 1:
+                return out, None, n, describe(res.result)
+    return out, legs, n, ""
 
 
 def _quiet() -> None:
@@ -86,22 +109,14 @@ def rrt_connect(start: np.ndarray, goal: np.ndarray, checker: Checker, time_s: f
     if not ss.haveExactSolutionPath():
         return FallbackResult(None, f"RRTConnect found no path in {time_s:g} s ({status})",
                               time.perf_counter() - t0, counter[0])
-    left = time_s - _RESERVE_S - (time.perf_counter() - t0)
-    if simplify and left > 0.01:
-        ss.simplifySolution(left)
     path = ss.getSolutionPath()
     wps = [np.array([path.getState(i)[j] for j in range(6)]) for i in range(path.getStateCount())]
     wps[0], wps[-1] = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
-    legs = []
-    n = counter[0]
-    for a, b in itertools.pairwise(wps):
-        Q = densify(a, b, joint_step_rad, tcp_step_m)
-        res = checker.check_many(Q)
-        n += res.n_checked
-        if res.collides:
-            return FallbackResult(None, f"RRTConnect path fails the dense re-check: {describe(res.result)}",
-                                  time.perf_counter() - t0, n)
-        legs.append(Q)
+    deadline = t0 + time_s - _RESERVE_S if simplify else t0
+    wps, legs, n, why = _shortcut(wps, checker, deadline, joint_step_rad, tcp_step_m)
+    n += counter[0]
+    if legs is None:
+        return FallbackResult(None, f"RRTConnect path fails the dense re-check: {why}", time.perf_counter() - t0, n)
     samples = np.vstack([legs[0], *(leg[1:] for leg in legs[1:])])
     route = Route("ompl", (), wps, samples, route_cost(wps), legs)
     return FallbackResult(route, "", time.perf_counter() - t0, n)

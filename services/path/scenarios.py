@@ -5,6 +5,7 @@ The paper's scene: three cylinders r 30 mm, L 150 mm at x = 0.54 m, two lying al
 across them (as ``sim.scene.paper_scene``). Random piles: ``n`` objects lying on the table at seeded poses
 in a 0.3 m square around the pile centre, not overlapping. A "beam" blocker is a bar of cloud points across
 the workspace above the pile (z, and its y extent), which blocks the direct descent from the waiting pose.
+``route_blockers`` puts small cubes of points on the routes themselves (the direct one, or every one).
 """
 
 from __future__ import annotations
@@ -14,10 +15,16 @@ import math
 import numpy as np
 
 from common.catalogue import Catalogue
+from common.kinematics import dh_flange_poses
 from common.messages.base import Pose
 from common.messages.path import PathGrasp, PathObject, PathRequest
 from common.robot import Q_WAIT
 from common.se3 import make_T, rot_y, rot_z, transform_points
+from services.path.config import PathConfig
+from services.path.inputs import default_catalogue, ik_branches, resolve
+from services.path.pick import Refusal, line_segment
+from services.path.scene import approach_checker, build_world, transit_checker
+from services.path.sequence import grasp_frames
 
 __all__ = [
     "CYLINDER",
@@ -115,3 +122,37 @@ def scenario_request(objects: list[PathObject], target_id: str, catalogue: Catal
     kw.setdefault("grasps", [top_grasp(target)])
     return PathRequest(q_current_rad=tuple(float(x) for x in Q_WAIT), cloud=cloud, objects=objects,
                        target_id=target_id, **kw)
+
+
+def route_blockers(req, cfg: PathConfig, rng: np.random.Generator, every_route: bool) -> np.ndarray | None:
+    """4 cm cubes of cloud points around the palm 20-70 % along the direct waiting -> pre-grasp leg of each
+    of the first four IK branches (and, with ``every_route``, along each sub-target -> pre-grasp leg of the
+    least-phi_s branch, so no route of the paper's method is left), each placed where the waiting posture,
+    the least-phi_s pre-grasp and its approach stay free (None if none can be placed in 20 tries a leg)."""
+    cat = default_catalogue(None)
+    g = req.grasps[0]
+    _, T_pre, a = grasp_frames(g)
+    branches = ik_branches(T_pre, Q_WAIT)
+    b, q_pre, _ = branches[0]
+    s = np.arange(-0.02, 0.0201, 0.01)
+    cube = np.stack(np.meshgrid(s, s, s), axis=-1).reshape(-1, 3)
+    legs = [(Q_WAIT, q) for _, q, _ in branches[:4]]
+    if every_route:
+        vias = resolve(req, cfg.sub_targets, cfg.T_base_place.to_matrix(), Q_WAIT, cat).vias
+        legs += [(v.q, q_pre) for v in vias]
+    cloud, placed = np.asarray(req.cloud), []
+    for q0, q1 in legs:
+        for _ in range(20):
+            T = dh_flange_poses(q0 + float(rng.uniform(0.2, 0.7)) * (q1 - q0))
+            c = T[:3, 3] + 0.03 * T[:3, 2]  # the palm's centre (a cube at the TCP fits between the fingers)
+            blob = (cube + c).astype(np.float32)
+            world = build_world(np.vstack([cloud, *placed, blob]), req.objects, req.target_id, cat, cfg)
+            transit = transit_checker(world, g.opening_m, cfg)
+            if transit.check(q_pre).collides or transit.check(Q_WAIT).collides:
+                continue
+            seg = line_segment("approach", q_pre, T_pre, a, g.pregrasp_distance_m,
+                               approach_checker(world, g.opening_m, cfg), cfg, b)
+            if not isinstance(seg, Refusal):
+                placed.append(blob)
+                break
+    return np.vstack(placed) if placed else None
