@@ -55,6 +55,7 @@ class SearchConfig(BaseModel):
     min_inliers: int = Field(60, gt=0, description="fewer explained points (search cloud): rejected")
     min_support: float = Field(0.45, ge=0, le=1, description="least share of expected model points seen")
     max_see_through: float = Field(0.12, ge=0, le=1, description="most share of model points seen through")
+    penetration_depth_m: float = Field(0.008, gt=0, description="deepest a fit may reach into the table [m]")
     max_penetration: float = Field(0.12, ge=0, le=1, description="most share of model points inside another")
     e_threshold_mm: float = Field(10.0, gt=0, description="the paper's e threshold (Eq. 1), LRF precision")
     paper_starts: int = Field(48, gt=0, description="random starts of the paper's multi-start ICP")

@@ -38,6 +38,19 @@ class Scene:
     env_origins: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     """The search-cloud points removed with those planes, and their origins: free-space evidence still."""
 
+    def penetrates_environment(self, surface: np.ndarray, depth_m: float, reach_m: float = 0.02) -> bool:
+        """Would a solid with these surface points [m] reach more than ``depth_m`` [m] through a removed
+        table or wall (behind it, within ``reach_m`` of its footprint)? Objects rest on the table; they do
+        not sink into it."""
+        for plane, foot in self.environment:
+            deep = surface[surface @ plane[:3] + plane[3] < -depth_m]
+            if len(deep):
+                foot_idx = Index(foot)
+                _, d = foot_idx.nearest(deep - np.outer(deep @ plane[:3] + plane[3], plane[:3]))
+                if (d < reach_m).any():
+                    return True
+        return False
+
     def behind_environment(self, centre: np.ndarray, reach_m: float) -> bool:
         """Is ``centre`` [m] just behind a removed table or wall (on the side away from the sensors, by less
         than ``reach_m`` [m]) and within ``reach_m`` of its footprint? An object centred there would cut

@@ -62,18 +62,21 @@ def _inside_fitted(mid: str, T: np.ndarray, cands: list[Candidate], model, max_a
 def _coarse(hyps: list, models: dict, clouds: dict, scene: Scene, sp: np.ndarray, so: np.ndarray,
             cfg: SearchConfig, rng: np.random.Generator, cands: list[Candidate], out: SearchOutcome) -> None:
     """Coarse point-to-plane fit of every start on the thinned cloud (sp, so); candidates appended."""
+    density = len(sp) / max(1, len(scene.points))  # thinned points per search point
     for mid, T in hyps:
         m, (mc, _) = models[mid], clouds[mid]
         if _inside_fitted(mid, T, cands, m):
             out.skipped += 1  # a start inside an object already fitted converges onto it again
             continue
-        loc = _local(sp, T[:3, 3], m.bounding_radius_m + 0.015, cfg.coarse_max_points, rng)
-        if len(loc) < 10:
+        near = _local(sp, T[:3, 3], m.bounding_radius_m + 0.015, len(sp), rng)
+        if len(near) < 10:
             continue
-        _, d0 = mc.index.nearest((sp[loc] - T[:3, 3]) @ T[:3, :3])
-        if (d0 < 2 * cfg.inlier_dist_m).sum() < cfg.min_inliers * len(loc) / max(1, cfg.coarse_max_points):
+        _, d0 = mc.index.nearest((sp[near] - T[:3, 3]) @ T[:3, :3])
+        if (d0 < 2 * cfg.inlier_dist_m).sum() < 0.5 * cfg.min_inliers * density:
             out.skipped += 1  # hardly any measured point near the start's surface: nothing to converge to
             continue
+        loc = near if len(near) <= cfg.coarse_max_points else np.sort(
+            rng.choice(near, cfg.coarse_max_points, replace=False))
         out.tried += 1
         fit = refine(mc, sp[loc], so[loc], T, cfg.coarse_iterations, 0.02, cfg.inlier_dist_m,
                      free_roll=m.symmetry.continuous_z)
@@ -107,7 +110,8 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     # (objects half hidden under others, next to clutter that rounds their offset neighbourhoods, or
     # claimed by a look-alike of the other model), with a laxer shape test
     todo = {mid: np.ones(len(scene.points), bool) for mid in models}
-    for n_seeds, flatness in ((cfg.seeds_per_model, 0.35), (cfg.seeds_per_model // 2, 0.6)):
+    for n_seeds, flatness, spacing in ((cfg.seeds_per_model, 0.35, cfg.seed_spacing_m),
+                                      (cfg.seeds_per_model // 2, 0.6, 1.5 * cfg.seed_spacing_m)):
         ts = time.perf_counter()
         hyps = []
         for mid, info in infos.items():
@@ -116,7 +120,7 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
                 continue
             nrm = seed_normals[float(np.clip(0.6 * info.r_in, 0.012, 0.03))]
             hyps += [(mid, T) for T in axis_seeds(scene.points[idx], nrm[idx], info, n_seeds, rng,
-                                                  spacing_m=cfg.seed_spacing_m, max_seeds=cfg.max_seeds,
+                                                  spacing_m=spacing, max_seeds=cfg.max_seeds,
                                                   max_flatness=flatness)]
         t_seed += time.perf_counter() - ts
         _coarse(hyps, models, clouds, scene, sp, so, cfg, rng, cands, out)
@@ -145,7 +149,9 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
                       cfg.inlier_dist_m, rays, scene.env_points)
         if (ev.n_explained >= cfg.min_inliers and ev.support >= cfg.min_support
                 and ev.see_through <= cfg.max_see_through
-                and not scene.behind_environment(fit.T[:3, 3], 0.5 * m.bounding_radius_m)):
+                and not scene.behind_environment(fit.T[:3, 3], 0.5 * m.bounding_radius_m)
+                and not scene.penetrates_environment(mc.points @ fit.T[:3, :3].T + fit.T[:3, 3],
+                                                     cfg.penetration_depth_m)):
             fine.append(Candidate(c.model_id, fit.T, ev.explained, ev.support, ev.see_through,
                                   ev.score))
     fine = nms(fine)
