@@ -1,9 +1,10 @@
 """The numpy broad phase of the path checker: which (configuration, robot part, obstacle) triples and which
 (configuration, part pair) pairs are close enough to need an exact coal test, and the exact table test.
 
-Level 1: one bounding sphere per part against the union of the environment's boxes, then each box (and, for
-the cloud, each occupied grid cell). Level 2: the part's sphere cover (``sphere_cover``: a few spheres
-along its axis whose union holds it) against the boxes; part pairs likewise. Lengths [m].
+Level 0: one bounding sphere per part against a coarse distance grid of everything (``nearfield``).
+Level 1: the survivors against each item's box (and, for the cloud, each occupied cell). Level 2: the
+part's sphere cover (``sphere_cover``: a few spheres along its axis whose union holds it) against the
+boxes; part pairs likewise. Lengths [m].
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from services.path.environment import EnvItem
+from services.path.nearfield import NearGrid
 from services.path.robot_parts import Part, link_poses
 
 __all__ = ["Broadphase", "Candidates", "sphere_cover"]
@@ -80,8 +82,9 @@ class Broadphase:
     ``pairs`` (K, 2) part pairs checked against each other, ``table_z`` [m] the plane to stay above."""
 
     def __init__(self, parts: list[Part], env: list[EnvItem], allowed: np.ndarray, pairs: np.ndarray,
-                 table_parts: np.ndarray, table_z: float):
+                 table_parts: np.ndarray, table_z: float, grid: NearGrid | None = None):
         self.n_env, self.pairs, self.allowed = len(env), pairs, allowed
+        self.grid = grid if grid is not None else NearGrid(env)
         self.table_parts, self.table_z = table_parts, table_z
         self.radii = np.array([p.radius_m for p in parts])
         cover = [_padded_cover(p.kind, p.size) for p in parts]
@@ -96,8 +99,6 @@ class Broadphase:
         self.cloud = clouds[0] if clouds else -1
         if clouds:
             self.clo, self.chi = env[self.cloud].cells_lo, env[self.cloud].cells_hi
-        self.ulo = self.lo.min(axis=0) if len(env) else np.full(3, np.inf)  # union AABB
-        self.uhi = self.hi.max(axis=0) if len(env) else np.full(3, -np.inf)
 
     def poses(self, Q: np.ndarray) -> np.ndarray:
         """Part poses (N, P, 4, 4) for configurations ``Q`` (N, 6) [rad]."""
@@ -109,8 +110,9 @@ class Broadphase:
     def candidates(self, T: np.ndarray, table: np.ndarray) -> Candidates:
         """The triples and pairs that need an exact test, for part poses ``T``."""
         c = T[..., :3, 3]
-        u = np.minimum(np.maximum(c, self.ulo), self.uhi) - c  # (N, P, 3): to the union of the boxes first
-        ui, up = np.nonzero(np.einsum("npi,npi->np", u, u) <= self.radii ** 2)
+        n, p = c.shape[:2]
+        near = self.grid.near(c.reshape(-1, 3), np.tile(self.radii, n)).reshape(n, p)  # anything at all?
+        ui, up = np.nonzero(near)
         x = c[ui, up][:, None]
         d = np.minimum(np.maximum(x, self.lo[None]), self.hi[None]) - x  # (M, E, 3)
         near = (np.einsum("mei,mei->me", d, d) <= (self.radii[up] ** 2)[:, None]) & self.allowed[up]

@@ -19,6 +19,7 @@ from common.collision.results import CheckResult, Collision
 from common.robot import ARM_SHAPES, HAND_SHAPES
 from services.path.broadphase import Broadphase, Candidates, sphere_cover
 from services.path.environment import EnvItem, cloud_item, obstacle_items
+from services.path.nearfield import NearGrid
 from services.path.robot_parts import Part
 
 __all__ = ["BatchCheck", "Checker", "EnvItem", "SceneChecker", "check_order", "cloud_item", "describe",
@@ -82,11 +83,12 @@ class SceneChecker:
     """``parts`` of the robot against ``env`` items, the table plane z = ``table_z_m`` (parts of links
     ``table_exempt`` excepted: the base stands on it) and, with ``self_collision``, itself (the robot proper
     through ``common.collision.robot_check``; a held object against links at least 3 away), ``skip`` pairs
-    (part name, env name) left out."""
+    (part name, env name) left out; ``grid``: a ``NearGrid`` of (a superset of) ``env``, shared by the
+    checkers of one request (built here if None)."""
 
     def __init__(self, parts: list[Part], env: list[EnvItem], table_z_m: float = 0.0,
                  table_margin_m: float = 0.002, self_collision: bool = True, table_exempt: tuple[int, ...] = (0, 1),
-                 skip: tuple[tuple[str, str], ...] = ()):
+                 skip: tuple[tuple[str, str], ...] = (), grid: NearGrid | None = None):
         import coal
 
         self.parts, self.env = parts, env
@@ -99,7 +101,7 @@ class SceneChecker:
                  and not (parts[a].name in known and parts[b].name in known)] if self_collision else []
         self._pairs = np.array(pairs, dtype=int).reshape(-1, 2)
         table_parts = np.array([p.link not in table_exempt for p in parts])
-        self._bp = Broadphase(parts, env, allowed, self._pairs, table_parts, table_z_m + table_margin_m)
+        self._bp = Broadphase(parts, env, allowed, self._pairs, table_parts, table_z_m + table_margin_m, grid)
         self._pin_args = (parts, env, allowed, table_z_m + table_margin_m, table_parts, self_collision,
                           {p.name for p in parts if p.name not in known})
         self._predicate = None

@@ -32,6 +32,7 @@ from common.robot import GRIPPER, TABLE_Z_M
 from services.path.checker import SceneChecker
 from services.path.config import PathConfig
 from services.path.environment import EnvItem, cloud_item, obstacle_items
+from services.path.nearfield import NearGrid
 from services.path.robot_parts import held_part, link_poses, robot_parts
 
 __all__ = ["World", "approach_checker", "box_obstacles", "build_world", "closed_opening", "free_checker",
@@ -50,6 +51,7 @@ class World(NamedTuple):
     T_base_target: np.ndarray
     n_target_points: int
     n_cloud_points: int
+    grid: NearGrid
 
 
 _WALL_SIDE = {"far": "wall_+x", "near": "wall_-x", "left": "wall_+y", "right": "wall_-y"}
@@ -81,7 +83,9 @@ def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, ca
                                      cfg.object_margin_m) for o in objects if o.object_id != target_id]
     obstacles += box_obstacles(bin_box or cfg.bin, "bin") + box_obstacles(cfg.dropoff, "dropoff")
     tgt = obstacle_items([obstacle_from_model(model, T_target, target_id, cfg.target_margin_m)])[0]
-    return World(item, tgt, obstacle_items(obstacles), model, T_target, int(mine.sum()), len(rest))
+    others = obstacle_items(obstacles)
+    grid = NearGrid(([item] if item is not None else []) + [tgt] + others)
+    return World(item, tgt, others, model, T_target, int(mine.sum()), len(rest), grid)
 
 
 def _env(world: World, with_target: bool) -> list[EnvItem]:
@@ -89,12 +93,13 @@ def _env(world: World, with_target: bool) -> list[EnvItem]:
     return env + ([world.target] if with_target else []) + world.others
 
 
-def _checker(parts, env, cfg: PathConfig, skip: tuple[tuple[str, str], ...] = ()) -> SceneChecker:
-    return SceneChecker(parts, env, TABLE_Z_M, cfg.table_margin_m, cfg.self_collision, skip=skip)
+def _checker(parts, env, cfg: PathConfig, skip: tuple[tuple[str, str], ...] = (),
+             grid: NearGrid | None = None) -> SceneChecker:
+    return SceneChecker(parts, env, TABLE_Z_M, cfg.table_margin_m, cfg.self_collision, skip=skip, grid=grid)
 
 
 def transit_checker(world: World, opening_m: float, cfg: PathConfig) -> SceneChecker:
-    return _checker(robot_parts(opening_m), _env(world, True), cfg)
+    return _checker(robot_parts(opening_m), _env(world, True), cfg, grid=world.grid)
 
 
 def approach_checker(world: World, opening_m: float, cfg: PathConfig) -> SceneChecker:
@@ -102,11 +107,11 @@ def approach_checker(world: World, opening_m: float, cfg: PathConfig) -> SceneCh
     every part but the two fingers, which close on it."""
     exact = obstacle_items([obstacle_from_model(world.model, world.T_base_target, world.target.name)])
     fingers = tuple((f, world.target.name) for f in ("finger_left", "finger_right"))
-    return _checker(robot_parts(opening_m), _env(world, False) + exact, cfg, fingers)
+    return _checker(robot_parts(opening_m), _env(world, False) + exact, cfg, fingers, world.grid)
 
 
 def free_checker(world: World, cfg: PathConfig) -> SceneChecker:
-    return _checker(robot_parts(GRIPPER.max_opening), _env(world, False), cfg)
+    return _checker(robot_parts(GRIPPER.max_opening), _env(world, False), cfg, grid=world.grid)
 
 
 def closed_opening(model: ObjectModel, opening_m: float) -> float:
@@ -125,4 +130,4 @@ def held_checker(world: World, q_grasp: np.ndarray, opening_m: float, cfg: PathC
     held = held_part(world.model, T_flange_obj, cfg.held_shrink_m, "held:" + world.target.name)
     gap = min(width_m, opening_m) if width_m is not None else closed_opening(world.model, opening_m)
     parts = [*robot_parts(gap), held]
-    return _checker(parts, _env(world, False), cfg)
+    return _checker(parts, _env(world, False), cfg, grid=world.grid)
