@@ -142,3 +142,21 @@ def test_the_fallbacks_c_predicate_agrees_with_the_checker():
         b = np.array([fast(q) for q in Q])
         assert 0.2 < a.mean() < 0.9
         np.testing.assert_array_equal(a, b)
+
+
+def test_the_near_grid_never_misses_a_box_within_reach():
+    from services.path.nearfield import NearGrid
+
+    rng = np.random.default_rng(7)
+    obstacles = [Obstacle(f"b{i}", "box", tuple(rng.uniform(0.01, 0.08, 3)), make_T(t=rng.uniform(-0.4, 0.4, 3)))
+                 for i in range(6)]
+    items = obstacle_items(obstacles)
+    grid = NearGrid(items)
+    c = rng.uniform(-0.9, 0.9, (20000, 3))
+    r = rng.uniform(0.0, 0.35, 20000)
+    lo, hi = np.array([e.lo for e in items]), np.array([e.hi for e in items])
+    d = np.linalg.norm(np.maximum(lo[None] - c[:, None], 0) + np.maximum(c[:, None] - hi[None], 0), axis=-1)
+    touching = (d <= r[:, None]).any(axis=1)
+    near = grid.near(c, r)
+    assert touching.any() and not (touching & ~near).any()
+    assert near.mean() < 0.9  # and it does cull
