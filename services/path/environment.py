@@ -59,10 +59,9 @@ def cloud_item(octree: CloudOctree, points: np.ndarray, cell_m: float = 0.08) ->
     cell = np.floor(points / cell_m).astype(np.int64)
     cell -= cell.min(axis=0)
     key = (cell[:, 0] * (cell[:, 1].max() + 1) + cell[:, 1]) * (cell[:, 2].max() + 1) + cell[:, 2]
-    _, inv = np.unique(key, return_inverse=True)
-    lo = np.full((inv.max() + 1, 3), np.inf)
-    hi = np.full((inv.max() + 1, 3), -np.inf)
-    np.minimum.at(lo, inv, points)
-    np.maximum.at(hi, inv, points)
+    order = np.argsort(key, kind="stable")
+    k, p = key[order], points[order]
+    starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])  # one group per occupied cell
+    lo, hi = np.minimum.reduceat(p, starts, axis=0), np.maximum.reduceat(p, starts, axis=0)
     return EnvItem("cloud", "cloud", octree.tree, _tf(np.eye(4)), points.min(axis=0) - r, points.max(axis=0) + r,
                    lo - r, hi + r)

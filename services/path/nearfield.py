@@ -22,7 +22,7 @@ __all__ = ["NearGrid"]
 class NearGrid:
     """Built once per request from every item of the world (a superset of any context's items)."""
 
-    def __init__(self, items: list[EnvItem], cell_m: float = 0.04, reach_m: float = 0.3):
+    def __init__(self, items: list[EnvItem], cell_m: float = 0.05, reach_m: float = 0.3):
         self.cell, self.reach = float(cell_m), float(reach_m)
         boxes = [(e.lo, e.hi) for e in items if e.cells_lo is None]
         for e in items:
