@@ -21,11 +21,14 @@ def grasp_reply(rec: rr.RecordingStream, m: GraspReply, ctx: ViewContext) -> Non
                                                   labels=[f"#{i} {g.pattern}" for i, g in enumerate(m.grasps)]))
         best = m.grasps[0]
         draw_hand(rec, "world/grasp/chosen_hand", best.T_base_hand.to_matrix(), (40, 200, 60), best.opening_m)
-    pos = [r for r in m.rejections if getattr(r, "tcp_position_m", None) is not None]
-    if pos:
-        rec.log("world/grasp/rejected", rr.Points3D([r.tcp_position_m for r in pos], radii=0.002,
-                                                    colors=[REASON_COLORS.get(r.reason, (255, 255, 255)) for r in pos],
-                                                    labels=[f"{r.reason} {r.detail}" for r in pos]))
+    rj = m.rejections
+    if len(rj):
+        # each rejected candidate at its TCP, coloured by the first check it failed, a short stub along Z_E
+        colors = [REASON_COLORS.get(r, (255, 255, 255)) for r in rj.reason]
+        rec.log("world/grasp/rejected", rr.Arrows3D(origins=rj.tcp_position_m - 0.02 * rj.approach_dir,
+                                                    vectors=0.02 * rj.approach_dir, colors=colors,
+                                                    labels=[f"{r} {d}" for r, d in zip(rj.reason, rj.detail,
+                                                                                       strict=True)]))
     counts = ", ".join(f"{k} {v}" for k, v in sorted(m.rejected.items(), key=lambda kv: -kv[1]))
     rec.log("logs/grasp", rr.TextLog(f"{m.target_id}: {len(m.grasps)} grasps of {m.n_candidates} candidates; "
                                      f"rejected: {counts or 'none'}" + ("" if m.ok else f"; {m.reason}"),
