@@ -91,7 +91,8 @@ class RunReply(Reply):
     session: str = ""
     picks: list[PickRecord] = Field(default_factory=list)
     picked: int = Field(0, ge=0, description="objects picked, verified held and lifted, and placed")
-    attempts: int = Field(0, ge=0)
+    attempts: int = Field(0, ge=0, description="pick attempts executed on the hardware")
+    unplanned: int = Field(0, ge=0, description="targets the planners found no grasp or path for (nothing moved)")
     cycles: int = Field(0, ge=0)
     objects_in_scene: int = Field(0, ge=0, description="as the hardware reported at reset (evaluation only)")
     remaining_detected: int = Field(0, ge=0, description="detections at the last scan")

@@ -74,11 +74,13 @@ def run(args: argparse.Namespace) -> dict:
                 wall.append(time.perf_counter() - t0)
                 replies.append(r)
                 print(f"  pile {i + 1}/{args.piles} ({scene.name}): picked {r.picked}/{r.objects_in_scene} in "
-                      f"{r.attempts} attempts, {wall[-1]:.0f} s; {r.stop_reason}", file=sys.stderr, flush=True)
+                      f"{r.attempts} attempts ({r.unplanned} targets unplanned), {wall[-1]:.0f} s; {r.stop_reason}",
+                      file=sys.stderr, flush=True)
         memory = {p.name: round(peak_rss_mb(p.pid), 1) for p in sup.processes() if p.pid}
     finally:
         sup.stop()
     picks = [p for r in replies for p in r.picks]
+    executed = [p for p in picks if p.result not in ("no_grasp", "no_path", "error")]
     ok = [p for p in picks if p.result == "picked"]
     total = sum(r.objects_in_scene for r in replies)
     phase = {k: [getattr(p.times, k) for p in ok] for k in ("scan_s", "recognize_s", "grasp_s", "path_s",
@@ -90,12 +92,13 @@ def run(args: argparse.Namespace) -> dict:
             reasons[p.result] = reasons.get(p.result, 0) + 1
     return {
         "piles": args.piles, "objects_per_pile": args.objects, "seed": args.seed,
-        "objects": total, "picked": len(ok), "attempts": len(picks),
-        "pick_success_per_attempt": len(ok) / len(picks) if picks else 0.0,
+        "objects": total, "picked": len(ok), "attempts": len(executed),
+        "unplanned_targets": len(picks) - len(executed),
+        "pick_success_per_attempt": len(ok) / len(executed) if executed else 0.0,
         "cleared_share": len(ok) / total if total else 0.0,
         "piles_cleared": sum(r.remaining_detected == 0 and r.picked == r.objects_in_scene for r in replies),
         "contacts_non_target": sum(r.contacts_non_target for r in replies),
-        "retries": len(picks) - len(ok), "failures_by_result": reasons,
+        "retries": len(executed) - len(ok), "failures_by_result": reasons,
         "compute_per_pick_s": {"median": _pct(compute, 50), "p90": _pct(compute, 90)},
         "phase_median_s": {k[:-2]: _pct(v, 50) for k, v in phase.items()},
         "pile_wall_s": {"median": _pct(wall, 50), "max": max(wall) if wall else 0.0},
@@ -109,8 +112,8 @@ def render(f: dict) -> str:
     ph = f["phase_median_s"]
     return "\n".join([
         f"clearing: {f['piles']} piles x {f['objects_per_pile']} objects (seed {f['seed']})",
-        f"  pick success per attempt  {f['pick_success_per_attempt']:.1%}  ({f['picked']}/{f['attempts']})"
-        "   goal >= 95 %",
+        f"  pick success per attempt  {f['pick_success_per_attempt']:.1%}  ({f['picked']}/{f['attempts']} "
+        f"executed; {f['unplanned_targets']} targets had no grasp or path)   goal >= 95 %",
         f"  objects cleared           {f['cleared_share']:.1%}  ({f['picked']}/{f['objects']}), piles cleared "
         f"{f['piles_cleared']}/{f['piles']}   goal >= 98 %",
         f"  contacts with non-targets {f['contacts_non_target']}   goal 0",

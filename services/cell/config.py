@@ -35,7 +35,7 @@ class CellConfig(BaseModel):
     upper_tolerance_m: float = Field(0.02, ge=0, description="centres this close to the highest one count as "
                                      "'upper' [m]")
     attempts_per_object: int = Field(3, ge=1, le=10, description="next grasp candidate, then a re-scan")
-    max_attempts: int = Field(60, ge=1, description="attempts per session")
+    max_attempts: int = Field(60, ge=1, description="executed pick attempts per session")
     max_cycles: int = Field(60, ge=1, description="scan-recognise cycles per session")
     max_failed_cycles: int = Field(4, ge=1, description="consecutive cycles without a pick before stopping")
     grasps_to_try: int = Field(4, ge=1, le=50, description="ranked grasps handed to path planning")

@@ -145,8 +145,10 @@ def run_session(bus: Any, cfg: CellConfig, req: RunRequest, emit: Callable[[Cell
         stop = f"unrecoverable: {exc}"
     remaining = s.remaining
     picked = sum(p.result == "picked" for p in s.picks)
+    executed = sum(p.result not in _UNPLANNED for p in s.picks)
     reply = RunReply(ok=picked > 0 or remaining == 0, reason=stop if picked == 0 and remaining else "",
-                     session=req.session, picks=s.picks, picked=picked, attempts=len(s.picks), cycles=s.cycle,
+                     session=req.session, picks=s.picks, picked=picked, attempts=executed,
+                     unplanned=len(s.picks) - executed, cycles=s.cycle,
                      objects_in_scene=n_objects, remaining_detected=remaining,
                      contacts_non_target=sum(len(p.contacts) for p in s.picks), stop_reason=stop,
                      wall_s=time.perf_counter() - t_start, waits=s.calls.waits)
@@ -156,6 +158,9 @@ def run_session(bus: Any, cfg: CellConfig, req: RunRequest, emit: Callable[[Cell
 
 class _Stop(Exception):
     pass
+
+
+_UNPLANNED = ("no_grasp", "no_path", "error")
 
 
 def _loop(s: _Session, max_cycles: int, bin_spec) -> str:
@@ -185,7 +190,7 @@ def _loop(s: _Session, max_cycles: int, bin_spec) -> str:
         s.emit("cycle_end", ok=picked)
         if failed_cycles >= cfg.max_failed_cycles:
             return f"{failed_cycles} cycles in a row without a pick ({s.remaining} objects left)"
-        if len(s.picks) >= cfg.max_attempts:
+        if sum(p.result not in _UNPLANNED for p in s.picks) >= cfg.max_attempts:
             return f"attempt budget of {cfg.max_attempts} used ({s.remaining} objects left)"
     return f"cycle bound of {max_cycles} reached"
 

@@ -27,8 +27,9 @@ def render_session(r: RunReply) -> str:
     compute = [p.times.compute_s for p in r.picks if p.result == "picked"]
     med = sorted(compute)[len(compute) // 2] if compute else 0.0
     rows += ["",
-             f"picked {r.picked} of {r.objects_in_scene or '?'} objects in {r.attempts} attempts over {r.cycles} "
-             f"cycles, {r.wall_s:.1f} s wall; contacts with non-targets: {r.contacts_non_target}",
+             f"picked {r.picked} of {r.objects_in_scene or '?'} objects in {r.attempts} executed attempts "
+             f"({r.unplanned} targets without a grasp or path) over {r.cycles} cycles, {r.wall_s:.1f} s wall; "
+             f"contacts with non-targets: {r.contacts_non_target}",
              f"compute per pick (scan + recognize + grasp + path), median: {med:.2f} s",
              f"stopped: {r.stop_reason}"]
     if r.waits:
