@@ -111,38 +111,58 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
         row = row[row >= 0]
         if len(row) < 10:
             continue
-        q = thin[row] - thin[row].mean(axis=0)
-        w, v = np.linalg.eigh(q.T @ q)
-        if w[1] > max_flatness * w[2]:
-            continue  # not elongated: no axis here
-        d = v[:, 2]
-        # refit on the offset points near the line through this seed's own offset point
-        rel = thin - A[s]
-        t = rel @ d
-        lat = np.linalg.norm(rel - np.outer(t, d), axis=1)
-        near = (lat < tol) & (np.abs(t) < 2 * info.half_len)
-        if near.sum() < 10:
-            continue
-        c = thin[near].mean(axis=0)
-        q = thin[near] - c
-        d = np.linalg.eigh(q.T @ q)[1][:, 2]
-        if d[2] < 0 or (d[2] == 0 and d[0] < 0):
-            d = -d
-        if any(abs(float(d @ d2)) > np.cos(np.radians(8)) and np.linalg.norm(np.cross(c - c2, d)) < 0.006
-               and abs(float((c - c2) @ d)) < 0.02 for c2, d2 in lines):
-            continue
-        lines.append((c, d))
-        t = (thin[near] - c) @ d
-        lo, hi = np.percentile(t, [1, 99])
-        centres = [c + 0.5 * (lo + hi) * d]
-        if hi - lo < 1.8 * info.half_len:
-            centres += [c + (lo + info.half_len) * d, c + (hi - info.half_len) * d]
-        R = frame_from_axis(d)
-        for Rr in _rolls(info, R, thin_n[near]):
-            for ctr in centres:
-                T = np.eye(4)
-                T[:3, :3], T[:3, 3] = Rr, ctr
-                out.append(T)
+        for d, from_normals in _directions(thin[row], thin_n[row], max_flatness):
+            # refit on the offset points near the line through this seed's own offset point
+            rel = thin - A[s]
+            t = rel @ d
+            near = (np.linalg.norm(rel - np.outer(t, d), axis=1) < tol) & (np.abs(t) < 2 * info.half_len)
+            if near.sum() < 10:
+                continue
+            c = thin[near].mean(axis=0)
+            if from_normals:  # the axis is normal to the surface normals around it
+                d = np.linalg.eigh(thin_n[near].T @ thin_n[near])[1][:, 0]
+            else:
+                d = np.linalg.eigh((thin[near] - c).T @ (thin[near] - c))[1][:, 2]
+            if d[2] < 0 or (d[2] == 0 and d[0] < 0):
+                d = -d
+            if any(abs(float(d @ d2)) > np.cos(np.radians(8)) and np.linalg.norm(np.cross(c - c2, d)) < 0.006
+                   and abs(float((c - c2) @ d)) < 0.02 for c2, d2 in lines):
+                continue
+            lines.append((c, d))
+            out += _poses(info, c, d, thin[near], thin_n[near])
+    return out
+
+
+def _directions(a: np.ndarray, n: np.ndarray, max_flatness: float) -> list[tuple[np.ndarray, bool]]:
+    """Axis directions from one neighbourhood: the long direction of the offset points (when elongated),
+    and the direction normal to the measured normals (when they span two directions, as on a cylinder or
+    across two faces of a pillar; robust to a patch cut short by occlusion). Flag: from the normals."""
+    out = []
+    q = a - a.mean(axis=0)
+    w, v = np.linalg.eigh(q.T @ q)
+    if w[1] <= max_flatness * w[2]:
+        out.append((v[:, 2], False))
+    wn, vn = np.linalg.eigh(n.T @ n)
+    if wn[1] > 0.15 * wn[2] and wn[0] < 0.3 * wn[1]:
+        if not out or abs(float(vn[:, 0] @ out[0][0])) < np.cos(np.radians(10)):
+            out.append((vn[:, 0], True))
+    return out
+
+
+def _poses(info: AxisModelInfo, c: np.ndarray, d: np.ndarray, a: np.ndarray, n: np.ndarray) -> list[np.ndarray]:
+    """Poses on the axis line (c, d): centred on the support's extent, or a half-length in from each seen
+    end when the support is shorter than the model; rolls from the normals ``n``."""
+    t = (a - c) @ d
+    lo, hi = np.percentile(t, [1, 99])
+    centres = [c + 0.5 * (lo + hi) * d]
+    if hi - lo < 1.8 * info.half_len:
+        centres += [c + (lo + info.half_len) * d, c + (hi - info.half_len) * d]
+    out = []
+    for Rr in _rolls(info, frame_from_axis(d), n):
+        for ctr in centres:
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = Rr, ctr
+            out.append(T)
     return out
 
 

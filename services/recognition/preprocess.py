@@ -38,16 +38,16 @@ class Scene:
     env_origins: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     """The search-cloud points removed with those planes, and their origins: free-space evidence still."""
 
-    def penetrates_environment(self, surface: np.ndarray, depth_m: float, reach_m: float = 0.02) -> bool:
-        """Would a solid with these surface points [m] reach more than ``depth_m`` [m] through a removed
-        table or wall (behind it, within ``reach_m`` of its footprint)? Objects rest on the table; they do
-        not sink into it."""
+    def penetrates_environment(self, surface: np.ndarray, depth_m: float, share: float = 0.05,
+                               reach_m: float = 0.02) -> bool:
+        """Would more than ``share`` of a solid's surface points [m] lie deeper than ``depth_m`` [m] behind a
+        removed table or wall (within ``reach_m`` of its footprint)? Objects rest on the table; they do not
+        sink into it (a corner pressed against a wall, with the fit's error, stays under the share)."""
         for plane, foot in self.environment:
             deep = surface[surface @ plane[:3] + plane[3] < -depth_m]
-            if len(deep):
-                foot_idx = Index(foot)
-                _, d = foot_idx.nearest(deep - np.outer(deep @ plane[:3] + plane[3], plane[:3]))
-                if (d < reach_m).any():
+            if len(deep) > share * len(surface):
+                _, d = Index(foot).nearest(deep - np.outer(deep @ plane[:3] + plane[3], plane[:3]))
+                if (d < reach_m).sum() > share * len(surface):
                     return True
         return False
 

@@ -48,9 +48,9 @@ def _eq1(mc: ModelCloud, T: np.ndarray, scene: Scene) -> float:
 
 
 def _inside_fitted(mid: str, T: np.ndarray, cands: list[Candidate], model, max_angle_deg: float = 20,
-                   max_shift_m: float = 0.008) -> bool:
+                   max_shift_m: float = 0.03) -> bool:
     """Is the start's centre inside an already fitted candidate of the same model, with a similar axis and
-    about the same place along it (starts shifted along the axis are kept: caps pull weakly)?"""
+    within ``max_shift_m`` of its centre along it (the fine stage's axial search covers such shifts)?"""
     for c in cands:
         if c.model_id == mid and abs(float(c.T[:3, 2] @ T[:3, 2])) > np.cos(np.radians(max_angle_deg)):
             p = (T[:3, 3] - c.T[:3, 3]) @ c.T[:3, :3]
