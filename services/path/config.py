@@ -62,8 +62,9 @@ class PathConfig(BaseModel):
     floor_clearance_m: float = Field(0.005, ge=0.0, description="cloud points this close to the table are "
                                      "the table (checked as a plane) [m]")
     table_margin_m: float = Field(0.002, ge=0.0, description="clearance kept above the table plane [m]")
-    target_margin_m: float = Field(0.01, ge=0.0, description="cloud points this close to the target's "
-                                   "fitted model are the target's own [m]")
+    target_margin_m: float = Field(0.015, ge=0.0, description="cloud points this close to the target's "
+                                   "fitted model are the target's own [m] (5 sigma of the LRF's 3 mm noise: "
+                                   "at 10 mm single outliers above the target blocked the lift)")
     object_margin_m: float = Field(0.0, ge=0.0, description="fitted objects grown by this [m]")
     held_shrink_m: float = Field(0.004, ge=0.0, description="the held object is shrunk by this, so contact "
                                  "with the objects it rested on is not a collision [m]")
