@@ -85,12 +85,14 @@ class _Session:
         return self.timed("grasp", lambda: self.calls.call("grasp/plan", req, GraspReply,
                                                            self.cfg.timeouts.grasp_s))
 
-    def path(self, target: str, objs, cloud: np.ndarray, grasps: GraspReply) -> tuple[PathReply, float]:
+    def path(self, target: str, objs, cloud: np.ndarray, grasps: GraspReply, bin_spec
+             ) -> tuple[PathReply, float]:
         pg = [PathGrasp(T_base_tcp=g.T_base_hand, approach_dir=g.approach_dir,
-                        pregrasp_distance_m=g.pre_grasp_distance_m, opening_m=g.opening_m, pattern=g.pattern,
-                        q_rad=g.q_rad, branch=g.ik_branch, phi_s_rad=g.phi_s_rad)
+                        pregrasp_distance_m=g.pre_grasp_distance_m, opening_m=g.opening_m,
+                        object_width_m=g.object_width_m, pattern=g.pattern, q_rad=g.q_rad, branch=g.ik_branch,
+                        phi_s_rad=g.phi_s_rad)
               for g in grasps.grasps[:self.cfg.grasps_to_try]]
-        req = PathRequest(grasps=pg, q_current_rad=self.q_now, cloud=cloud, target_id=target,
+        req = PathRequest(grasps=pg, q_current_rad=self.q_now, cloud=cloud, target_id=target, bin=bin_spec,
                           objects=[PathObject(object_id=i, model_id=d.model_id, T_base_object=d.T_base_object)
                                    for i, d in objs])
         return self.timed("path", lambda: self.calls.call("path/plan", req, PathReply, self.cfg.timeouts.path_s))
@@ -223,7 +225,7 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
             s.emit("pick_result", ok=False, pick=s.picks[-1])
             continue
         try:
-            plan, t_p = s.path(oid, objs, cloud, grasps)
+            plan, t_p = s.path(oid, objs, cloud, grasps, bin_spec)
         except RemoteError as exc:
             plan, t_p = PathReply(ok=False, reason=f"path service error: {exc}"), 0.0
         times = times.model_copy(update={"path_s": t_p})
