@@ -28,7 +28,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     if st.failed:
         print(f"  failed: {dict(st.failed)}", file=sys.stderr)
     if args.png:
-        for p in snapshot(st.path, args.png):
+        for p in snapshot(st.path, args.png, st.moments):
             print(f"snapshot {p}")
     print(f"open it with: rerun {st.path}")
     return 0

@@ -10,7 +10,13 @@ __all__ = ["blueprint"]
 def blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(name="cell", origin="world"),
+            rrb.Spatial3DView(
+                name="cell", origin="world",
+                # the ground truth is there to compare with, off until toggled on in the blueprint panel
+                overrides={"world/truth": rrb.EntityBehavior(visible=False)},
+                eye_controls=rrb.EyeControls3D(position=(1.25, -0.95, 0.85), look_target=(0.42, 0.0, 0.1),
+                                               eye_up=(0.0, 0.0, 1.0)),
+            ),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="phase timings [ms]", origin="timings"),
                 rrb.TimeSeriesView(name="services alive, gripper opening [mm]", origin="status"),

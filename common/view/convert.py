@@ -44,6 +44,11 @@ class ViewContext:
         self.topic = ""
         self.stamp_ns = 0
         self.state: dict[str, Any] = {}
+        self.moments: list[tuple[str, int]] = []
+
+    def mark(self, label: str) -> None:
+        """Note this message's time as worth a snapshot (``binpick view --png``)."""
+        self.moments.append((f"{len(self.moments):02d}_{label}", self.stamp_ns))
 
 
 class ConvertStats(NamedTuple):
@@ -52,6 +57,7 @@ class ConvertStats(NamedTuple):
     drawn: Counter
     skipped: Counter
     failed: Counter
+    moments: list[tuple[str, int]]  # (label, stamp [ns]) worth a snapshot, as the mappings marked them
 
 
 def _load_mappings() -> None:
@@ -102,7 +108,7 @@ def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, recover: 
             progress(n)
     rec.flush()
     rec.disconnect()
-    return ConvertStats(str(rrd_path), n, drawn, skipped, failed)
+    return ConvertStats(str(rrd_path), n, drawn, skipped, failed, ctx.moments)
 
 
 def rrd_entities(rrd_path: str | Path) -> set[str]:

@@ -12,7 +12,10 @@ from common.view.draw import REASON_COLORS, draw_hand
 
 @mapper("binpick.GraspReply")
 def grasp_reply(rec: rr.RecordingStream, m: GraspReply, ctx: ViewContext) -> None:
-    rec.log("world/grasp", rr.Clear(recursive=True))
+    # entities are overwritten, not cleared first: a Clear and a transform at the same instant lose the transform
+    if not m.grasps:
+        rec.log("world/grasp/ranked", rr.Clear(recursive=True))
+        rec.log("world/grasp/chosen_hand", rr.Clear(recursive=True))
     if m.grasps:
         T = np.array([g.T_base_hand.to_matrix() for g in m.grasps])
         origins = T[:, :3, 3] - 0.06 * T[:, :3, 2]
@@ -22,7 +25,9 @@ def grasp_reply(rec: rr.RecordingStream, m: GraspReply, ctx: ViewContext) -> Non
         best = m.grasps[0]
         draw_hand(rec, "world/grasp/chosen_hand", best.T_base_hand.to_matrix(), (40, 200, 60), best.opening_m)
     rj = m.rejections
-    if len(rj):
+    if not len(rj):
+        rec.log("world/grasp/rejected", rr.Clear(recursive=False))
+    else:
         # each rejected candidate at its TCP, coloured by the first check it failed, a short stub along Z_E
         colors = [REASON_COLORS.get(r, (255, 255, 255)) for r in rj.reason]
         rec.log("world/grasp/rejected", rr.Arrows3D(origins=rj.tcp_position_m - 0.02 * rj.approach_dir,
@@ -34,3 +39,5 @@ def grasp_reply(rec: rr.RecordingStream, m: GraspReply, ctx: ViewContext) -> Non
                                      f"rejected: {counts or 'none'}" + ("" if m.ok else f"; {m.reason}"),
                                      level=rr.TextLogLevel.INFO if m.ok else rr.TextLogLevel.WARN))
     rec.log("timings/grasp/total", rr.Scalars(m.timings.total_s * 1e3))
+    if m.ok:
+        ctx.mark(f"grasp_{m.target_id}")

@@ -32,8 +32,11 @@ def _rerun_exe() -> str:
     return exe
 
 
-def snapshot(rrd: str | Path, out_dir: str | Path, settle_s: float = 3.0, timeout_s: float = 60.0) -> list[Path]:
-    """Open ``rrd`` in a headless viewer and save a screenshot of the whole window to ``out_dir``."""
+def snapshot(rrd: str | Path, out_dir: str | Path, moments: list[tuple[str, int]] = (), settle_s: float = 3.0,
+             timeout_s: float = 60.0, max_shots: int = 6) -> list[Path]:
+    """Open ``rrd`` in a headless viewer and save screenshots of the whole window to ``out_dir``: one at each of
+    the first ``max_shots - 1`` ``moments`` (label, stamp [ns]) and one at the end."""
+    import numpy as np
     import rerun.experimental as rx
 
     out_dir = Path(out_dir)
@@ -53,9 +56,17 @@ def snapshot(rrd: str | Path, out_dir: str | Path, settle_s: float = 3.0, timeou
                 time.sleep(0.2)
         client.open(str(Path(rrd).resolve()))
         time.sleep(settle_s)  # the viewer renders asynchronously; nothing to wait on but time
-        out = out_dir / (Path(rrd).stem + ".png")
-        client.save_screenshot(str(out))
-        return [out]
+        shots = []
+        for label, stamp in list(moments)[:max_shots - 1]:
+            client.set_time("time", timestamp=np.datetime64(int(stamp), "ns"), play_state="paused")
+            time.sleep(settle_s / 2)
+            shots.append(out_dir / f"{Path(rrd).stem}_{label}.png")
+            client.save_screenshot(str(shots[-1]))
+        client.set_time("time", timestamp=np.datetime64(2**62, "ns"), play_state="paused")
+        time.sleep(settle_s / 2)
+        shots.append(out_dir / f"{Path(rrd).stem}_end.png")
+        client.save_screenshot(str(shots[-1]))
+        return shots
     finally:
         proc.kill()
         proc.wait(timeout=10)
