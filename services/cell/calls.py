@@ -23,8 +23,9 @@ class ServiceLost(BusError):
 
 class ResilientCaller:
     def __init__(self, bus: Any, retries: int, return_wait_s: float,
-                 on_wait: Callable[[str, str], None] | None = None):
+                 on_wait: Callable[[str, str], None] | None = None, stateful: tuple[str, ...] = ()):
         self.bus, self.retries, self.return_wait_s = bus, retries, return_wait_s
+        self.stateful = stateful
         self.on_wait = on_wait or (lambda service, why: None)
         self.waits: list[str] = []
 
@@ -34,6 +35,10 @@ class ResilientCaller:
             try:
                 return self.bus.call(key, request, reply_type, timeout_s)
             except CallTimeout as exc:
+                if service in self.stateful:
+                    # a restarted hardware process has lost the scene: retrying would act on another world
+                    raise ServiceLost(f"{service} did not answer ({exc}); it holds the physical state, so the "
+                                      "session cannot go on: reset and run again") from exc
                 if attempt == self.retries:
                     raise ServiceLost(f"{service}: {exc} (after {self.retries} retries)") from exc
                 self.on_wait(service, str(exc))

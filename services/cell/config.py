@@ -44,5 +44,7 @@ class CellConfig(BaseModel):
     table_band_m: float = Field(0.012, ge=0, description="points below the table top plus this are the table "
                                 "(4 sigma of the LRF's 3 mm noise); the planners get the cloud without them and "
                                 "check the table as a plane [m]")
+    stateful_services: tuple[str, ...] = Field(("sim",), description="services holding physical state: if one "
+                                               "stops answering the session ends instead of retrying")
     call_retries: int = Field(3, ge=0, le=20, description="retries of a call whose service vanished")
     timeouts: Timeouts = Field(default_factory=Timeouts)

@@ -51,7 +51,8 @@ class _Session:
         self.emit_fn = emit
         self.calls = ResilientCaller(bus, cfg.call_retries, cfg.timeouts.service_return_s,
                                      on_wait=lambda s, why: self.emit("service_wait", ok=False,
-                                                                      message=f"waiting for {s}: {why}"))
+                                                                      message=f"waiting for {s}: {why}"),
+                                     stateful=cfg.stateful_services)
         self.picks: list[PickRecord] = []
         self.cycle = 0
         self.q_now = None

@@ -1,0 +1,60 @@
+"""The cell's pure parts and its resilience rules, on the in-memory bus."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from common.bus_memory import MemoryBus
+from common.messages.base import Pose, Reply, Request
+from common.messages.path import PathReply, PathSegment
+from common.messages.recognition import Detection
+from services.cell.calls import ResilientCaller, ServiceLost
+from services.cell.choose import order_targets
+from services.cell.trajectory import split_at_lift
+
+
+def _det(x, y, z):
+    return Detection(model_id="cylinder_r30_l150", T_base_object=Pose(position_m=(x, y, z)), e_mm=1.0,
+                     n_model_points=10, inlier_fraction=1.0, n_explained=10, see_through=0.0)
+
+
+def test_upper_first_then_nearest():
+    dets = [_det(0.60, 0.0, 0.03), _det(0.50, 0.1, 0.03), _det(0.55, 0.0, 0.09), _det(0.45, 0.0, 0.085)]
+    # the two upper ones (z 90 and 85 mm, within 20 mm), nearest first; then the lower ones, nearest first
+    assert order_targets(dets) == [3, 2, 1, 0]
+    assert order_targets(dets, "nearest") == [3, 1, 2, 0]
+    assert order_targets([]) == []
+
+
+def test_split_at_lift_keeps_times_and_gripper_events():
+    q = np.tile(np.linspace(0, 1, 7)[:, None], (1, 6)).astype(np.float32)
+    segs = [PathSegment(name=n, planner="direct", q_start_rad=(0,) * 6, q_end_rad=(0,) * 6, t_start_s=a, t_end_s=b)
+            for n, a, b in [("to_pregrasp", 0, 1), ("approach", 1, 2), ("close", 2, 3), ("lift", 3, 4),
+                            ("to_place", 4, 5), ("open", 5, 6)]]
+    plan = PathReply(times_s=(0, 1, 2, 3, 4, 5, 6), q_rad=q, segments=segs,
+                     gripper=({"time_s": 2.5, "command": "close"}, {"time_s": 5.5, "command": "open"}))
+    pick, place = split_at_lift(plan)
+    assert pick.times_s == (0, 1, 2, 3, 4) and [e.command for e in pick.gripper] == ["close"]
+    assert place.times_s == (0, 1, 2) and place.gripper[0].time_s == pytest.approx(1.5)
+    np.testing.assert_allclose(place.q_rad[0], q[4])
+
+
+class Ping(Request):
+    pass
+
+
+def test_a_vanished_stateless_service_is_waited_for_but_the_hardware_is_not():
+    hub: dict = {}
+    cli = MemoryBus(hub, "cell")
+    waits = []
+    caller = ResilientCaller(cli, retries=1, return_wait_s=0.1, on_wait=lambda s, why: waits.append(s),
+                             stateful=("sim",))
+    with pytest.raises(ServiceLost, match="physical state"):
+        caller.call("sim/scan", Ping(), Reply, timeout_s=0.1)
+    with pytest.raises(ServiceLost, match="did not come back"):
+        caller.call("grasp/plan", Ping(), Reply, timeout_s=0.1)
+    assert waits == ["grasp"]
+    srv = MemoryBus(hub, "grasp")
+    srv.serve("grasp/plan", Ping, lambda r: Reply())
+    assert caller.call("grasp/plan", Ping(), Reply, timeout_s=0.1).ok
