@@ -22,7 +22,7 @@ def axial_score(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normal
 
 
 def axial_search(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray,
-                 inlier_dist_m: float, span_m: float = 0.03, step_m: float = 0.002,
+                 inlier_dist_m: float, span_m: float = 0.045, step_m: float = 0.002,
                  max_points: int = 800) -> np.ndarray:
     """``T`` moved along its z axis by the shift in [-span, span] [m] that scores best: a coarse pass at
     3 ``step_m``, then ``step_m`` around its best; ties go to the smaller shift. At most ``max_points``

@@ -87,11 +87,12 @@ def _rz(a: float) -> np.ndarray:
 
 def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_seeds: int,
                rng: np.random.Generator, lateral_noise_m: float = 0.006, spacing_m: float = 0.0,
-               max_seeds: int = 0, max_flatness: float = 0.6) -> list[np.ndarray]:
+               max_seeds: int = 0, max_flatness: float = 0.6, end_variants: bool = False) -> list[np.ndarray]:
     """Hypotheses ``T_base_object`` for one model from the search cloud (points, outward normals) [m]:
     ``n_seeds`` seed points, more (up to ``max_seeds``) until they are ``spacing_m`` [m] apart. A seed's
     offset neighbourhood must be elongated: second PCA variance at most ``max_flatness`` of the first
-    (lenient: clutter nearby rounds it; verification rejects what is not an object)."""
+    (lenient: clutter nearby rounds it; verification rejects what is not an object). ``end_variants``:
+    see ``_poses``."""
     if len(points) < 10:
         return []
     A = points - info.r_in * normals
@@ -129,7 +130,7 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
                    and abs(float((c - c2) @ d)) < 0.02 for c2, d2 in lines):
                 continue
             lines.append((c, d))
-            out += _poses(info, c, d, thin[near], thin_n[near])
+            out += _poses(info, c, d, thin[near], thin_n[near], end_variants)
     return out
 
 
@@ -149,13 +150,15 @@ def _directions(a: np.ndarray, n: np.ndarray, max_flatness: float) -> list[tuple
     return out
 
 
-def _poses(info: AxisModelInfo, c: np.ndarray, d: np.ndarray, a: np.ndarray, n: np.ndarray) -> list[np.ndarray]:
-    """Poses on the axis line (c, d): centred on the support's extent, or a half-length in from each seen
-    end when the support is shorter than the model; rolls from the normals ``n``."""
+def _poses(info: AxisModelInfo, c: np.ndarray, d: np.ndarray, a: np.ndarray, n: np.ndarray,
+           end_variants: bool = False) -> list[np.ndarray]:
+    """Poses on the axis line (c, d): centred on the support's extent (with ``end_variants``, also a
+    half-length in from each seen end when the support is shorter than the model; by default the fine
+    stage's axial search finds the place along the axis instead); rolls from the normals ``n``."""
     t = (a - c) @ d
     lo, hi = np.percentile(t, [1, 99])
     centres = [c + 0.5 * (lo + hi) * d]
-    if hi - lo < 1.8 * info.half_len:
+    if end_variants and hi - lo < 1.8 * info.half_len:
         centres += [c + (lo + info.half_len) * d, c + (hi - info.half_len) * d]
     out = []
     for Rr in _rolls(info, frame_from_axis(d), n):

@@ -130,11 +130,14 @@ def _ransac_plane(points: np.ndarray, normals: np.ndarray, dist_m: float, rng: n
 
 
 def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: PreprocessConfig,
-                        model_extents: tuple[float, float], seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Planes (a, b, c, d) whose largest connected piece of normal-consistent inliers extends past every
-    model (table, walls)."""
-    planes: list[np.ndarray] = []
+                        model_extents: tuple[float, float], seed: int,
+                        toward: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Planes (a, b, c, d), normal toward the point ``toward`` (the mean sensor position), whose largest
+    connected piece of normal-consistent inliers extends past every model and which bound the scene
+    (tables, walls); with that piece as footprint."""
+    planes: list[tuple[np.ndarray, np.ndarray]] = []
     keep = np.ones(len(points), bool)
+    alive = np.ones(len(points), bool)  # not in an accepted plane's (wide) band
     rng = np.random.default_rng(seed)
     rejected = 0
     for _ in range(cfg.plane_max_count + 10):
@@ -167,10 +170,47 @@ def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: Preprocess
         _, _, vt = np.linalg.svd(q, full_matrices=False)
         ext = np.percentile(q @ vt[:2].T, 97, axis=0) - np.percentile(q @ vt[:2].T, 3, axis=0)
         if ext[0] > cfg.plane_extent_factor * model_extents[0] and ext[1] > cfg.plane_width_factor * model_extents[1]:
-            rejected = 0
-            planes.append((plane, points[inl]))
-            keep[np.abs(points @ plane[:3] + plane[3]) < cfg.plane_dist_m] = False
+            plane = plane if toward @ plane[:3] + plane[3] >= 0 else -plane
+            if _fits_layout(plane, planes, toward) and _bounds_scene(points[alive], plane, points[inl],
+                                                                     cfg.plane_dist_m):
+                rejected = 0
+                planes.append((plane, points[inl]))
+                dist = np.abs(points @ plane[:3] + plane[3])
+                keep[dist < cfg.plane_dist_m] = False
+                alive[dist < 3 * cfg.plane_dist_m] = False  # its noisy fringe does not count in later tests
     return planes
+
+
+def _fits_layout(plane: np.ndarray, accepted: list[tuple[np.ndarray, np.ndarray]], toward: np.ndarray,
+                 tol_deg: float = 12.0) -> bool:
+    """A cell is a table (or bin floor) and walls standing on it: after the first environment plane, only
+    planes perpendicular to it (walls) or parallel to it and farther from the sensors (the table under a
+    bin) are environment; a plane across the tops of a pile is neither, or lies nearer."""
+    if not accepted:
+        return True
+    base = accepted[0][0]
+    c = abs(float(plane[:3] @ base[:3]))
+    if c < np.sin(np.radians(tol_deg)):
+        return True
+    return c > np.cos(np.radians(tol_deg)) and toward @ plane[:3] + plane[3] > toward @ base[:3] + base[3]
+
+
+def _bounds_scene(points: np.ndarray, plane: np.ndarray, foot: np.ndarray, dist_m: float,
+                  depth_m: float = 0.15, reach_m: float = 0.03) -> bool:
+    """Is the plane (normal toward the sensors) a boundary of the scene where it lies: hardly any points
+    behind it (past a wall's thickness, within ``depth_m``) over its footprint, compared with in front?
+    Coplanar faces of objects in a pile have the pile on both sides."""
+    s = points @ plane[:3] + plane[3]
+    sides = []
+    for sel in ((s > dist_m) & (s < depth_m), (s < -max(3 * dist_m, 0.02)) & (s > -depth_m)):
+        q = points[sel]
+        if len(q) == 0:
+            sides.append(0)
+            continue
+        _, d = Index(foot).nearest(q - np.outer(q @ plane[:3] + plane[3], plane[:3]))
+        sides.append(int((d < reach_m).sum()))
+    front, behind = sides
+    return behind <= 30 + 0.2 * front
 
 
 def preprocess(points: np.ndarray, origins: np.ndarray, cfg: PreprocessConfig,
@@ -194,11 +234,8 @@ def preprocess(points: np.ndarray, origins: np.ndarray, cfg: PreprocessConfig,
     full_keep = keep[inv]
     ds_p, ds_o = ds_p[keep], ds_o[keep]
     nrm = estimate_normals(ds_p, ds_o, cfg.normal_radius_m) if len(ds_p) >= 3 else np.zeros_like(ds_p)
-    planes = _environment_planes(ds_p, nrm, cfg, model_extents, seed)
-    vp = _viewpoints(org).mean(axis=0)
-    env = []
-    for pl, foot in planes:
-        env.append((pl if vp @ pl[:3] + pl[3] >= 0 else -pl, foot))
+    planes = _environment_planes(ds_p, nrm, cfg, model_extents, seed, _viewpoints(org).mean(axis=0))
+    env = list(planes)
     keep = np.ones(len(ds_p), bool)
     for pl, _ in planes:
         keep &= np.abs(ds_p @ pl[:3] + pl[3]) >= cfg.plane_dist_m

@@ -47,8 +47,8 @@ def _eq1(mc: ModelCloud, T: np.ndarray, scene: Scene) -> float:
     return eq1_error_mm(q[visible_mask(q, mc.normals @ T[:3, :3].T, scene.viewpoints)], scene.full_index)
 
 
-def _inside_fitted(mid: str, T: np.ndarray, cands: list[Candidate], model, max_angle_deg: float = 20,
-                   max_shift_m: float = 0.03) -> bool:
+def _inside_fitted(mid: str, T: np.ndarray, cands: list[Candidate], model, max_angle_deg: float = 10,
+                   max_shift_m: float = 0.045) -> bool:
     """Is the start's centre inside an already fitted candidate of the same model, with a similar axis and
     within ``max_shift_m`` of its centre along it (the fine stage's axial search covers such shifts)?"""
     for c in cands:
@@ -78,7 +78,7 @@ def _coarse(hyps: list, models: dict, clouds: dict, scene: Scene, sp: np.ndarray
         loc = near if len(near) <= cfg.coarse_max_points else np.sort(
             rng.choice(near, cfg.coarse_max_points, replace=False))
         out.tried += 1
-        fit = refine(mc, sp[loc], so[loc], T, cfg.coarse_iterations, 0.02, cfg.inlier_dist_m,
+        fit = refine(mc, sp[loc], so[loc], T, cfg.coarse_iterations, cfg.coarse_gate_m, cfg.inlier_dist_m,
                      free_roll=m.symmetry.continuous_z)
         out.converged += int(fit.converged)
         out.under_threshold += int(fit.converged and _eq1(mc, fit.T, scene) < cfg.e_threshold_mm)
@@ -110,8 +110,8 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     # (objects half hidden under others, next to clutter that rounds their offset neighbourhoods, or
     # claimed by a look-alike of the other model), with a laxer shape test
     todo = {mid: np.ones(len(scene.points), bool) for mid in models}
-    for n_seeds, flatness, spacing in ((cfg.seeds_per_model, 0.35, cfg.seed_spacing_m),
-                                      (cfg.seeds_per_model // 2, 0.6, 1.5 * cfg.seed_spacing_m)):
+    for n_seeds, flatness, spacing, ends in ((cfg.seeds_per_model, 0.35, cfg.seed_spacing_m, False),
+                                            (cfg.seeds_per_model // 2, 0.6, 1.5 * cfg.seed_spacing_m, False)):
         ts = time.perf_counter()
         hyps = []
         for mid, info in infos.items():
@@ -121,7 +121,7 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
             nrm = seed_normals[float(np.clip(0.6 * info.r_in, 0.012, 0.03))]
             hyps += [(mid, T) for T in axis_seeds(scene.points[idx], nrm[idx], info, n_seeds, rng,
                                                   spacing_m=spacing, max_seeds=cfg.max_seeds,
-                                                  max_flatness=flatness)]
+                                                  max_flatness=flatness, end_variants=ends)]
         t_seed += time.perf_counter() - ts
         _coarse(hyps, models, clouds, scene, sp, so, cfg, rng, cands, out)
         cands = prune_explained(nms(cands))
