@@ -88,6 +88,26 @@ def _coarse(hyps: list, models: dict, clouds: dict, scene: Scene, sp: np.ndarray
             cands.append(Candidate(mid, fit.T, ev.explained, ev.support, ev.see_through, ev.score))
 
 
+def _swaps(cands: list[Candidate], infos: dict, scene: Scene) -> list[tuple[str, np.ndarray]]:
+    """Starts for the other models in each candidate's place: same axis, centre moved along the mean
+    measured normal by the difference of inradii (a pillar fitted on a cylinder's top sits higher than
+    the cylinder's axis; a cylinder fitted on a pillar lower)."""
+    out = []
+    for c in cands:
+        z = c.T[:3, 2]
+        n = scene.normals[c.explained].mean(axis=0) if len(c.explained) else np.zeros(3)
+        n -= (n @ z) * z
+        if np.linalg.norm(n) < 1e-6:
+            continue
+        n /= np.linalg.norm(n)
+        for mid, info in infos.items():
+            if mid != c.model_id:
+                T = c.T.copy()
+                T[:3, 3] = c.T[:3, 3] - (info.r_in - infos[c.model_id].r_in) * n
+                out.append((mid, T))
+    return out
+
+
 def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
                   seed: int, normal_radius_m: float = 0.012) -> SearchOutcome:
     """Ours. ``clouds[model_id] = (coarse ModelCloud, fine ModelCloud)``; ``normal_radius_m``: the radius
@@ -129,6 +149,9 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
             todo[mid][:] = True
         for c in cands:
             todo[c.model_id][c.explained] = False
+    if len(models) > 1:  # each look-alike gets the other models tried in its place
+        _coarse(_swaps(cands, infos, scene), models, clouds, scene, sp, so, cfg, rng, cands, out)
+        cands = prune_explained(nms(cands))
     cands = [c for mid in models for c in [c for c in cands if c.model_id == mid][: cfg.max_candidates]]
     t1 = t0 + t_seed
     t2 = time.perf_counter()
