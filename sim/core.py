@@ -230,7 +230,7 @@ class SimCore:
                                     f"{np.round(w.robot.q, 3).tolist()} (tolerance "
                                     f"{self.cfg.start_tolerance_rad} rad)")
             traj = Trajectory(np.asarray(req.times_s, dtype=float), q,
-                              tuple((e.time_s, e.command == "close") for e in req.gripper))
+                              tuple((e.time_s, e.command == "close", e.width_m) for e in req.gripper))
             out = run_trajectory(w, traj, req.target, req.settle_s, self.cfg.max_tracking_error_rad,
                                  on_tick=self._tick, tick_period_s=self.cfg.joint_state_period_s,
                                  pace=self.cfg.pace)

@@ -2,7 +2,8 @@
 
 The servo target is the linear interpolation of the waypoints at the physics time since the start (held at the
 first waypoint before it, at the last after it, for ``settle_s`` more). A gripper "close" commands a zero gap
-(the force limit sets the squeeze), "open" the widest. A tracking error above ``max_tracking_error_rad`` is a
+(the force limit sets the squeeze), "open" its width (the finger gap [m], capped at the widest; None: the
+widest). A tracking error above ``max_tracking_error_rad`` is a
 protective stop: the servos hold where the arm is and the trajectory is not completed. Contacts of any robot
 geom with anything but the target are collected by name; at the end an object touched by both fingers is
 "held", and its rise since the start is "lifted".
@@ -20,16 +21,17 @@ import numpy as np
 from sim.arm import part_name
 from sim.world import World
 
-__all__ = ["ContactLog", "ExecOutcome", "Trajectory", "held_object", "run_trajectory"]
+__all__ = ["ContactLog", "ExecOutcome", "Trajectory", "grip", "held_object", "run_trajectory"]
 
 
 @dataclass(frozen=True)
 class Trajectory:
-    """times_s (N,) strictly increasing [s]; q_rad (N, 6) [rad]; gripper [(time_s, close?)]."""
+    """times_s (N,) strictly increasing [s]; q_rad (N, 6) [rad]; gripper [(time_s, close?[, width_m])]
+    (``width_m`` [m] for an open: the finger gap; None or left out: fully open)."""
 
     times_s: np.ndarray
     q_rad: np.ndarray
-    gripper: tuple[tuple[float, bool], ...] = ()
+    gripper: tuple[tuple, ...] = ()
 
     def at(self, t: float) -> np.ndarray:
         """Servo target at time t [s] (linear between waypoints, clamped at the ends)."""
@@ -83,6 +85,15 @@ def held_object(world: World) -> str | None:
     return both[0] if both else None
 
 
+def grip(world: World, close: bool, width_m: float | None = None) -> None:
+    """Command the gripper servo: close (zero gap, force-limited) or open to ``width_m`` [m] (None: widest)."""
+    arm = world.robot
+    if close or width_m is None:
+        arm.grip(close)
+        return
+    world.data.ctrl[arm.grip_act] = float(np.clip(width_m / 2, 0.0, arm.max_half_gap_m))
+
+
 def run_trajectory(world: World, traj: Trajectory, target: str | None = None, settle_s: float = 0.3,
                    max_tracking_error_rad: float = 0.15, on_tick: Callable[[float], None] | None = None,
                    tick_period_s: float = 0.02, pace: float = 0.0) -> ExecOutcome:
@@ -95,7 +106,8 @@ def run_trajectory(world: World, traj: Trajectory, target: str | None = None, se
     is_robot[arm.geoms] = True
     owner = world.geom_owner
     z0 = {n: world.data.xpos[b][2] for n, b in zip(world.object_names, world.object_bodies, strict=True)}
-    events = sorted(traj.gripper)
+    events = sorted(((float(e[0]), bool(e[1]), e[2] if len(e) > 2 else None) for e in traj.gripper),
+                    key=lambda e: (e[0], e[1]))
     ev = 0
     log = ContactLog()
     err_max, err = 0.0, 0.0
@@ -106,7 +118,7 @@ def run_trajectory(world: World, traj: Trajectory, target: str | None = None, se
     for k in range(n_steps):
         t = k * dt
         while ev < len(events) and events[ev][0] <= t:
-            arm.grip(events[ev][1])
+            grip(world, events[ev][1], events[ev][2])
             ev += 1
         q_cmd = traj.at(t) if hold_q is None else hold_q
         arm.command(q_cmd)

@@ -17,7 +17,8 @@ from sim.scripted import tcp_ik
 
 
 def _pick(q_now: np.ndarray, g, target: str) -> ExecuteRequest:
-    """Waiting -> pre-grasp -> along the approach to the grasp -> close -> lift 15 cm -> hold."""
+    """Waiting (opening to the grasp's finger gap) -> pre-grasp -> along the approach to the grasp -> close ->
+    lift 15 cm -> hold."""
     T = g.T_base_hand.to_matrix()
     T_lift = T.copy()
     T_lift[2, 3] += 0.15
@@ -26,7 +27,9 @@ def _pick(q_now: np.ndarray, g, target: str) -> ExecuteRequest:
     q_lift = tcp_ik(T_lift, q)
     t = (0.0, 2.5, 3.3, 4.1, 5.0, 6.5, 7.0)
     return ExecuteRequest(times_s=t, q_rad=np.vstack([q_now, q_pre, q_mid, q, q, q_lift, q_lift]),
-                          target=target, settle_s=0.0, gripper=(GripperEvent(time_s=4.2, command="close"),))
+                          target=target, settle_s=0.0,
+                          gripper=(GripperEvent(time_s=0.0, command="open", width_m=g.opening_m),
+                                   GripperEvent(time_s=4.2, command="close")))
 
 
 def test_planned_grasps_pick_the_paper_cylinders_in_turn():
@@ -40,6 +43,7 @@ def test_planned_grasps_pick_the_paper_cylinders_in_turn():
                 if np.hypot(o.T_base_object.position_m[0] - 0.54, o.T_base_object.position_m[1]) < 0.2]
         rep = plan_grasps(request(name, objs, scan.points, models={}), GraspConfig())
         assert rep.ok, (name, rep.reason)
+        assert rep.grasps[0].opening_m < 0.1  # 'fit': the width plus the clearance
         out = core.execute(_pick(np.asarray(Q_WAIT if drop_q is None else drop_q), rep.grasps[0], name))
         assert out.ok and out.held == name and out.lifted_m > 0.1, (name, out.reason, out.held, out.lifted_m)
         assert not [c for c in out.contacts if c.other != name], (name, out.contacts)

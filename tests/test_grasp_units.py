@@ -132,7 +132,7 @@ def test_tie_groups_have_no_fixed_edges():
 
 
 def test_grip_width_and_too_wide():
-    cfg = HandConfig(opening="fit")
+    cfg = HandConfig()  # default: 'fit'
     T = np.repeat(np.eye(4)[None], 2, axis=0)
     T[1, :3, :3] = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # Y_E along the object axis z
     grip = grip_geometry(CAT.get("cylinder"), np.eye(4), T, cfg)
@@ -140,7 +140,7 @@ def test_grip_width_and_too_wide():
     assert grip.too_wide[1] and grip.opening[1] == GRIPPER.max_opening
     pillar = grip_geometry(CAT.get("square_pillar"), np.eye(4), T[:1], cfg)
     assert np.isclose(pillar.width[0], 0.04)
-    full = grip_geometry(CAT.get("cylinder"), np.eye(4), T, HandConfig())  # default: the gripper fully open
+    full = grip_geometry(CAT.get("cylinder"), np.eye(4), T, HandConfig(opening="max"))  # fully open
     assert np.allclose(full.opening, GRIPPER.max_opening) and np.array_equal(full.too_wide, grip.too_wide)
 
 

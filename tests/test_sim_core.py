@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.messages.sim import ExecuteRequest, ResetRequest, ScanRequest
+from common.messages.sim import ExecuteRequest, GripperEvent, ResetRequest, ScanRequest
 from common.robot import Q_WAIT
 from common.se3 import inv, transform_points
 from sim.core import SimCore
@@ -97,6 +97,40 @@ def test_scripted_grasp_lifts_and_holds_without_slip():
     slip = np.linalg.norm(rel[-1][:3, 3] - rel[0][:3, 3])
     assert slip < 0.002
     assert rep.tracking_error_final_rad < 0.01
+
+
+def test_open_to_a_width_is_the_servo_target_and_the_grasp_still_holds():
+    """The gripper opened to 80 mm (a 60 mm cylinder plus 10 mm each side) before the approach: the gap is
+    80 mm when the fingers arrive, and the grasp holds without slip as with the full opening."""
+    core = SimCore()
+    w = core.world
+    k = w.object_index("cyl_top")
+    req = pick_request(w.robot.q, top_down_grasp_pose(w.object_poses()[k]), "cyl_top", hold_s=1.0)
+    req = req.model_copy(update={"gripper": (GripperEvent(time_s=0.0, command="open", width_m=0.08),
+                                             *req.gripper)})
+    t_close, t_hold = req.gripper[1].time_s, req.times_s[-2]
+    gap, rel = [], []
+
+    def on_state(_js):
+        t = w.data.time - t0
+        if t_close - 0.3 <= t < t_close:
+            gap.append(w.robot.gripper_opening_m)
+        if t >= t_hold:
+            rel.append(inv(w.robot.tcp_pose()) @ w.object_poses()[k])
+
+    t0 = w.data.time
+    core.on_joint_state = on_state
+    rep = core.execute(req)
+    assert rep.ok and rep.held == "cyl_top" and rep.lifted_m > 0.12, rep.reason
+    assert not [c for c in rep.contacts if c.other != "cyl_top"], rep.contacts
+    assert gap and np.allclose(gap, 0.08, atol=0.002), gap[:3]
+    assert np.linalg.norm(rel[-1][:3, 3] - rel[0][:3, 3]) < 0.002
+
+
+def test_a_width_only_goes_with_open():
+    with pytest.raises(ValueError, match="only for 'open'"):
+        GripperEvent(time_s=0.0, command="close", width_m=0.05)
+    assert GripperEvent(time_s=0.0, command="open").width_m is None  # old requests: fully open
 
 
 def test_driving_into_a_neighbour_reports_it_by_name():

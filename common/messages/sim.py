@@ -228,8 +228,20 @@ class ScanReply(Reply):
 
 
 class GripperEvent(_Spec):
+    """A gripper command at a trajectory time. "open" goes to ``width_m`` (the finger gap [m]; None: the
+    widest), "close" to a zero gap (the force limit sets the squeeze; ``width_m`` must be None)."""
+
     time_s: float = Field(ge=0.0, description="trajectory time of the command [s]")
     command: Literal["open", "close"]
+    width_m: float | None = Field(None, gt=0.0, le=0.2, description="'open': finger gap to open to [m] "
+                                  "(capped at the gripper's maximum); None: fully open")
+
+    @model_validator(mode="after")
+    def _width_on_open(self) -> GripperEvent:
+        if self.width_m is not None and self.command != "open":
+            raise ValueError(f"width_m is only for 'open', got command '{self.command}' with width_m "
+                             f"{self.width_m}")
+        return self
 
 
 class ExecuteRequest(Request):

@@ -11,6 +11,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from common.collision.hand_cloud import HandCloudPolicy
+
 __all__ = ["GraspConfig", "HandConfig", "PatternConfig", "ReachConfig"]
 
 _FROZEN = ConfigDict(frozen=True, extra="forbid")
@@ -49,9 +51,9 @@ class HandConfig(BaseModel):
     model_config = _FROZEN
 
     opening: Literal["max", "fit"] = Field(
-        "max", description="finger gap while approaching: 'max' the gripper fully open (the simulator's "
-        "gripper only opens fully); 'fit' the object's width plus the clearance each side (a gripper "
-        "commanded to a width: tighter spots become graspable)")
+        "fit", description="finger gap while approaching: 'fit' the object's width plus the clearance each "
+        "side (the path planner opens the gripper to it before the approach: tighter spots become "
+        "graspable); 'max' the gripper fully open")
     clearance_m: float = Field(0.01, ge=0, description="'fit': finger gap beyond the object's width, each "
                                "side [m]")
     min_clearance_m: float = Field(0.003, ge=0, description="less room than this each side: too wide [m]")
@@ -78,6 +80,15 @@ class HandConfig(BaseModel):
     pre_grasp_distance_m: float = Field(0.08, ge=0, description="straight approach along Z_E [m]")
     neighbourhood_m: float = Field(0.02, ge=0, description="the hand checks see the cloud within the hand's "
                                    "reach of the grasp axis (swept, backed off) plus this [m]")
+
+    def cloud_policy(self) -> HandCloudPolicy:
+        """The points the hand is checked against (``common.collision.hand_cloud``; the path planner checks
+        the approach with the same policy): a point within ``target_margin_m`` of another object's surface
+        is explained by it (the objects are grown by ``object_margin_m`` for their exact checks)."""
+        return HandCloudPolicy(table_band_m=self.table_band_m, target_margin_m=self.target_margin_m,
+                               explained_margin_m=max(self.target_margin_m, self.object_margin_m),
+                               sparse_voxel_m=self.sparse_voxel_m, sparse_min_points=self.sparse_min_points,
+                               cloud_margin_m=self.cloud_margin_m, include_lrf=self.include_lrf)
 
 
 class ReachConfig(BaseModel):

@@ -20,7 +20,7 @@ import numpy as np
 from common.catalogue import Catalogue
 from common.messages.path import PathRejection, PathReply, PathRequest, PathSegment, PathTimings
 from common.messages.sim import GripperEvent
-from common.robot import ACC_LIMITS, VEL_LIMITS
+from common.robot import ACC_LIMITS, GRIPPER, VEL_LIMITS
 from services.path.config import PathConfig
 from services.path.inputs import InputProblem, default_catalogue, resolve
 from services.path.pick import Budget
@@ -37,9 +37,18 @@ def _q6(q: np.ndarray) -> tuple[float, ...]:
     return tuple(float(x) for x in q)
 
 
-def _timed(plan: PickPlan, q0: np.ndarray, cfg: PathConfig) -> tuple[Timeline, list[PathSegment], list]:
+def _open_width(opening_m: float) -> float | None:
+    """The first open event's finger gap [m]: the grasp's opening (the fingers were checked at it); None
+    (fully open) when that is the gripper's maximum."""
+    return None if opening_m >= GRIPPER.max_opening - 1e-9 else float(opening_m)
+
+
+def _timed(plan: PickPlan, q0: np.ndarray, cfg: PathConfig, opening_m: float) -> tuple[Timeline, list[PathSegment],
+                                                                                       list]:
+    """Time the plan; the gripper opens to ``opening_m`` [m] at the start (before the approach), closes at
+    the close dwell and opens fully at the place."""
     tl = Timeline(q0, VEL_LIMITS * cfg.velocity_scale, ACC_LIMITS * cfg.acceleration_scale)
-    segs, events = [], [GripperEvent(time_s=0.0, command="open")]
+    segs, events = [], [GripperEvent(time_s=0.0, command="open", width_m=_open_width(opening_m))]
     q_prev = np.asarray(q0, dtype=float)
     for s in plan.segments:
         if s.dwell_s > 0:
@@ -108,7 +117,7 @@ def plan_path(req: PathRequest, cfg: PathConfig, catalogue: Catalogue | None = N
         return refuse(f"no free plan for any of {tried} grasp(s) ({len(rejections)} rejections{fb}); "
                       f"least-phi_s branch: {why}")
     t3 = time.perf_counter()
-    tl, segs, events = _timed(plan, res.q_current, cfg)
+    tl, segs, events = _timed(plan, res.q_current, cfg, req.grasps[gi].opening_m)
     timings["timing_s"] = time.perf_counter() - t3
     timings["total_s"] = time.perf_counter() - t0
     planner = max((s.planner for s in segs if s.planner in _RANK), key=_RANK.__getitem__, default="direct")
