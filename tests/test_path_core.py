@@ -218,12 +218,14 @@ def test_when_every_paper_route_is_blocked_the_fallback_plans_it_and_says_so(cat
 
 @pytest.mark.parametrize("above_mm,ok", [(12.0, True), (30.0, False)])
 def test_target_points_are_those_within_the_margin_of_its_fit(cat, cfg, above_mm, ok):
-    """An LRF outlier 12 mm above the target (within 5 sigma of the range noise) is the target's own; a point
-    30 mm above it is an obstacle in the lift's way."""
+    """A patch of points 12 mm above the target (within 5 sigma of the range noise) is the target's own; a
+    patch 30 mm above it is an obstacle in the lift's way (a patch, not one point: an isolated point is an
+    outlier to the hand's checks, ``common.collision.hand_cloud``)."""
     objs = paper_objects()
     req = scenario_request(objs, "cyl_top", cat)
     top = objs[2].T_base_object.to_matrix()[:3, 3] + np.array([0.0, 0.0, 0.03 + above_mm / 1000])
-    cloud = np.vstack([np.asarray(req.cloud), top[None]]).astype(np.float32)
+    patch = top + np.array([[dx, dy, 0.0] for dx in (-0.002, 0.0, 0.002) for dy in (-0.002, 0.0, 0.002)])
+    cloud = np.vstack([np.asarray(req.cloud), patch]).astype(np.float32)
     r = plan_path(req.model_copy(update={"cloud": cloud}), cfg, cat)
     assert r.ok == ok, r.reason
     if not ok:

@@ -3,7 +3,8 @@ straight approach from the pre-grasp sweeps, and its clearance above the table.
 
 The hand's parts are boxes aligned with Sigma_E and the approach is a translation along Z_E, one of their
 own axes, so the volume a part sweeps from the pre-grasp to the grasp is exactly the same box stretched by
-the approach length toward -Z_E (``swept_hand``): the swept check is exact, with no sampling along the way.
+the approach length toward -Z_E (``swept_hand``, shared with the path planner in
+``common.collision.hand_cloud``): the swept check is exact, with no sampling along the way.
 The region between the fingers keeps its grasp-time size (a point there at the end is the target's; one that
 passes between the fingers on the way lies in the palm's final box, and fails the grasp check already).
 Lengths [m].
@@ -11,30 +12,12 @@ Lengths [m].
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
 
-from common.collision.hand_check import HandModel, hand_model
+from common.collision.hand_check import HandModel
+from common.collision.hand_cloud import hand_at, swept_hand
 
 __all__ = ["hand_at", "part_corners", "swept_hand", "table_clearance"]
-
-
-@lru_cache(maxsize=64)
-def hand_at(opening_m: float, include_lrf: bool, margin_m: float) -> HandModel:
-    """The hand (``common.collision.hand_check.hand_model``) at a finger gap, cached per opening [m]."""
-    return hand_model(float(opening_m), include_lrf, float(margin_m))
-
-
-def swept_hand(hand: HandModel, distance_m: float) -> HandModel:
-    """The volume the hand's parts sweep moving ``distance_m`` [m] along +Z_E into ``hand``'s pose."""
-    if distance_m <= 0:
-        return hand
-    centres = hand.centres.copy()
-    halves = hand.halves.copy()
-    centres[:, 2] -= distance_m / 2
-    halves[:, 2] += distance_m / 2
-    return hand._replace(centres=centres, halves=halves)
 
 
 def part_corners(hand: HandModel) -> np.ndarray:

@@ -20,6 +20,7 @@ import coal
 import numpy as np
 
 from common.collision.hand_check import HandModel, count_hand_points
+from common.collision.hand_cloud import remove_sparse
 from common.collision.octree import CloudOctree, build_octree
 
 __all__ = ["CloudChecker", "OctreeHits", "all_pairs_counts", "crop", "remove_sparse", "voxel_octree"]
@@ -48,35 +49,6 @@ def voxel_octree(points: np.ndarray, resolution_m: float) -> CloudOctree:
     key = np.unique((ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2])
     cells = np.column_stack([key // (dims[1] * dims[2]), (key // dims[2]) % dims[1], key % dims[2]]) + lo
     return build_octree((cells + 0.5) * resolution_m, resolution_m)
-
-
-def remove_sparse(points: np.ndarray, voxel_m: float, min_points: int) -> np.ndarray:
-    """Mask (N,) of the points kept: those with at least ``min_points`` points (themselves included) in
-    the 3 x 3 x 3 voxels of ``voxel_m`` [m] around their own. Drops isolated outliers (range-finder mixed
-    pixels, the bench's uniform noise), which the hand and the arm would otherwise hit."""
-    p = np.asarray(points, dtype=float).reshape(-1, 3)
-    if len(p) == 0 or min_points <= 1:
-        return np.ones(len(p), dtype=bool)
-    ijk = np.floor((p - p.min(axis=0)) / voxel_m).astype(np.int64) + 1
-    dims = ijk.max(axis=0) + 2
-    if np.prod(dims) <= 4_000_000:  # a dense grid: counts, then the 27-cell box sums
-        grid = np.bincount((ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2],
-                           minlength=int(np.prod(dims))).reshape(dims)
-        g = grid.astype(np.int32)  # separable 3 x 3 x 3 box sum, over the interior cells
-        g = g[:-2] + g[1:-1] + g[2:]
-        g = g[:, :-2] + g[:, 1:-1] + g[:, 2:]
-        g = g[:, :, :-2] + g[:, :, 1:-1] + g[:, :, 2:]
-        return g[ijk[:, 0] - 1, ijk[:, 1] - 1, ijk[:, 2] - 1] >= min_points
-    key = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]  # sparse: sorted cells, looked up
-    cells, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    total = np.zeros(len(cells), dtype=np.int64)
-    for dx in (-1, 0, 1):
-        for dy in (-1, 0, 1):
-            for dz in (-1, 0, 1):
-                nb = cells + (dx * dims[1] + dy) * dims[2] + dz
-                pos = np.minimum(np.searchsorted(cells, nb), len(cells) - 1)
-                total += np.where(cells[pos] == nb, counts[pos], 0)
-    return total[inverse.ravel()] >= min_points
 
 
 class OctreeHits(NamedTuple):

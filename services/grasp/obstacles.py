@@ -15,6 +15,8 @@ import fcl
 import numpy as np
 
 from common.collision.hand_check import HandModel
+from common.collision.hand_cloud import distance_to_primitive
+from common.collision.hand_cloud import explained as explained_points
 from common.collision.primitives import bin_walls, fcl_geometry, obstacle_from_model
 from common.messages.sim import BoxSpec
 from common.objects import ObjectModel
@@ -40,17 +42,7 @@ class ObstacleSet(NamedTuple):
 
 def _distance_to(obstacles: ObstacleSet, m: int, p: np.ndarray) -> np.ndarray:
     """Distance (N,) [m] of points ``p`` (N, 3) in base from obstacle ``m`` (0 inside)."""
-    T = obstacles.T_base[m]
-    local = (p - T[:3, 3]) @ T[:3, :3]
-    size = obstacles.sizes[m]
-    if obstacles.kinds[m] == "box":
-        return np.linalg.norm(np.maximum(np.abs(local) - np.asarray(size), 0.0), axis=1)
-    radial = np.maximum(np.hypot(local[:, 0], local[:, 1]) - size[0], 0.0)
-    axial = np.abs(local[:, 2]) - size[1]
-    if obstacles.kinds[m] == "capsule":
-        return np.maximum(np.linalg.norm(np.column_stack([np.hypot(local[:, 0], local[:, 1]),
-                                                          np.maximum(axial, 0.0)]), axis=1) - size[0], 0.0)
-    return np.hypot(radial, np.maximum(axial, 0.0))
+    return distance_to_primitive(obstacles.kinds[m], obstacles.sizes[m], obstacles.T_base[m], p)
 
 
 class RobotShapes(NamedTuple):
@@ -81,22 +73,9 @@ def sphere_cover(halves: np.ndarray, n: int = 4) -> tuple[np.ndarray, np.ndarray
 
 def explained(points: np.ndarray, obstacles: ObstacleSet, margin_m: float) -> np.ndarray:
     """Mask (N,) of the points within ``margin_m`` [m] of an obstacle (a fitted object, a bin wall): the
-    cloud checks leave them to the exact checks against that obstacle. Only the points near each
-    obstacle's bounding box are evaluated."""
-    p = np.asarray(points, dtype=float).reshape(-1, 3)
-    out = np.zeros(len(p), dtype=bool)
-    x, y, z = p[:, 0], p[:, 1], p[:, 2]
-    for m in range(len(obstacles.names)):
-        size = obstacles.sizes[m]
-        half = np.asarray(size if obstacles.kinds[m] == "box" else (size[0], size[0], size[1]), dtype=float)
-        T = obstacles.T_base[m]
-        c, lim = T[:3, 3], np.abs(T[:3, :3]) @ half + margin_m  # the obstacle's axis-aligned box in base
-        idx = np.flatnonzero((np.abs(x - c[0]) <= lim[0]) & (np.abs(y - c[1]) <= lim[1])
-                             & (np.abs(z - c[2]) <= lim[2]))
-        idx = idx[~out[idx]]
-        if len(idx):
-            out[idx[_distance_to(obstacles, m, p[idx]) <= margin_m]] = True
-    return out
+    cloud checks leave them to the exact checks against that obstacle
+    (``common.collision.hand_cloud.explained``)."""
+    return explained_points(points, obstacles.kinds, obstacles.sizes, obstacles.T_base, margin_m)
 
 
 def build_obstacles(others: list[tuple[str, ObjectModel, np.ndarray]], box: BoxSpec | None, floor_z_m: float,

@@ -14,17 +14,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-from common.collision.hand_check import target_points
+from common.collision.hand_cloud import hand_points
 from common.messages.grasp import PATTERN_NAMES
 from common.messages.sim import BoxSpec
 from common.objects import ObjectModel
 from common.robot import GRIPPER
 from services.grasp.candidates import grip_geometry
 from services.grasp.checks import hand_at, part_corners, swept_hand, table_clearance
-from services.grasp.cloud import CloudChecker, crop, remove_sparse
+from services.grasp.cloud import CloudChecker, crop
 from services.grasp.config import GraspConfig
 from services.grasp.frames import axis_frame
-from services.grasp.obstacles import FIRST_HIT_NONE, build_obstacles, explained, first_hits, hand_shapes
+from services.grasp.obstacles import FIRST_HIT_NONE, build_obstacles, first_hits, hand_shapes
 from services.grasp.patterns import Candidates, generate
 from services.grasp.rank import distance_bins, distances
 from services.grasp.select import Accepted, ArmContext, ik_and_arm
@@ -136,10 +136,11 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     obstacles = build_obstacles(tg.others, tg.bin, tg.table_z_m, h.object_margin_m)
     target_obs = build_obstacles([(tg.object_id, tg.model, tg.T_base_object)], None, tg.table_z_m,
                                  h.object_margin_m)
-    if len(near):  # what the fitted target and obstacles explain is left to their own (exact) checks
-        near = near[~target_points(near, tg.model, tg.T_base_object, h.target_margin_m)]
-        near = near[~explained(near, obstacles, max(0.0, h.target_margin_m - h.object_margin_m))]
-        near = near[remove_sparse(near, h.sparse_voxel_m, h.sparse_min_points)]
+    # what the fitted target and obstacles explain is left to their own (exact) checks: the policy the
+    # path planner applies to the approach too (common.collision.hand_cloud)
+    bare = build_obstacles(tg.others, tg.bin, tg.table_z_m, 0.0)
+    near = hand_points(near, (tg.model, tg.T_base_object), bare.kinds, bare.sizes, bare.T_base, tg.table_z_m,
+                       h.cloud_policy())
     checker = CloudChecker(near, h.cloud_octree_m)
     ctx = ArmContext(tg, obstacles, cfg, check_arm)
     T_pre = T.copy()

@@ -12,9 +12,12 @@ Defaults
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from common.collision.hand_cloud import HandCloudPolicy
 from common.messages.base import Pose
 from common.messages.path import SubTarget
 from common.messages.sim import BoxSpec
@@ -66,6 +69,11 @@ class PathConfig(BaseModel):
                                    "fitted model are the target's own [m] (5 sigma of the LRF's 3 mm noise: "
                                    "at 10 mm single outliers above the target blocked the lift)")
     object_margin_m: float = Field(0.0, ge=0.0, description="fitted objects grown by this [m]")
+    hand_cloud: HandCloudPolicy = Field(HandCloudPolicy(), description="the cloud points the hand (and the "
+                                        "held object) is checked against on the approach and the lift: the grasp "
+                                        "planner's policy (common.collision.hand_cloud); the arm sees the whole "
+                                        "cloud")
+    hand_octree_m: float = Field(0.002, gt=0.0, le=0.05, description="octree voxel of the hand's points [m]")
     held_shrink_m: float = Field(0.004, ge=0.0, description="the held object is shrunk by this, so contact "
                                  "with the objects it rested on is not a collision [m]")
     self_collision: bool = True
@@ -73,6 +81,11 @@ class PathConfig(BaseModel):
     cartesian_step_m: float = Field(0.005, gt=0.0, le=0.05, description="IK sample spacing on a line [m]")
     max_ik_jump_rad: float = Field(0.2, gt=0.0, description="larger joint jump between samples: singular")
     lift_distance_m: float = Field(0.12, gt=0.0, le=0.5, description="straight lift after closing [m]")
+    lift_mode: Literal["axis", "vertical", "retreat_vertical"] = Field(
+        "axis", description="the lift: 'axis' straight back out along the approach axis; 'vertical' straight "
+        "up; 'retreat_vertical' ``lift_retreat_m`` back along the axis, then up to ``lift_distance_m`` in all")
+    lift_retreat_m: float = Field(0.02, ge=0.0, le=0.2, description="'retreat_vertical': the first, axial "
+                                  "part of the lift [m]")
     retreat_distance_m: float = Field(0.08, ge=0.0, le=0.5, description="straight retreat after release [m]")
     max_grasps: int = Field(8, ge=1, le=64, description="ranked grasps tried at most")
     # -- fallback ---------------------------------------------------------------------------------------

@@ -4,10 +4,13 @@
   the bin and drop-off walls, the table.
 - ``approach``: the straight approach and the grasp: the target's cloud points (within ``target_margin_m``
   of its fitted model: ``common.collision.hand_check.target_points``) are left out, and its exact fitted
-  model is an obstacle to every part but the fingers (the palm must not press on it).
+  model is an obstacle to every part but the fingers (the palm must not press on it). The hand's parts see
+  the grasp planner's points instead of the cloud (``hand_cloud``: ``common.collision.hand_cloud``, the
+  shared policy); the caller checks them exactly along the swept approach (``hand_sweep_free``).
 - ``held``: after closing: the hand with the fingers on the object and the object itself (shrunk by
-  ``held_shrink_m``) attached to the flange, against the cloud without the target's points, the other
-  objects, the walls and the table.
+  ``held_shrink_m``) attached to the flange, against the other objects, the walls and the table; the hand
+  and the object see the shared policy's points without the target's (``target_margin_m``), the arm the
+  cloud.
 - ``free``: after release: the open hand, the target gone.
 
 The target's points are always left out of the octree: while the target is an obstacle it is its exact
@@ -23,6 +26,7 @@ import numpy as np
 
 from common.catalogue import Catalogue
 from common.collision.hand_check import target_points
+from common.collision.hand_cloud import hand_at, hand_points, swept_counts
 from common.collision.octree import build_octree, validate_cloud
 from common.collision.primitives import Obstacle, bin_walls, obstacle_from_model
 from common.messages.path import PathObject
@@ -35,14 +39,16 @@ from services.path.environment import EnvItem, cloud_item, obstacle_items
 from services.path.nearfield import NearGrid
 from services.path.robot_parts import held_part, link_poses, robot_parts
 
-__all__ = ["World", "approach_checker", "box_obstacles", "build_world", "closed_opening", "free_checker",
-           "held_checker", "transit_checker"]
+__all__ = ["World", "along_z", "approach_checker", "box_obstacles", "build_world", "closed_opening",
+           "free_checker", "hand_sweep_free", "held_checker", "transit_checker"]
 
 
 class World(NamedTuple):
     """The static environment of one request: ``cloud`` (the octree item, or None), ``target`` (its exact
     primitive, grown), ``others`` (the other objects and the walls), the target's ``model`` and pose,
-    ``n_target_points`` left out of the cloud."""
+    ``n_target_points`` left out of the cloud; ``hand_points`` (the shared policy's points for the hand),
+    ``hand_cloud`` / ``held_cloud`` their octree items (named "hand_cloud", or None) for the approach and
+    (without the target's ``target_margin_m``) the lift."""
 
     cloud: EnvItem | None
     target: EnvItem
@@ -52,6 +58,9 @@ class World(NamedTuple):
     n_target_points: int
     n_cloud_points: int
     grid: NearGrid
+    hand_points: np.ndarray
+    hand_cloud: EnvItem | None
+    held_cloud: EnvItem | None
 
 
 _WALL_SIDE = {"far": "wall_+x", "near": "wall_-x", "left": "wall_+y", "right": "wall_-y"}
@@ -84,8 +93,53 @@ def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, ca
     obstacles += box_obstacles(bin_box or cfg.bin, "bin") + box_obstacles(cfg.dropoff, "dropoff")
     tgt = obstacle_items([obstacle_from_model(model, T_target, target_id, cfg.target_margin_m)])[0]
     others = obstacle_items(obstacles)
-    grid = NearGrid(([item] if item is not None else []) + [tgt] + others)
-    return World(item, tgt, others, model, T_target, int(mine.sum()), len(rest), grid)
+    prims = [ob for ob in obstacles if not ob.name.startswith("dropoff_")]
+    hand_pts = hand_points(cloud, (model, T_target), [o.kind for o in prims], [o.size for o in prims],
+                           np.array([o.T_base_obstacle for o in prims]).reshape(-1, 4, 4), TABLE_Z_M, cfg.hand_cloud)
+    held_pts = hand_pts[~target_points(hand_pts, model, T_target, cfg.target_margin_m)] if len(hand_pts) else hand_pts
+    hand_item, held_item = (_named_cloud(p, cfg.hand_octree_m) for p in (hand_pts, held_pts))
+    extra = [e for e in (hand_item,) if e is not None]  # the held points are a subset of the hand's
+    grid = NearGrid(([item] if item is not None else []) + extra + [tgt] + others)
+    return World(item, tgt, others, model, T_target, int(mine.sum()), len(rest), grid, hand_pts, hand_item,
+                 held_item)
+
+
+def _named_cloud(points: np.ndarray, resolution_m: float) -> EnvItem | None:
+    if len(points) == 0:
+        return None
+    return cloud_item(build_octree(points, resolution_m), points)._replace(name="hand_cloud")
+
+
+_HAND = ("palm", "lrf", "finger_left", "finger_right")
+
+
+def _split_skips(parts, hand_names: tuple[str, ...], hand_sees: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
+    """Skip pairs: the parts named in ``hand_names`` see only the clouds in ``hand_sees`` ("hand_cloud"
+    or none), every other part only "cloud"."""
+    out = []
+    for p in parts:
+        if p.name in hand_names:
+            out += [(p.name, c) for c in ("cloud", "hand_cloud") if c not in hand_sees]
+        else:
+            out.append((p.name, "hand_cloud"))
+    return tuple(out)
+
+
+def hand_sweep_free(world: World, T_grasp: np.ndarray, approach_dir: np.ndarray, opening_m: float,
+                    distance_m: float, cfg: PathConfig) -> tuple[bool, str]:
+    """The hand's straight approach vs the shared policy's points, exactly (the grasp planner's check):
+    (free, reason). Only for an approach along the hand's own Z_E (else the sampled check does it)."""
+    counts = swept_counts(T_grasp[None], world.hand_points, opening_m, distance_m, cfg.hand_cloud)[0]
+    if counts.sum() == 0:
+        return True, ""
+    names = hand_at(float(opening_m), cfg.hand_cloud.include_lrf, 0.0).names
+    hit = ", ".join(f"{n} {int(c)}" for n, c in zip(names, counts, strict=True) if c)
+    return False, f"swept hand: cloud points inside ({hit})"
+
+
+def along_z(T: np.ndarray, direction: np.ndarray) -> bool:
+    """Whether ``direction`` (unit) is the hand's own Z_E at ``T`` (within 1e-6)."""
+    return float(np.abs(np.asarray(direction, dtype=float) - T[:3, 2]).max()) < 1e-6
 
 
 def _env(world: World, with_target: bool) -> list[EnvItem]:
@@ -102,12 +156,16 @@ def transit_checker(world: World, opening_m: float, cfg: PathConfig) -> SceneChe
     return _checker(robot_parts(opening_m), _env(world, True), cfg, grid=world.grid)
 
 
-def approach_checker(world: World, opening_m: float, cfg: PathConfig) -> SceneChecker:
+def approach_checker(world: World, opening_m: float, cfg: PathConfig, hand_exact: bool = False) -> SceneChecker:
     """The target's own points are left out; its exact fitted model (not grown) stays an obstacle for
-    every part but the two fingers, which close on it."""
+    every part but the two fingers, which close on it. The hand's parts see the shared policy's points
+    (``hand_exact``: none, the caller checks them exactly with ``hand_sweep_free``), the arm the cloud."""
     exact = obstacle_items([obstacle_from_model(world.model, world.T_base_target, world.target.name)])
     fingers = tuple((f, world.target.name) for f in ("finger_left", "finger_right"))
-    return _checker(robot_parts(opening_m), _env(world, False) + exact, cfg, fingers, world.grid)
+    parts = robot_parts(opening_m)
+    skip = fingers + _split_skips(parts, _HAND, () if hand_exact else ("hand_cloud",))
+    env = _env(world, False) + ([world.hand_cloud] if world.hand_cloud is not None else []) + exact
+    return _checker(parts, env, cfg, skip, world.grid)
 
 
 def free_checker(world: World, cfg: PathConfig) -> SceneChecker:
@@ -130,4 +188,6 @@ def held_checker(world: World, q_grasp: np.ndarray, opening_m: float, cfg: PathC
     held = held_part(world.model, T_flange_obj, cfg.held_shrink_m, "held:" + world.target.name)
     gap = min(width_m, opening_m) if width_m is not None else closed_opening(world.model, opening_m)
     parts = [*robot_parts(gap), held]
-    return _checker(parts, _env(world, False), cfg, grid=world.grid)
+    skip = _split_skips(parts, (*_HAND, held.name), ("hand_cloud",))
+    env = _env(world, False) + ([world.held_cloud] if world.held_cloud is not None else [])
+    return _checker(parts, env, cfg, skip, world.grid)

@@ -16,7 +16,15 @@ from common.messages.path import PathGrasp, PathRejection
 from services.path.config import PathConfig
 from services.path.inputs import Resolved, ik_branches
 from services.path.pick import Budget, PlannedSegment, Refusal, line_segment, plan_route_segment
-from services.path.scene import World, approach_checker, free_checker, held_checker, transit_checker
+from services.path.scene import (
+    World,
+    along_z,
+    approach_checker,
+    free_checker,
+    hand_sweep_free,
+    held_checker,
+    transit_checker,
+)
 
 __all__ = ["PickPlan", "grasp_frames", "plan_pick"]
 
@@ -67,6 +75,30 @@ def _place_tail(q_lift: np.ndarray, held, world: World, res: Resolved, cfg: Path
     return None
 
 
+def lift_segment(q_grasp: np.ndarray, T_grasp: np.ndarray, a: np.ndarray, held, cfg: PathConfig, branch: int,
+                 q_wait: np.ndarray) -> PlannedSegment | Refusal:
+    """The lift from the grasp (``cfg.lift_mode``): back along the approach axis ``a``, straight up, or a
+    short retreat along the axis then up; one segment, a polyline per straight part."""
+    up = np.array([0.0, 0.0, 1.0])
+    if cfg.lift_mode == "axis":
+        return line_segment("lift", q_grasp, T_grasp, -a, cfg.lift_distance_m, held, cfg, branch, q_wait)
+    retreat = min(cfg.lift_retreat_m, cfg.lift_distance_m) if cfg.lift_mode == "retreat_vertical" else 0.0
+    parts, q, T = [], q_grasp, T_grasp
+    for d, dist in ((-a, retreat), (up, cfg.lift_distance_m - retreat)):
+        if dist <= 1e-6:
+            continue
+        seg = line_segment("lift", q, T, d, dist, held, cfg, branch, q_wait)
+        if isinstance(seg, Refusal):
+            return seg
+        parts.append(seg)
+        q = seg.polylines[0][-1]
+        T = T.copy()
+        T[:3, 3] += dist * d
+    last = parts[-1]
+    return last._replace(polylines=[p.polylines[0] for p in parts], cost_rad=sum(p.cost_rad for p in parts),
+                         n_checked=sum(p.n_checked for p in parts))
+
+
 def plan_pick(gi: int, grasp: PathGrasp, world: World, res: Resolved, cfg: PathConfig, budget: Budget,
               rejections: list[PathRejection]) -> PickPlan | None:
     """The first branch (phi_s order) with a free plan end to end, or None (reasons in ``rejections``)."""
@@ -82,8 +114,14 @@ def plan_pick(gi: int, grasp: PathGrasp, world: World, res: Resolved, cfg: PathC
     if not branches:
         reject(-1, "ik", f"pre-grasp {T_pre[:3, 3].round(4).tolist()} m: no IK branch within the joint limits")
         return None
+    exact = along_z(T_grasp, a)  # the hand's sweep is exact (the grasp planner's check), branch-independent
+    if exact:
+        free, why = hand_sweep_free(world, T_grasp, a, grasp.opening_m, grasp.pregrasp_distance_m, cfg)
+        if not free:
+            reject(-1, "approach", why)
+            return None
     transit = transit_checker(world, grasp.opening_m, cfg)
-    approach_chk = approach_checker(world, grasp.opening_m, cfg)
+    approach_chk = approach_checker(world, grasp.opening_m, cfg, hand_exact=exact)
     for b, q_pre, phi in branches:
         approach = line_segment("approach", q_pre, T_pre, a, grasp.pregrasp_distance_m, approach_chk, cfg, b,
                                 res.q_wait)
@@ -92,7 +130,7 @@ def plan_pick(gi: int, grasp: PathGrasp, world: World, res: Resolved, cfg: PathC
             continue
         q_grasp = approach.polylines[0][-1]
         held = held_checker(world, q_grasp, grasp.opening_m, cfg, width_m=grasp.object_width_m)
-        lift = line_segment("lift", q_grasp, T_grasp, -a, cfg.lift_distance_m, held, cfg, b, res.q_wait)
+        lift = lift_segment(q_grasp, T_grasp, a, held, cfg, b, res.q_wait)
         if isinstance(lift, Refusal):
             reject(b, "lift", lift.reason)
             continue
