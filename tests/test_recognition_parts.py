@@ -81,3 +81,26 @@ def test_table_plane_removed_objects_kept():
     assert s.planes_removed == 1
     assert np.all(s.full_points[:, 2] > 0.005)
     assert len(s.full_points) > 0.8 * len(obj)
+
+
+def test_plane_across_pile_tops_is_not_environment():
+    """Two pillars side by side make a coplanar top longer than a model: it is no table (the layout
+    allows only planes perpendicular to the table, or parallel and farther away, once a table is found)."""
+    rng = np.random.default_rng(1)
+    g = np.linspace(-0.3, 0.3, 150)
+    X, Y = np.meshgrid(g, g)
+    table = np.column_stack([X.ravel(), Y.ravel(), rng.normal(0, 0.001, X.size)])
+    parts = [table]
+    origins = [np.tile([0.0, 0.0, 0.8], (len(table), 1))]
+    for x0 in (-0.08, 0.08):  # two pillars end to end along x, tops at z = 0.04, sides coplanar too
+        T = np.eye(4)
+        T[:3, :3] = np.array([[0, 0, 1.0], [0, 1, 0], [-1, 0, 0]])
+        T[:3, 3] = [x0, 0.0, 0.02]
+        _, p, n = _pillar_scene(T)
+        up = n[:, 2] > -0.5  # not the face on the table
+        parts.append(p[up])
+        origins.append(p[up] + 0.4 * n[up] + [0, 0, 0.3])  # each face seen from its own side
+    pts, org = np.vstack(parts), np.vstack(origins)
+    s = preprocess(pts, org, PreprocessConfig(), (0.15, 0.06))
+    assert s.planes_removed == 1  # the table only
+    assert (np.abs(s.full_points[:, 2] - 0.04) < 0.003).sum() > 200  # the pillar tops are kept

@@ -132,9 +132,10 @@ def _ransac_plane(points: np.ndarray, normals: np.ndarray, dist_m: float, rng: n
 def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: PreprocessConfig,
                         model_extents: tuple[float, float], seed: int,
                         toward: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Planes (a, b, c, d), normal toward the point ``toward`` (the mean sensor position), whose largest
-    connected piece of normal-consistent inliers extends past every model and which bound the scene
-    (tables, walls); with that piece as footprint."""
+    """Planes (a, b, c, d), normal toward the side the sensors saw, whose largest connected piece of
+    normal-consistent inliers extends past every model and which bound the scene (tables, walls), with
+    that piece as footprint. ``toward``: the mean sensor position (which of two parallel planes is the
+    farther)."""
     planes: list[tuple[np.ndarray, np.ndarray]] = []
     keep = np.ones(len(points), bool)
     alive = np.ones(len(points), bool)  # not in an accepted plane's (wide) band
@@ -170,7 +171,7 @@ def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: Preprocess
         _, _, vt = np.linalg.svd(q, full_matrices=False)
         ext = np.percentile(q @ vt[:2].T, 97, axis=0) - np.percentile(q @ vt[:2].T, 3, axis=0)
         if ext[0] > cfg.plane_extent_factor * model_extents[0] and ext[1] > cfg.plane_width_factor * model_extents[1]:
-            plane = plane if toward @ plane[:3] + plane[3] >= 0 else -plane
+            plane = plane if normals[inl].sum(axis=0) @ plane[:3] >= 0 else -plane  # the seen side
             if _fits_layout(plane, planes, toward) and _bounds_scene(points[alive], plane, points[inl],
                                                                      cfg.plane_dist_m):
                 rejected = 0
