@@ -114,10 +114,14 @@ def test_the_chosen_grasp_is_the_closest_reachable_one():
     # nothing that survived every check is closer (by tie bins), and phi_s breaks the tie
     tie = CFG.reach.tie_m
     rank = CFG.reach.pattern_rank
+
+    def shallow(g) -> bool:  # the shallow copies rank after the full-depth grasps of their pattern rank
+        return g.backoff_m >= CFG.hand.shallow_backoff_m - 1e-6
+
     for g in full.grasps[1:]:
         assert g.distance_m >= best.distance_m - 1e-9
-        assert g.distance_m > best.distance_m + tie or (rank[g.pattern], g.phi_s_rad) >= (
-            rank[best.pattern], best.phi_s_rad)
+        assert g.distance_m > best.distance_m + tie or (rank[g.pattern], shallow(g), g.phi_s_rad) >= (
+            rank[best.pattern], shallow(best), best.phi_s_rad)
     assert best.distance_m > 0.47  # the blocked near end is not chosen
 
 

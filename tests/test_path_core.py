@@ -117,7 +117,7 @@ def _tilted_grasp_scene(cat, with_bin: bool) -> PathRequest:
 
 
 def test_the_held_object_check_catches_a_bin_wall_hit_on_the_way_out(cat):
-    cfg = PathConfig(lift_distance_m=0.06)
+    cfg = PathConfig(lift_distance_m=0.06, lift_mode="axis")
     assert plan_path(_tilted_grasp_scene(cat, False), cfg, cat).ok
     req = _tilted_grasp_scene(cat, True)
     r = plan_path(req, cfg, cat)
@@ -137,6 +137,20 @@ def test_the_held_object_check_catches_a_bin_wall_hit_on_the_way_out(cat):
     assert hit.collides and any(h.part == "held:cyl" and h.other == "bin_far" for h in hit.result.hits)
     hand_only = SceneChecker(held.parts[:-1], held.env, 0.0, cfg.table_margin_m)
     assert not hand_only.check_many(line.q).collides
+
+
+def test_auto_lift_goes_straight_up_when_the_axis_drags_the_object_into_a_wall(cat):
+    req = _tilted_grasp_scene(cat, True)
+    assert not plan_path(req, PathConfig(lift_distance_m=0.06, lift_mode="axis"), cat).ok
+    r = plan_path(req, PathConfig(lift_distance_m=0.06), cat)  # default 'auto': axis, else vertical, ...
+    assert r.ok, r.reason
+    from common.kinematics import tcp_poses
+
+    lift = next(s for s in r.segments if s.name == "lift")
+    T0, T1 = tcp_poses(np.array(lift.q_start_rad)), tcp_poses(np.array(lift.q_end_rad))
+    d = T1[:3, 3] - T0[:3, 3]
+    assert np.isclose(np.linalg.norm(d), 0.06, atol=1e-3) and d[2] > 0.059  # straight up
+    assert not any(j.stage == "lift" for j in r.rejections)  # the fallback is within the lift
 
 
 @pytest.mark.parametrize("case", ["place", "sub_target_limits", "nan_cloud", "target", "model"])

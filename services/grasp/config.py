@@ -77,6 +77,10 @@ class HandConfig(BaseModel):
     max_backoff_m: float = Field(0.015, ge=0, description="a TCP whose fingertips would come below the table "
                                  "margin is backed off the axis along -Z_E by up to this [m]")
     include_lrf: bool = Field(True, description="the wrist LRF housing is part of the hand")
+    shallow_backoff_m: float = Field(0.015, ge=0, description="every candidate also comes backed off by "
+                                     "this along -Z_E (ranked after the others of its pattern; the fingertips "
+                                     "then reach 5 mm below the axis): clears a wall top or a neighbour just "
+                                     "below the fingertips [m] (0: none)")
     pre_grasp_distance_m: float = Field(0.08, ge=0, description="straight approach along Z_E [m]")
     neighbourhood_m: float = Field(0.02, ge=0, description="the hand checks see the cloud within the hand's "
                                    "reach of the grasp axis (swept, backed off) plus this [m]")

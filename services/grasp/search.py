@@ -76,16 +76,22 @@ def _near_axis(cloud: np.ndarray, origin: np.ndarray, d: np.ndarray, half: float
     return cloud[((rel - s[:, None] * d) ** 2).sum(axis=1) <= radius * radius]
 
 
-def _back_off(cands: Candidates, table_z_m: float, h) -> tuple[Candidates, np.ndarray]:
-    """Lift TCPs whose fingertips would come within the table margin, by up to ``max_backoff_m`` along -Z_E."""
+def _back_off(cands: Candidates, table_z_m: float, h) -> tuple[Candidates, np.ndarray, np.ndarray]:
+    """Lift TCPs whose fingertips would come within the table margin, by up to ``max_backoff_m`` along -Z_E;
+    append the shallow copies (``shallow_backoff_m``). (candidates, shift [m], original index of each)."""
     zmin, _ = table_clearance(cands.T, hand_at(GRIPPER.max_opening, h.include_lrf, h.cloud_margin_m))
     need = table_z_m + h.table_margin_m - zmin
     down = -cands.T[:, 2, 2]  # how much backing off along -Z_E raises the hand, per metre
     shift = np.where((need > 0) & (down > 1e-3), need / np.maximum(down, 1e-3), 0.0)
     shift = np.where(shift <= h.max_backoff_m, shift, 0.0)  # beyond the limit: left for the table check
+    extra = np.flatnonzero(shift < h.shallow_backoff_m - 1e-9) if h.shallow_backoff_m > 0 else np.zeros(0, int)
+    origin = np.concatenate([np.arange(len(shift)), extra])
+    if len(extra):  # shallower copies (fingertips clear of a wall top or a neighbour just below them)
+        cands = Candidates(*(np.concatenate([a, a[extra]]) for a in cands))
+        shift = np.concatenate([shift, np.full(len(extra), h.shallow_backoff_m)])
     T = cands.T.copy()
     T[:, :3, 3] -= shift[:, None] * T[:, :3, 2]
-    return cands._replace(T=T), shift
+    return cands._replace(T=T), shift, origin
 
 
 def _chunks(order: np.ndarray, bins: np.ndarray, size: int) -> list[np.ndarray]:
@@ -107,7 +113,8 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     clock = {"candidates_s": 0.0, "hand_s": 0.0, "obstacles_s": 0.0}
     t0 = time.perf_counter()
     frame = axis_frame(tg.model, tg.T_base_object, np.asarray(cfg.reference_point_m))
-    cands, backoff = _back_off(generate(frame, cfg.patterns, patterns), tg.table_z_m, h)
+    cands, backoff, origin = _back_off(generate(frame, cfg.patterns, patterns), tg.table_z_m, h)
+    shallow = np.arange(len(origin)) != origin
     grip = grip_geometry(tg.model, tg.T_base_object, cands.T, h)
     T = cands.T
     rejects: list[Reject] = []
@@ -145,12 +152,13 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     ctx = ArmContext(tg, obstacles, cfg, check_arm)
     T_pre = T.copy()
     T_pre[:, :3, 3] -= pre_m * T[:, :3, 2]
-    dist = distances(T, rcfg.robot_point_m)
+    dist = distances(T, rcfg.robot_point_m)[origin]  # a shallow copy ranks at its original's distance
     bins = np.zeros(len(dist), dtype=np.int64)
     bins[alive] = distance_bins(dist[alive], rcfg.tie_m)
     tie = cands.pattern * 10.0 + np.abs(cands.angle)  # the paper's pattern order, then small turns first
     prank = np.array([rcfg.pattern_rank.get(p, 0) for p in PATTERN_NAMES])[cands.pattern]
-    group = bins * 10 + prank  # within a distance tie group, the preferred patterns first
+    group = (bins * 10 + prank) * 2 + shallow  # within a distance tie, the preferred patterns first, the
+    # shallow copies after the full-depth grasps of their pattern rank
     surv = np.flatnonzero(alive)
     by_rank = ranking == "closest" and not exhaustive
     order = surv[np.lexsort((tie[surv], bins[surv]))]

@@ -79,6 +79,15 @@ def lift_segment(q_grasp: np.ndarray, T_grasp: np.ndarray, a: np.ndarray, held, 
                  q_wait: np.ndarray) -> PlannedSegment | Refusal:
     """The lift from the grasp (``cfg.lift_mode``): back along the approach axis ``a``, straight up, or a
     short retreat along the axis then up; one segment, a polyline per straight part."""
+    if cfg.lift_mode == "auto":
+        first = None
+        for mode in ("axis", "vertical", "retreat_vertical"):
+            seg = lift_segment(q_grasp, T_grasp, a, held, cfg.model_copy(update={"lift_mode": mode}), branch,
+                               q_wait)
+            if not isinstance(seg, Refusal):
+                return seg
+            first = first or seg
+        return first
     up = np.array([0.0, 0.0, 1.0])
     if cfg.lift_mode == "axis":
         return line_segment("lift", q_grasp, T_grasp, -a, cfg.lift_distance_m, held, cfg, branch, q_wait)
