@@ -14,7 +14,7 @@ from services.recognition.hypotheses import random_starts
 from services.recognition.icp import icp_paper
 from services.recognition.preprocess import Scene
 from services.recognition.search import SearchOutcome
-from services.recognition.select import Candidate, nms
+from services.recognition.select import Candidate, nms, prune_explained
 from services.recognition.verify import evaluate
 
 __all__ = ["search_paper"]
@@ -40,6 +40,8 @@ def search_paper(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, ma
                           cfg.inlier_dist_m, None)
             cands.append(Candidate(mid, T, ev.explained, ev.support, ev.see_through, -e))
     t2 = time.perf_counter()
-    out.chosen = nms(cands, 0.03, 20.0)[:max_objects]
+    # results that converged on the same object (the paper's "6 on the upper object, 5 on the lower ones")
+    # are one detection: the best e of each group of results explaining mostly the same points
+    out.chosen = prune_explained(nms(cands, 0.03, 20.0), 0.5, 0.5)[:max_objects]
     out.times = {"hypotheses_s": t1 - t0, "coarse_s": t2 - t1, "select_s": time.perf_counter() - t2}
     return out
