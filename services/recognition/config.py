@@ -46,21 +46,23 @@ class SearchConfig(BaseModel):
     seed_spacing_m: float = Field(0.035, gt=0, description="more seeds until they are this close [m]")
     max_seeds: int = Field(240, gt=0, description="at most this many seeds per model and round")
     coarse_voxel_m: float = Field(0.006, gt=0, description="voxel of the cloud for coarse fits [m]")
-    coarse_iterations: int = Field(8, gt=0)
+    coarse_iterations: int = Field(8, gt=0, description="point-to-plane iterations of a coarse fit")
     coarse_gate_m: float = Field(0.03, gt=0, description="first correspondence gate of the coarse fit [m]")
     coarse_max_points: int = Field(160, gt=0, description="measured points per coarse fit (seeded subset)")
     max_candidates: int = Field(12, gt=0, description="coarse results per model (after NMS) refined finely")
-    fine_iterations: int = Field(8, gt=0)
+    fine_iterations: int = Field(8, gt=0, description="iterations of a fine fit (and of the joint refit)")
     fine_max_points: int = Field(1500, gt=0, description="measured points per fine fit (seeded subset)")
     inlier_dist_m: float = Field(0.006, gt=0, description="a scene point within this of the model is explained")
     min_inliers: int = Field(60, gt=0, description="fewer explained points (search cloud): rejected")
     min_support: float = Field(0.45, ge=0, le=1, description="least share of expected model points seen")
-    max_see_through: float = Field(0.12, ge=0, le=1, description="most share of model points seen through")
-    penetration_depth_m: float = Field(0.008, gt=0, description="deepest a fit may reach into the table [m]")
+    max_see_through: float = Field(0.12, ge=0, le=1, description="most share of rays through the solid "
+                                   "among the evidence (through + explained)")
+    penetration_depth_m: float = Field(0.008, gt=0, description="surface points deeper than this in a "
+                                       "removed table or wall [m] count; over 5 % of them: rejected")
     max_penetration: float = Field(0.12, ge=0, le=1, description="most share of model points inside another")
     e_threshold_mm: float = Field(10.0, gt=0, description="the paper's e threshold (Eq. 1), LRF precision")
     paper_starts: int = Field(48, gt=0, description="random starts of the paper's multi-start ICP")
-    paper_iterations: int = Field(40, gt=0)
+    paper_iterations: int = Field(40, gt=0, description="ICP iterations per start of the paper mode")
 
 
 class RecognitionConfig(BaseModel):
