@@ -159,3 +159,15 @@ def test_a_yawed_finger_on_the_target_body_is_rejected_but_axis_parallel_grasps_
     assert own and all(r.other == "t" and "finger" in r.detail for r in own)
     rep = _plan(request("t", [TARGET], patterns=["horizontal", "roll"], exhaustive=True))
     assert "hand_target" not in rep.rejected
+
+
+def test_a_cylinder_along_a_wall_is_grasped_with_the_tight_clearance_when_the_usual_one_finds_nothing():
+    box = BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.4, 0.4), wall_height_m=0.1, wall_thickness_m=0.01)
+    req = request("t", [("t", "cylinder", lying(0.54, 0.2 - 0.052, 0.03))], bin=box)  # axis 52 mm from the wall
+    no_retry = plan_grasps(req, GraspConfig.model_validate({"hand": {"tight_clearance_m": 0.01}}))
+    assert not no_retry.ok and no_retry.rejected.get("bin_wall")  # 10 mm each side: the finger hits the wall
+    rep = _plan(req)
+    assert rep.ok, rep.reason
+    assert all(np.isclose(g.opening_m, 0.07) for g in rep.grasps)  # 60 mm + 5 mm each side
+    free = _plan(request("t", [("t", "cylinder", lying(0.54, 0.0, 0.03))], bin=box))
+    assert all(np.isclose(g.opening_m, 0.08) for g in free.grasps)  # room enough: the usual 10 mm

@@ -56,6 +56,9 @@ class HandConfig(BaseModel):
         "graspable); 'max' the gripper fully open")
     clearance_m: float = Field(0.01, ge=0, description="'fit': finger gap beyond the object's width, each "
                                "side [m]")
+    tight_clearance_m: float = Field(0.005, ge=0, description="'fit': when no grasp is found with "
+                                     "``clearance_m``, the search runs again with this much room each side (a "
+                                     "target close to a wall or a neighbour) [m]; >= ``clearance_m``: no retry")
     min_clearance_m: float = Field(0.003, ge=0, description="less room than this each side: too wide [m]")
     opening_quantum_m: float = Field(0.005, gt=0, description="openings are rounded up to this step [m]")
     cloud_margin_m: float = Field(0.002, ge=0, description="hand parts grown by this against the cloud [m] "

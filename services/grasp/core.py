@@ -125,11 +125,19 @@ def plan_grasps(req: GraspRequest, cfg: GraspConfig) -> GraspReply:
         return _fail(req, str(exc), t0)
     o = req.options
     pre_m = cfg.hand.pre_grasp_distance_m if o.pre_grasp_distance_m is None else o.pre_grasp_distance_m
+
+    def run(c: GraspConfig) -> SearchResult:
+        return search(tg, c, tuple(o.patterns) if o.patterns is not None else None, pre_m,
+                      o.max_grasps or cfg.reach.max_grasps, o.ranking or cfg.reach.ranking,
+                      cfg.reach.check_arm if o.check_arm is None else o.check_arm,
+                      cfg.reach.exhaustive if o.exhaustive is None else o.exhaustive)
+
+    h = cfg.hand
     try:
-        res = search(tg, cfg, tuple(o.patterns) if o.patterns is not None else None, pre_m,
-                     o.max_grasps or cfg.reach.max_grasps, o.ranking or cfg.reach.ranking,
-                     cfg.reach.check_arm if o.check_arm is None else o.check_arm,
-                     cfg.reach.exhaustive if o.exhaustive is None else o.exhaustive)
+        res = run(cfg)
+        if not res.accepted and h.opening == "fit" and h.tight_clearance_m < h.clearance_m:
+            # nothing with the usual room each side: again with the tight one (a target by a wall)
+            res = run(cfg.model_copy(update={"hand": h.model_copy(update={"clearance_m": h.tight_clearance_m})}))
     except BinpickError as exc:  # e.g. a degenerate fitted pose that passed the message checks
         return _fail(req, f"grasp search failed: {exc}", t0)
     cap = cfg.max_rejection_records if o.max_rejection_records is None else o.max_rejection_records
