@@ -84,6 +84,9 @@ class HandConfig(BaseModel):
                                      "this along -Z_E (ranked after the others of its pattern; the fingertips "
                                      "then reach 5 mm below the axis): clears a wall top or a neighbour just "
                                      "below the fingertips [m] (0: none)")
+    shallow_backoff_flat_m: float = Field(0.025, ge=0, description="the same for a model with flat side "
+                                          "faces (a square pillar): the fingertips then grip the faces over "
+                                          "their upper 15 mm of a 40 mm pillar [m]")
     pre_grasp_distance_m: float = Field(0.08, ge=0, description="straight approach along Z_E [m]")
     neighbourhood_m: float = Field(0.02, ge=0, description="the hand checks see the cloud within the hand's "
                                    "reach of the grasp axis (swept, backed off) plus this [m]")

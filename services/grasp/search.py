@@ -17,7 +17,7 @@ import numpy as np
 from common.collision.hand_cloud import hand_points
 from common.messages.grasp import PATTERN_NAMES
 from common.messages.sim import BoxSpec
-from common.objects import ObjectModel
+from common.objects import CylinderModel, ObjectModel
 from common.robot import GRIPPER
 from services.grasp.candidates import grip_geometry
 from services.grasp.checks import hand_at, part_corners, swept_hand, table_clearance
@@ -76,19 +76,20 @@ def _near_axis(cloud: np.ndarray, origin: np.ndarray, d: np.ndarray, half: float
     return cloud[((rel - s[:, None] * d) ** 2).sum(axis=1) <= radius * radius]
 
 
-def _back_off(cands: Candidates, table_z_m: float, h) -> tuple[Candidates, np.ndarray, np.ndarray]:
+def _back_off(cands: Candidates, table_z_m: float, h, shallow_m: float) -> tuple[Candidates, np.ndarray,
+                                                                                  np.ndarray]:
     """Lift TCPs whose fingertips would come within the table margin, by up to ``max_backoff_m`` along -Z_E;
-    append the shallow copies (``shallow_backoff_m``). (candidates, shift [m], original index of each)."""
+    append the shallow copies (backed off ``shallow_m``). (candidates, shift [m], original index of each)."""
     zmin, _ = table_clearance(cands.T, hand_at(GRIPPER.max_opening, h.include_lrf, h.cloud_margin_m))
     need = table_z_m + h.table_margin_m - zmin
     down = -cands.T[:, 2, 2]  # how much backing off along -Z_E raises the hand, per metre
     shift = np.where((need > 0) & (down > 1e-3), need / np.maximum(down, 1e-3), 0.0)
     shift = np.where(shift <= h.max_backoff_m, shift, 0.0)  # beyond the limit: left for the table check
-    extra = np.flatnonzero(shift < h.shallow_backoff_m - 1e-9) if h.shallow_backoff_m > 0 else np.zeros(0, int)
+    extra = np.flatnonzero(shift < shallow_m - 1e-9) if shallow_m > 0 else np.zeros(0, int)
     origin = np.concatenate([np.arange(len(shift)), extra])
     if len(extra):  # shallower copies (fingertips clear of a wall top or a neighbour just below them)
         cands = Candidates(*(np.concatenate([a, a[extra]]) for a in cands))
-        shift = np.concatenate([shift, np.full(len(extra), h.shallow_backoff_m)])
+        shift = np.concatenate([shift, np.full(len(extra), shallow_m)])
     T = cands.T.copy()
     T[:, :3, 3] -= shift[:, None] * T[:, :3, 2]
     return cands._replace(T=T), shift, origin
@@ -113,7 +114,8 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     clock = {"candidates_s": 0.0, "hand_s": 0.0, "obstacles_s": 0.0}
     t0 = time.perf_counter()
     frame = axis_frame(tg.model, tg.T_base_object, np.asarray(cfg.reference_point_m))
-    cands, backoff, origin = _back_off(generate(frame, cfg.patterns, patterns), tg.table_z_m, h)
+    shallow_m = h.shallow_backoff_m if isinstance(tg.model, CylinderModel) else h.shallow_backoff_flat_m
+    cands, backoff, origin = _back_off(generate(frame, cfg.patterns, patterns), tg.table_z_m, h, shallow_m)
     shallow = np.arange(len(origin)) != origin
     grip = grip_geometry(tg.model, tg.T_base_object, cands.T, h)
     T = cands.T
