@@ -154,7 +154,8 @@ def test_rejection_records_carry_candidate_poses_and_round_trip():
 
 
 def test_a_yawed_finger_on_the_target_body_is_rejected_but_axis_parallel_grasps_are_not():
-    rep = _plan(request("t", [TARGET], patterns=["yaw_end"], exhaustive=True))
+    lax = GraspConfig.model_validate({"hand": {"max_oblique_ratio_round": 2.0}})  # every yaw kept
+    rep = plan_grasps(request("t", [TARGET], patterns=["yaw_end"], exhaustive=True), lax)
     own = [r for r in rep.rejections if r.reason == "hand_target"]
     assert own and all(r.other == "t" and "finger" in r.detail for r in own)
     rep = _plan(request("t", [TARGET], patterns=["horizontal", "roll"], exhaustive=True))
@@ -171,3 +172,9 @@ def test_a_cylinder_along_a_wall_is_grasped_with_the_tight_clearance_when_the_us
     assert all(np.isclose(g.opening_m, 0.07) for g in rep.grasps)  # 60 mm + 5 mm each side
     free = _plan(request("t", [("t", "cylinder", lying(0.54, 0.0, 0.03))], bin=box))
     assert all(np.isclose(g.opening_m, 0.08) for g in free.grasps)  # room enough: the usual 10 mm
+
+
+def test_a_cylinder_cut_too_obliquely_is_too_wide():
+    rep = _plan(request("t", [TARGET], patterns=["yaw_end"], exhaustive=True))
+    assert rep.ok and all(g.object_width_m <= CFG.hand.max_oblique_ratio_round * 0.06 + 1e-9 for g in rep.grasps)
+    assert rep.rejected.get("too_wide")  # the yaws beyond ~27 deg

@@ -22,7 +22,8 @@ __all__ = ["Grip", "grip_geometry"]
 class Grip(NamedTuple):
     """Per candidate (N,): ``width`` [m] of the object between the fingers, ``opening`` [m] of the fingers
     while approaching (the gripper's maximum, or with ``opening='fit'`` the width plus the clearance
-    rounded up to the quantum, capped at the maximum), ``too_wide``."""
+    rounded up to the quantum, capped at the maximum), ``too_wide`` (no room for the fingers, or a round
+    section cut more obliquely than ``max_oblique_ratio_round``)."""
 
     width: np.ndarray
     opening: np.ndarray
@@ -47,4 +48,6 @@ def grip_geometry(model: ObjectModel, T_base_object: np.ndarray, T_base_tcp: np.
     if cfg.opening == "max":
         opening = np.full(len(width), GRIPPER.max_opening)
     too_wide = width + 2 * cfg.min_clearance_m > GRIPPER.max_opening
+    if isinstance(model, CylinderModel):  # across an ellipse the contact normals are not opposed: slips
+        too_wide |= width > cfg.max_oblique_ratio_round * 2 * model.radius_m
     return Grip(width, opening, too_wide)

@@ -59,6 +59,10 @@ class HandConfig(BaseModel):
     tight_clearance_m: float = Field(0.005, ge=0, description="'fit': when no grasp is found with "
                                      "``clearance_m``, the search runs again with this much room each side (a "
                                      "target close to a wall or a neighbour) [m]; >= ``clearance_m``: no retry")
+    max_oblique_ratio_round: float = Field(1.12, ge=1.0, description="a cylinder gripped across a width "
+                                           "over this times its diameter (yawed more than ~27 deg) is too wide: "
+                                           "in the simulator 0 of 3 yaw_end picks at 1.26 held, all at <= 1.08 "
+                                           "did")
     min_clearance_m: float = Field(0.003, ge=0, description="less room than this each side: too wide [m]")
     opening_quantum_m: float = Field(0.005, gt=0, description="openings are rounded up to this step [m]")
     cloud_margin_m: float = Field(0.002, ge=0, description="hand parts grown by this against the cloud [m] "

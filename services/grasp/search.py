@@ -121,8 +121,8 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     T = cands.T
     rejects: list[Reject] = []
     tw = np.flatnonzero(grip.too_wide)
-    rejects += [Reject(int(i), "too_wide", f"width {grip.width[i] * 1e3:.0f} mm leaves under "
-                       f"{h.min_clearance_m * 1e3:.0f} mm each side of the fingers") for i in tw]
+    rejects += [Reject(int(i), "too_wide", f"width {grip.width[i] * 1e3:.0f} mm: under "
+                       f"{h.min_clearance_m * 1e3:.0f} mm each side of the fingers, or too oblique") for i in tw]
     alive = ~grip.too_wide
     for op in np.unique(grip.opening[alive]):
         grp = np.flatnonzero(alive & (grip.opening == op))
