@@ -42,7 +42,7 @@ class SearchConfig(BaseModel):
 
     model_spacing_m: float = Field(0.005, gt=0, description="model sampling for the coarse fit [m]")
     fine_spacing_m: float = Field(0.0025, gt=0, description="model sampling for the final fit [m]")
-    seeds_per_model: int = Field(60, gt=0, description="seeds per model, round 1 (round 2: half)")
+    seeds_per_model: int = Field(45, gt=0, description="seeds per model, round 1 (round 2: half)")
     seed_spacing_m: float = Field(0.035, gt=0, description="more seeds until they are this close [m]")
     max_seeds: int = Field(240, gt=0, description="at most this many seeds per model and round")
     coarse_voxel_m: float = Field(0.006, gt=0, description="voxel of the cloud for coarse fits [m]")
