@@ -48,7 +48,7 @@ class SearchConfig(BaseModel):
     coarse_voxel_m: float = Field(0.006, gt=0, description="voxel of the cloud for coarse fits [m]")
     coarse_iterations: int = Field(8, gt=0, description="point-to-plane iterations of a coarse fit")
     coarse_gate_m: float = Field(0.03, gt=0, description="first correspondence gate of the coarse fit [m]")
-    coarse_max_points: int = Field(160, gt=0, description="measured points per coarse fit (seeded subset)")
+    coarse_max_points: int = Field(120, gt=0, description="measured points per coarse fit (seeded subset)")
     max_candidates: int = Field(12, gt=0, description="coarse results per model (after NMS) refined finely")
     fine_iterations: int = Field(8, gt=0, description="iterations of a fine fit (and of the joint refit)")
     fine_max_points: int = Field(1500, gt=0, description="measured points per fine fit (seeded subset)")
