@@ -43,6 +43,10 @@ class RecognizeRequest(Request):
         "default", description="'paper': the published multi-start ICP; 'robust': ours; 'default': config")
     max_objects: int = Field(20, ge=1, le=200, description="at most this many detections")
     seed: int | None = Field(None, description="random seed; None: the service's configured seed")
+    crop_min_m: tuple[float, float, float] | None = Field(
+        None, description="crop box lower corner [m], base frame, for this request (the cell's workspace, e.g. the "
+        "bin); with crop_max_m it replaces the service's configured box; None: the configured one")
+    crop_max_m: tuple[float, float, float] | None = Field(None, description="crop box upper corner [m], base")
 
 
 class Detection(_Part):

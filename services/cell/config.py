@@ -40,6 +40,10 @@ class CellConfig(BaseModel):
     max_failed_cycles: int = Field(4, ge=1, description="consecutive cycles without a pick before stopping")
     grasps_to_try: int = Field(4, ge=1, le=50, description="ranked grasps handed to path planning")
     min_lift_m: float = Field(0.03, gt=0, description="a pick counts when the held object rose this much [m]")
+    workspace_min_m: tuple[float, float, float] = Field((0.25, -0.32, -0.03), description="where objects can "
+                                                        "be, lower corner [m], base frame, when the scene has no bin")
+    workspace_max_m: tuple[float, float, float] = Field((0.85, 0.32, 0.45), description="upper corner [m]")
+    bin_margin_m: float = Field(0.03, ge=0, description="a bin's crop box reaches this far beyond its walls [m]")
     table_z_m: float = Field(0.0, description="table top height in the base frame [m]")
     table_band_m: float = Field(0.012, ge=0, description="points below the table top plus this are the table "
                                 "(4 sigma of the LRF's 3 mm noise); the planners get the cloud without them and "

@@ -41,6 +41,17 @@ def _scans(reply: ScanReply) -> list[Scan]:
     return out
 
 
+def workspace(cfg: CellConfig, bin_spec) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The box recognition looks in [m]: the bin and its walls plus a margin, else the configured workspace
+    (most of a scan is table far from the pile)."""
+    if bin_spec is None:
+        return cfg.workspace_min_m, cfg.workspace_max_m
+    cx, cy = bin_spec.center_xy_m
+    hx = bin_spec.inner_size_xy_m[0] / 2 + bin_spec.wall_thickness_m + cfg.bin_margin_m
+    hy = bin_spec.inner_size_xy_m[1] / 2 + bin_spec.wall_thickness_m + cfg.bin_margin_m
+    return (cx - hx, cy - hy, cfg.workspace_min_m[2]), (cx + hx, cy + hy, cfg.workspace_max_m[2])
+
+
 def _objects(dets: list[Detection]) -> list[tuple[str, Detection]]:
     return [(f"obj{i}", d) for i, d in enumerate(dets)]
 
@@ -74,8 +85,9 @@ class _Session:
         return self.timed("scan", lambda: self.calls.call(
             "sim/scan", ScanRequest(viewpoints=self.cfg.viewpoints), ScanReply, t.scan_s))
 
-    def recognize(self, scan: ScanReply) -> tuple[RecognizeReply, float]:
-        req = RecognizeRequest(scans=_scans(scan), model_ids=list(self.cfg.model_ids))
+    def recognize(self, scan: ScanReply, bin_spec) -> tuple[RecognizeReply, float]:
+        lo, hi = workspace(self.cfg, bin_spec)
+        req = RecognizeRequest(scans=_scans(scan), model_ids=list(self.cfg.model_ids), crop_min_m=lo, crop_max_m=hi)
         return self.timed("recognize", lambda: self.calls.call(
             "recognition/recognize", req, RecognizeReply, self.cfg.timeouts.recognize_s))
 
@@ -177,7 +189,7 @@ def _loop(s: _Session, max_cycles: int, bin_spec) -> str:
         scan, t_scan = s.scan()
         if not scan.ok:
             raise _Stop(f"scan failed: {scan.reason}")
-        rec, t_rec = s.recognize(scan)
+        rec, t_rec = s.recognize(scan, bin_spec)
         if not rec.ok:
             raise _Stop(f"recognition failed: {rec.reason}")
         s.remaining = len(rec.detections)

@@ -93,7 +93,10 @@ def recognize(req: RecognizeRequest, cfg: RecognitionConfig) -> RecognizeReply:
         return _fail(f"{int(bad.sum())} of {n_in} points or origins are NaN or infinite", req, n_points_in=n_in)
     ext = sorted(2 * np.asarray([m.half_extents_m for m in models.values()]).max(axis=0))[::-1]
     seed = cfg.seed if req.seed is None else req.seed
-    scene = preprocess(pts, org, cfg.preprocess, (float(ext[0]), float(ext[1])), seed)
+    pre = cfg.preprocess
+    if req.crop_min_m is not None or req.crop_max_m is not None:
+        pre = pre.model_copy(update={"crop_min_m": req.crop_min_m, "crop_max_m": req.crop_max_m})
+    scene = preprocess(pts, org, pre, (float(ext[0]), float(ext[1])), seed)
     t_pre = time.perf_counter() - t_start
     mode = cfg.mode if req.mode == "default" else req.mode
     if len(scene.points) < 10:
