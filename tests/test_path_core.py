@@ -56,6 +56,20 @@ def test_direct_plan_has_every_segment_in_order(paper):
     assert r.total_cost_rad == pytest.approx(sum(s.cost_rad for s in r.segments))
 
 
+def test_the_gripper_opens_to_the_grasp_opening_before_the_approach_and_fully_at_the_place(cat, cfg):
+    req = scenario_request(paper_objects(), "cyl_top", cat)
+    narrow = req.model_copy(update={"grasps": [g.model_copy(update={"opening_m": 0.08}) for g in req.grasps]})
+    r = plan_path(narrow, cfg, cat)
+    assert r.ok, r.reason
+    approach = next(s for s in r.segments if s.name == "approach")
+    assert r.gripper[0].command == "open" and r.gripper[0].width_m == pytest.approx(0.08)
+    assert r.gripper[0].time_s <= approach.t_start_s
+    assert r.gripper[2].command == "open" and r.gripper[2].width_m is None  # release: fully open
+    full = plan_path(req.model_copy(update={"grasps": [g.model_copy(update={"opening_m": 0.1})
+                                                       for g in req.grasps]}), cfg, cat)
+    assert full.ok and full.gripper[0].width_m is None  # the maximum: the old "open"
+
+
 def test_min_phi_s_branch_is_chosen(paper):
     req, r = paper
     _, T_pre, _ = grasp_frames(req.grasps[0])
