@@ -31,6 +31,19 @@ class Scan(_Part):
     origins: Float32Array(3) = Field(description="(N, 3) sensor origin of each point [m], base frame")
 
 
+class Detection(_Part):
+    """One recognised object. ``T_base_object`` is in the model's canonical symmetric representative
+    (``common.objects.ObjectModel.canonical_pose``)."""
+
+    model_id: str
+    T_base_object: Pose
+    e_mm: float = Field(description="the paper's error e (Eq. 1) at the final pose [mm]")
+    n_model_points: int = Field(ge=0, description="N of Eq. 1: model points facing a viewpoint (Eq. 2)")
+    inlier_fraction: float = Field(ge=0, le=1, description="share of those N within the inlier distance")
+    n_explained: int = Field(ge=0, description="measured points explained by this object")
+    see_through: float = Field(ge=0, le=1, description="share of evidence from rays that pass through it")
+
+
 class RecognizeRequest(Request):
     """Find instances of the given models in the merged scans."""
 
@@ -47,19 +60,11 @@ class RecognizeRequest(Request):
         None, description="crop box lower corner [m], base frame, for this request (the cell's workspace, e.g. the "
         "bin); with crop_max_m it replaces the service's configured box; None: the configured one")
     crop_max_m: tuple[float, float, float] | None = Field(None, description="crop box upper corner [m], base")
-
-
-class Detection(_Part):
-    """One recognised object. ``T_base_object`` is in the model's canonical symmetric representative
-    (``common.objects.ObjectModel.canonical_pose``)."""
-
-    model_id: str
-    T_base_object: Pose
-    e_mm: float = Field(description="the paper's error e (Eq. 1) at the final pose [mm]")
-    n_model_points: int = Field(ge=0, description="N of Eq. 1: model points facing a viewpoint (Eq. 2)")
-    inlier_fraction: float = Field(ge=0, le=1, description="share of those N within the inlier distance")
-    n_explained: int = Field(ge=0, description="measured points explained by this object")
-    see_through: float = Field(ge=0, le=1, description="share of evidence from rays that pass through it")
+    prior: list[Detection] = Field(
+        default_factory=list, description="warm start: the previous scan's detections of the same scene (e.g. "
+        "the last cycle's, before a pick). Each pose is tried first, for every requested model, and verified "
+        "like any hypothesis (a picked or moved object simply fails); the usual search then runs only where "
+        "the cloud is not explained by the verified priors. Empty: a cold search. Robust mode only")
 
 
 class HypothesisCounts(_Part):

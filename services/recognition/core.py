@@ -102,8 +102,12 @@ def recognize(req: RecognizeRequest, cfg: RecognitionConfig) -> RecognizeReply:
     if len(scene.points) < 10:
         return _fail(f"only {len(scene.points)} points left after preprocessing", req, n_points_in=n_in,
                      n_points_used=len(scene.full_points), mode=mode)
-    run = search_paper if mode == "paper" else search_robust
-    out = run(scene, models, clouds, cfg.search, req.max_objects, seed, cfg.preprocess.normal_radius_m)
+    if mode == "paper":
+        out = search_paper(scene, models, clouds, cfg.search, req.max_objects, seed, cfg.preprocess.normal_radius_m)
+    else:
+        prior = [(d.model_id, d.T_base_object.to_matrix()) for d in req.prior]
+        out = search_robust(scene, models, clouds, cfg.search, req.max_objects, seed,
+                            cfg.preprocess.normal_radius_m, prior)
     dets = []
     for c in sorted(out.chosen, key=lambda c: -c.T[2, 3]):
         m, mf = models[c.model_id], clouds[c.model_id][1]

@@ -14,6 +14,7 @@ from services.recognition.config import SearchConfig
 from services.recognition.hypotheses import AxisModelInfo, axis_seeds
 from services.recognition.icp import ModelCloud, refine
 from services.recognition.preprocess import Scene, estimate_normals, voxel_downsample
+from services.recognition.prior import near_prior, prior_starts, residue_mask
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained
 from services.recognition.verify import evaluate
 from services.recognition.visibility import eq1_error_mm, visible_mask
@@ -60,12 +61,14 @@ def _inside_fitted(mid: str, T: np.ndarray, cands: list[Candidate], model, max_a
 
 
 def _coarse(hyps: list, models: dict, clouds: dict, scene: Scene, sp: np.ndarray, so: np.ndarray,
-            cfg: SearchConfig, rng: np.random.Generator, cands: list[Candidate], out: SearchOutcome) -> None:
-    """Coarse point-to-plane fit of every start on the thinned cloud (sp, so); candidates appended."""
+            cfg: SearchConfig, rng: np.random.Generator, cands: list[Candidate], out: SearchOutcome,
+            known: list[Candidate] = ()) -> None:
+    """Coarse point-to-plane fit of every start on the thinned cloud (sp, so); candidates appended. A start
+    inside a candidate or a ``known`` (verified) object is skipped."""
     density = len(sp) / max(1, len(scene.points))  # thinned points per search point
     for mid, T in hyps:
         m, (mc, _) = models[mid], clouds[mid]
-        if _inside_fitted(mid, T, cands, m):
+        if _inside_fitted(mid, T, [*cands, *known], m):
             out.skipped += 1  # a start inside an object already fitted converges onto it again
             continue
         near = _local(sp, T[:3, 3], m.bounding_radius_m + 0.015, len(sp), rng)
@@ -108,57 +111,10 @@ def _swaps(cands: list[Candidate], infos: dict, scene: Scene) -> list[tuple[str,
     return out
 
 
-def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
-                  seed: int, normal_radius_m: float = 0.012) -> SearchOutcome:
-    """Ours. ``clouds[model_id] = (coarse ModelCloud, fine ModelCloud)``; ``normal_radius_m``: the radius
-    the scene normals were estimated with [m] (seeds of thin models reuse them)."""
-    out = SearchOutcome([])
-    rng = np.random.default_rng(seed)
-    t0 = time.perf_counter()
-    infos = {mid: AxisModelInfo(m) for mid, m in models.items()}
-    seed_normals: dict[float, np.ndarray] = {}
-    for info in infos.values():
-        rad = float(np.clip(0.6 * info.r_in, 0.012, 0.03))
-        if rad not in seed_normals:
-            seed_normals[rad] = scene.normals if rad <= normal_radius_m else estimate_normals(
-                scene.points, scene.origins, rad, 60)
-    sp, so = voxel_downsample(scene.points, scene.origins, cfg.coarse_voxel_m) if len(scene.points) else (
-        scene.points, scene.origins)
-    cands: list[Candidate] = []
-    t_seed = 0.0
-    # round 1 seeds on every point; round 2, per model, on the points no candidate of that model explains
-    # (objects half hidden under others, next to clutter that rounds their offset neighbourhoods, or
-    # claimed by a look-alike of the other model), with a laxer shape test
-    todo = {mid: np.ones(len(scene.points), bool) for mid in models}
-    for n_seeds, flatness, spacing, ends in ((cfg.seeds_per_model, 0.35, cfg.seed_spacing_m, False),
-                                            (cfg.seeds_per_model // 2, 0.6, 1.5 * cfg.seed_spacing_m, False)):
-        ts = time.perf_counter()
-        hyps = []
-        for mid, info in infos.items():
-            idx = np.flatnonzero(todo[mid])
-            if len(idx) < cfg.min_inliers:
-                continue
-            nrm = seed_normals[float(np.clip(0.6 * info.r_in, 0.012, 0.03))]
-            hyps += [(mid, T) for T in axis_seeds(scene.points[idx], nrm[idx], info, n_seeds, rng,
-                                                  spacing_m=spacing, max_seeds=cfg.max_seeds,
-                                                  max_flatness=flatness, end_variants=ends)]
-        t_seed += time.perf_counter() - ts
-        _coarse(hyps, models, clouds, scene, sp, so, cfg, rng, cands, out)
-        cands = prune_explained(nms(cands))
-        for mid in models:
-            todo[mid][:] = True
-        for c in cands:
-            todo[c.model_id][c.explained] = False
-    if len(models) > 1:  # each look-alike gets the other models tried in its place
-        _coarse(_swaps(cands, infos, scene), models, clouds, scene, sp, so, cfg, rng, cands, out)
-        cands = prune_explained(nms(cands))
-    cands = [c for mid in models for c in [c for c in cands if c.model_id == mid][: cfg.max_candidates]]
-    t1 = t0 + t_seed
-    t2 = time.perf_counter()
+def _fine(cands: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg: SearchConfig,
+          rng: np.random.Generator, rays: tuple[np.ndarray, np.ndarray]) -> list[Candidate]:
+    """Axial search and fine fit of each coarse candidate on the full cloud, then full verification."""
     fine: list[Candidate] = []
-    env_p, env_o = voxel_downsample(scene.env_points, scene.env_origins, cfg.coarse_voxel_m) if len(
-        scene.env_points) else (scene.env_points, scene.env_origins)
-    rays = (np.vstack([sp, env_p]), np.vstack([so, env_o]))  # the removed table and walls were seen too
     for c in cands:
         m, (mc, mf) = models[c.model_id], clouds[c.model_id]
         loc = _local(scene.full_points, c.T[:3, 3], m.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
@@ -177,13 +133,83 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
                                                      cfg.penetration_depth_m)):
             fine.append(Candidate(c.model_id, fit.T, ev.explained, ev.support, ev.see_through,
                                   ev.score))
-    fine = nms(fine)
+    return fine
+
+
+def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
+                  seed: int, normal_radius_m: float = 0.012,
+                  prior: list[tuple[str, np.ndarray]] = ()) -> SearchOutcome:
+    """Ours. ``clouds[model_id] = (coarse ModelCloud, fine ModelCloud)``; ``normal_radius_m``: the radius
+    the scene normals were estimated with [m] (seeds of thin models reuse them); ``prior``: (model id,
+    T_base_object) of the previous scan's detections, a warm start (``prior.py``); empty: a cold search."""
+    out = SearchOutcome([])
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    infos = {mid: AxisModelInfo(m) for mid, m in models.items()}
+    sp, so = voxel_downsample(scene.points, scene.origins, cfg.coarse_voxel_m) if len(scene.points) else (
+        scene.points, scene.origins)
+    env_p, env_o = voxel_downsample(scene.env_points, scene.env_origins, cfg.coarse_voxel_m) if len(
+        scene.env_points) else (scene.env_points, scene.env_origins)
+    rays = (np.vstack([sp, env_p]), np.vstack([so, env_o]))  # the removed table and walls were seen too
+    t_fine, known = 0.0, []
+    residue = np.ones(len(scene.points), bool)
+    if prior:  # warm start: the priors first, then the search only on what they leave unexplained
+        pc: list[Candidate] = []
+        _coarse(prior_starts(list(prior), models), models, clouds, scene, sp, so, cfg, rng, pc, out)
+        if len(models) > 1:
+            _coarse(_swaps(pc, infos, scene), models, clouds, scene, sp, so, cfg, rng, pc, out)
+        tf = time.perf_counter()
+        known = [c for c in _fine(prune_explained(nms(pc)), models, clouds, scene, cfg, rng, rays)
+                 if near_prior(c, prior)]
+        t_fine = time.perf_counter() - tf
+        residue = residue_mask(scene.points, known, models, clouds, 1.5 * cfg.inlier_dist_m, cfg.min_inliers,
+                               2.5 * cfg.coarse_voxel_m)
+    share = residue.mean() if len(residue) else 0.0
+    cands: list[Candidate] = []
+    t_seed = 0.0
+    if share > 0:
+        seed_normals: dict[float, np.ndarray] = {}
+        for info in infos.values():
+            rad = float(np.clip(0.6 * info.r_in, 0.012, 0.03))
+            if rad not in seed_normals:
+                seed_normals[rad] = scene.normals if rad <= normal_radius_m else estimate_normals(
+                    scene.points, scene.origins, rad, 60)
+        # round 1 seeds on every point; round 2, per model, on the points no candidate of that model explains
+        # (objects half hidden under others, next to clutter that rounds their offset neighbourhoods, or
+        # claimed by a look-alike of the other model), with a laxer shape test
+        todo = {mid: residue.copy() for mid in models}
+        n1 = cfg.seeds_per_model if share == 1 else max(3, int(np.ceil(cfg.seeds_per_model * share)))
+        for n_seeds, flatness, spacing in ((n1, 0.35, cfg.seed_spacing_m),
+                                           (n1 // 2, 0.6, 1.5 * cfg.seed_spacing_m)):
+            ts = time.perf_counter()
+            hyps = []
+            for mid, info in infos.items():
+                idx = np.flatnonzero(todo[mid])
+                if len(idx) < cfg.min_inliers:
+                    continue
+                nrm = seed_normals[float(np.clip(0.6 * info.r_in, 0.012, 0.03))]
+                hyps += [(mid, T) for T in axis_seeds(scene.points[idx], nrm[idx], info, n_seeds, rng,
+                                                      spacing_m=spacing, max_seeds=cfg.max_seeds,
+                                                      max_flatness=flatness)]
+            t_seed += time.perf_counter() - ts
+            _coarse(hyps, models, clouds, scene, sp, so, cfg, rng, cands, out, known)
+            cands = prune_explained(nms(cands))
+            for mid in models:
+                todo[mid][:] = residue
+            for c in cands:
+                todo[c.model_id][c.explained] = False
+        if len(models) > 1:  # each look-alike gets the other models tried in its place
+            _coarse(_swaps(cands, infos, scene), models, clouds, scene, sp, so, cfg, rng, cands, out, known)
+            cands = prune_explained(nms(cands))
+        cands = [c for mid in models for c in [c for c in cands if c.model_id == mid][: cfg.max_candidates]]
+    t2 = time.perf_counter()
+    fine = nms(known + _fine(cands, models, clouds, scene, cfg, rng, rays))
     t3 = time.perf_counter()
     out.chosen = greedy_select(fine, models, cfg.min_inliers, cfg.max_penetration, max_objects)
     t4 = time.perf_counter()
     out.chosen = joint_refine(out.chosen, models, clouds, scene, cfg, rng)
-    out.times = {"hypotheses_s": t1 - t0, "coarse_s": t2 - t1, "fine_s": t3 - t2 + time.perf_counter() - t4,
-                 "select_s": t4 - t3}
+    out.times = {"hypotheses_s": t_seed, "coarse_s": t2 - t0 - t_seed - t_fine,
+                 "fine_s": t_fine + t3 - t2 + time.perf_counter() - t4, "select_s": t4 - t3}
     return out
 
 
