@@ -31,15 +31,23 @@ def axial_search(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, norma
         k = -(-len(points) // max_points)
         points, normals = points[::k], normals[::k]
 
+    # in the model frame a shift s along z moves the points by -s: every shift scored in one batch
+    pm = (points - T[:3, 3]) @ T[:3, :3]
+    nm = normals @ T[:3, :3]
+    cos = np.cos(np.radians(50.0))  # explained_mask's normal test
+
     def best_of(shifts: np.ndarray) -> tuple[float, float]:
         shifts = shifts[np.argsort(np.abs(shifts), kind="stable")]
+        q = (pm[None, :, :] - shifts[:, None, None] * np.array([0.0, 0.0, 1.0])).reshape(-1, 3)
+        idx, d = mc.index.nearest(q)
+        ok = (d < inlier_dist_m) & (np.einsum("ij,ij->i", np.tile(nm, (len(shifts), 1)), mc.normals[idx]) > cos)
+        inside = model.signed_distance(q) < -inlier_dist_m
+        gain = np.where(ok, 1.0 - (np.where(ok, d, 0.0) / inlier_dist_m) ** 2, 0.0).reshape(len(shifts), -1)
+        scores = gain.sum(axis=1) - inside.reshape(len(shifts), -1).sum(axis=1)
         best, best_s = 0.0, -np.inf
-        for s in shifts:
-            Ts = T.copy()
-            Ts[:3, 3] = T[:3, 3] + s * T[:3, 2]
-            sc = axial_score(model, mc, Ts, points, normals, inlier_dist_m)
+        for s, sc in zip(shifts, scores, strict=True):
             if sc > best_s + 1e-9:
-                best, best_s = float(s), sc
+                best, best_s = float(s), float(sc)
         return best, best_s
 
     s0, _ = best_of(np.arange(-span_m, span_m + 1e-12, 3 * step_m))

@@ -59,6 +59,16 @@ def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     return T
 
 
+def _median(x: np.ndarray) -> float:
+    """np.median of a 1-D array, by partition (cheaper on the small arrays of the inner loop)."""
+    n = len(x)
+    k = n // 2
+    if n % 2:
+        return float(np.partition(x, k)[k])
+    p = np.partition(x, (k - 1, k))
+    return float(0.5 * (p[k - 1] + p[k]))
+
+
 def _twist(x: np.ndarray) -> np.ndarray:
     """4x4 transform of a small twist (omega [rad], v [m]) via Rodrigues."""
     w, v = x[:3], x[3:]
@@ -119,7 +129,7 @@ def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.nd
         j = idx[rows, best][sel]
         p, n = pm[sel], model.normals[j]
         r = np.einsum("ij,ij->i", p, n) - model.offsets[j]
-        scale = max(min_scale_m, 4.685 * 1.4826 * float(np.median(np.abs(r - np.median(r)))))
+        scale = max(min_scale_m, 4.685 * 1.4826 * _median(np.abs(r - _median(r))))
         w = np.clip(1 - (r / scale) ** 2, 0, None) ** 2
         J = np.empty((len(p), 6))
         J[:, 0] = p[:, 1] * n[:, 2] - p[:, 2] * n[:, 1]

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.objects import CylinderModel, SquarePillarModel
 from services.recognition.icp import ModelCloud
 from services.recognition.visibility import visible_mask
 
@@ -51,9 +52,44 @@ def explained_mask(mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: n
     return ok, d
 
 
+def _chord_interval(model, O: np.ndarray, U: np.ndarray, margin_m: float):
+    """Exact (t0, t1) of each ray O + t U (model frame) inside the solid shrunk by ``margin_m`` (empty:
+    t1 <= t0), for cylinders and boxes; None for other shapes (sampled instead)."""
+    if isinstance(model, CylinderModel):
+        r, half = model.radius_m - margin_m, np.array([np.inf, np.inf, model.length_m / 2 - margin_m])
+    elif isinstance(model, SquarePillarModel):
+        r, half = None, np.asarray(model.half_extents_m, float) - margin_m
+    else:
+        return None
+    if (r is not None and r <= 0) or (half <= 0).any():
+        z = np.zeros(len(O))
+        return z, z
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a, b = (-half - O) / U, (half - O) / U  # slabs (inf / nan where parallel: handled below)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    par = U == 0
+    inside = np.abs(O) < half
+    lo = np.where(par, np.where(inside, -np.inf, np.inf), lo)
+    hi = np.where(par, np.where(inside, np.inf, -np.inf), hi)
+    t0, t1 = lo.max(axis=1), hi.min(axis=1)
+    if r is not None:  # the side: |O_xy + t U_xy| < r
+        qa = U[:, 0] ** 2 + U[:, 1] ** 2
+        qb = O[:, 0] * U[:, 0] + O[:, 1] * U[:, 1]
+        qc = O[:, 0] ** 2 + O[:, 1] ** 2 - r * r
+        disc = qb * qb - qa * qc
+        ok = (disc > 0) & (qa > 1e-18)
+        sq = np.sqrt(np.where(ok, disc, 0.0))
+        qa_ = np.where(ok, qa, 1.0)
+        c0 = np.where(ok, (-qb - sq) / qa_, np.where((qa <= 1e-18) & (qc < 0), -np.inf, np.inf))
+        c1 = np.where(ok, (-qb + sq) / qa_, np.where((qa <= 1e-18) & (qc < 0), np.inf, -np.inf))
+        t0, t1 = np.maximum(t0, c0), np.minimum(t1, c1)
+    return t0, t1
+
+
 def see_through_rays(model, T: np.ndarray, points: np.ndarray, origins: np.ndarray, margin_m: float,
                      step_m: float = 0.004) -> int:
-    """Number of rays (origin -> point) that cross the solid deeper than ``margin_m`` before their end."""
+    """Number of rays (origin -> point) that cross the solid deeper than ``margin_m`` before their end
+    (exactly for cylinders and boxes; other shapes by samples every ``step_m``)."""
     c, R = T[:3, 3], model.bounding_radius_m
     d = points - origins
     L = np.linalg.norm(d, axis=1)
@@ -66,6 +102,9 @@ def see_through_rays(model, T: np.ndarray, points: np.ndarray, origins: np.ndarr
     half = np.sqrt(np.maximum(R * R - miss2[hit], 0))
     t0 = np.maximum(tc[hit] - half, 0)
     t1 = np.minimum(tc[hit] + half, L[hit] - margin_m)
+    exact = _chord_interval(model, (origins[hit] - c) @ T[:3, :3], u[hit] @ T[:3, :3], margin_m)
+    if exact is not None:
+        return int((np.minimum(t1, exact[1]) > np.maximum(t0, exact[0])).sum())
     n_s = int(np.ceil(2 * R / step_m)) + 1
     f = np.linspace(0, 1, n_s)
     ts = t0[:, None] + (t1 - t0)[:, None] * f[None, :]
