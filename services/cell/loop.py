@@ -65,6 +65,7 @@ class _Session:
                                                                       message=f"waiting for {s}: {why}"),
                                      stateful=cfg.stateful_services)
         self.picks: list[PickRecord] = []
+        self.prior: list[Detection] = []
         self.cycle = 0
         self.q_now = None
 
@@ -87,9 +88,13 @@ class _Session:
 
     def recognize(self, scan: ScanReply, bin_spec) -> tuple[RecognizeReply, float]:
         lo, hi = workspace(self.cfg, bin_spec)
-        req = RecognizeRequest(scans=_scans(scan), model_ids=list(self.cfg.model_ids), crop_min_m=lo, crop_max_m=hi)
-        return self.timed("recognize", lambda: self.calls.call(
+        # the paper re-recognises after every pick; what was seen last time (less what was picked) seeds it
+        req = RecognizeRequest(scans=_scans(scan), model_ids=list(self.cfg.model_ids), crop_min_m=lo, crop_max_m=hi,
+                               prior=self.prior)
+        rec, dt = self.timed("recognize", lambda: self.calls.call(
             "recognition/recognize", req, RecognizeReply, self.cfg.timeouts.recognize_s))
+        self.prior = list(rec.detections) if rec.ok else []
+        return rec, dt
 
     def grasp(self, target: str, objs: list[tuple[str, Detection]], cloud: np.ndarray, bin_spec):
         req = GraspRequest(target_id=target, objects=[GraspObject(object_id=i, model_id=d.model_id,
@@ -266,6 +271,8 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
             place, _ = s.execute("place", place_req)
             exe.append(place)
         failures[key] = 0 if result == "picked" else attempt
+        if result == "picked":
+            s.prior = [d for d in s.prior if d is not det]
         s.picks.append(_record(s.cycle, attempt, oid, det, times, result, reason, grasps, plan, exe))
         s.emit("pick_result", ok=result == "picked", pick=s.picks[-1])
         return result == "picked"  # after any execution the pile may have moved: measure again
