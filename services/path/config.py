@@ -5,8 +5,10 @@ Defaults
 - Sub-targets (the paper's user via points, Fig. 11): four TCP poses above the workspace, hand pointing down:
   high over the pile, over its left and right, and over the drop-off box. A JSON config may give joint
   configurations (``{"name", "q_rad"}``) or TCP poses (``{"name", "T_base_tcp": {"position_m", "quat_wxyz"}}``).
-- The place pose: the TCP 0.30 m above the table over the sim's drop-off box (``SceneSpec.dropoff``, centre
-  (0.10, -0.45), 0.25 m square, 0.08 m walls), hand pointing down. The box walls are checked too.
+- The place pose: the TCP 0.40 m above the table over the sim's drop-off box (``SceneSpec.dropoff``, centre
+  (0.10, -0.45), 0.25 m square, 0.08 m walls), hand pointing down. The box walls are checked too; what lies
+  in the box is not (no scan sees it): after 7-9 objects the heap reaches 0.22-0.25 m, where at 0.30 m the
+  fingers arriving touched it (4 of 182 places on 20 bench piles).
 - The bin: none by default (the paper's scene has none); give ``bin`` to check its walls exactly.
 """
 
@@ -53,7 +55,7 @@ class PathConfig(BaseModel):
     q_wait_rad: tuple[float, float, float, float, float, float] = tuple(float(x) for x in Q_WAIT)
     sub_targets: tuple[SubTarget, ...] = _DEFAULT_SUB_TARGETS
     use_sub_target_pairs: bool = Field(True, description="also route via ordered pairs of sub-targets")
-    T_base_place: Pose = down_pose(0.10, -0.45, 0.30)
+    T_base_place: Pose = down_pose(0.10, -0.45, 0.40)
     dropoff: BoxSpec | None = BoxSpec(center_xy_m=(0.10, -0.45), inner_size_xy_m=(0.25, 0.25),
                                       wall_height_m=0.08)
     bin: BoxSpec | None = Field(None, description="the bin (sim's BoxSpec); a request's ``bin`` replaces it")
