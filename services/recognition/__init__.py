@@ -23,6 +23,9 @@ Two modes (``RecognitionConfig.mode`` or ``RecognizeRequest.mode``):
      just behind a wall; an axial search (``axial.py``) places long objects along their axis;
   5. NMS of symmetric duplicates, greedy selection by explained points, joint refinement with exclusive
      point ownership (``select.py``, ``search.py``).
+  Warm start (``RecognizeRequest.prior``, ``prior.py``): the previous scan's detections are fitted and
+  verified first (a picked or moved object fails like any hypothesis; a verified prior must stay near its
+  old pose), and steps 2-3 run only on the connected patches they leave unexplained. No prior: as above.
 
 Output poses are ``ObjectModel.canonical_pose`` (``common.objects``): with an end-for-end flip, z points up
 (ties by x, then y); a cylinder's x is the unit vector perpendicular to z nearest base +x; a pillar's x is
