@@ -33,9 +33,11 @@ def test_split_at_lift_keeps_times_and_gripper_events():
             for n, a, b in [("to_pregrasp", 0, 1), ("approach", 1, 2), ("close", 2, 3), ("lift", 3, 4),
                             ("to_place", 4, 5), ("open", 5, 6)]]
     plan = PathReply(times_s=(0, 1, 2, 3, 4, 5, 6), q_rad=q, segments=segs,
-                     gripper=({"time_s": 2.5, "command": "close"}, {"time_s": 5.5, "command": "open"}))
+                     gripper=({"time_s": 0.2, "command": "open", "width_m": 0.08}, {"time_s": 2.5, "command": "close"},
+                              {"time_s": 5.5, "command": "open"}))
     pick, place = split_at_lift(plan)
-    assert pick.times_s == (0, 1, 2, 3, 4) and [e.command for e in pick.gripper] == ["close"]
+    assert pick.gripper[0].width_m == 0.08  # the opening width survives the split
+    assert pick.times_s == (0, 1, 2, 3, 4) and [e.command for e in pick.gripper] == ["open", "close"]
     assert place.times_s == (0, 1, 2) and place.gripper[0].time_s == pytest.approx(1.5)
     np.testing.assert_allclose(place.q_rad[0], q[4])
 

@@ -15,7 +15,8 @@ def _part(times: np.ndarray, q: np.ndarray, events: list[GripperEvent], t0: floa
           target: str | None) -> ExecuteRequest:
     keep = (times >= t0 - 1e-9) & (times <= t1 + 1e-9)
     t = times[keep] - t0
-    ev = tuple(GripperEvent(time_s=max(e.time_s - t0, 0.0), command=e.command)
+    # copies keep every field of the event (the opening width among them), only shifted in time
+    ev = tuple(e.model_copy(update={"time_s": max(e.time_s - t0, 0.0)})
                for e in events if t0 - 1e-9 <= e.time_s <= t1 + 1e-9)
     return ExecuteRequest(times_s=tuple(float(x) for x in t), q_rad=q[keep], gripper=ev, target=target)
 
