@@ -22,7 +22,7 @@ from common.bus_config import BusConfig, add_bus_arguments
 from common.errors import ConfigError
 from common.messages.infra import LogRecord, ServiceConfig, ServiceStarted, StatusRequest
 
-__all__ = ["BusLogHandler", "load_config", "main_parser", "run_service"]
+__all__ = ["BusLogHandler", "load_config", "main_parser", "run_service", "stop_event"]
 
 C = TypeVar("C", bound=BaseModel)
 log = logging.getLogger(__name__)
@@ -62,6 +62,14 @@ def load_config(cfg_type: type[C], path: str | None) -> C:
         raise ConfigError(f"config file '{path}' is not a valid {cfg_type.__name__}: {exc}") from exc
 
 
+def stop_event() -> threading.Event:
+    """An event set by SIGTERM (supervisord's stop) or SIGINT (Ctrl-C)."""
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    return stop
+
+
 def main_parser(name: str) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=f"python -m services.{name}", description=f"binpick {name} service")
     add_bus_arguments(p)
@@ -87,9 +95,7 @@ def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[
     except ConfigError as exc:
         log.error("%s", exc)
         return 2
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop = stop_event()
     with Bus(bus_cfg, name) as bus:
         handler = BusLogHandler(bus, name)
         logging.getLogger().addHandler(handler)

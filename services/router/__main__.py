@@ -7,12 +7,11 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import sys
-import threading
 
 from common.bus_config import DEFAULT_ROUTER, BusConfig
 from common.errors import ConfigError
+from common.service_main import stop_event
 
 log = logging.getLogger("services.router")
 
@@ -39,9 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         log.error("%s", exc)
         return 2
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop = stop_event()
     with Bus(cfg, "router") as bus:
         bus.announce("router")
         log.info("router listening on %s", ", ".join(cfg.listen))
