@@ -24,6 +24,7 @@ from pydantic_core import core_schema
 __all__ = [
     "Float32Array",
     "Message",
+    "Part",
     "Pose",
     "Reply",
     "Request",
@@ -103,6 +104,12 @@ class _Float32ArrayType:
 def Float32Array(cols: int | None = None) -> Any:
     """Annotated numpy float32 array type; ``Float32Array(3)`` is an (N, 3) point array."""
     return Annotated[np.ndarray, _Float32ArrayType(cols)]
+
+
+class Part(BaseModel):
+    """A nested value of a message (no stamp of its own): frozen, no unknown fields."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
 
 
 class Message(BaseModel):

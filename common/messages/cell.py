@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from common.messages.base import Message, Pose, Reply, Request
+from common.messages.base import Message, Part, Pose, Reply, Request
 from common.messages.sim import SceneSpec
 
 __all__ = ["CellEvent", "PhaseTimes", "PickRecord", "RunReply", "RunRequest"]
@@ -20,11 +20,7 @@ EventKind = Literal["session_start", "cycle_start", "phase", "target", "retry", 
 PhaseName = Literal["reset", "scan", "recognize", "grasp", "path", "pick", "place"]
 
 
-class _Part(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-
-class PhaseTimes(_Part):
+class PhaseTimes(Part):
     """Wall time of each phase of one cycle [s] (compute and calls; ``pick``/``place`` include physics)."""
 
     scan_s: float = 0.0
@@ -40,7 +36,7 @@ class PhaseTimes(_Part):
         return self.scan_s + self.recognize_s + self.grasp_s + self.path_s
 
 
-class PickRecord(_Part):
+class PickRecord(Part):
     """One attempt at one object, as the demo's table prints it."""
 
     cycle: int = Field(ge=0)

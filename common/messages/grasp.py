@@ -11,9 +11,9 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-from common.messages.base import Float32Array, Pose, Reply, Request
+from common.messages.base import Float32Array, Part, Pose, Reply, Request
 from common.messages.sim import BoxSpec
 
 __all__ = [
@@ -44,13 +44,7 @@ Vec3 = tuple[float, float, float]
 Joints = tuple[float, float, float, float, float, float]
 
 
-class _Part(BaseModel):
-    """A nested value (no stamp of its own): frozen, no unknown fields."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
-
-
-class GraspObject(_Part):
+class GraspObject(Part):
     """A fitted object (a recognition ``Detection`` with a name): the target or an obstacle."""
 
     object_id: str = Field(min_length=1, max_length=64, description="unique name within the request")
@@ -58,7 +52,7 @@ class GraspObject(_Part):
     T_base_object: Pose
 
 
-class GraspOptions(_Part):
+class GraspOptions(Part):
     """Per-request overrides of the service config; None keeps the configured value."""
 
     max_grasps: int | None = Field(None, ge=1, le=100, description="stop once this many grasps are found")
@@ -87,7 +81,7 @@ class GraspRequest(Request):
     options: GraspOptions = Field(default_factory=GraspOptions)
 
 
-class Grasp(_Part):
+class Grasp(Part):
     """One collision-free reachable grasp, best first in the reply."""
 
     T_base_hand: Pose = Field(description="the TCP at the grasp (Sigma_E)")
@@ -110,7 +104,7 @@ class Grasp(_Part):
     distance_m: float = Field(ge=0.0, description="ranking distance from the robot [m]")
 
 
-class Rejection(_Part):
+class Rejection(Part):
     """Why one candidate was rejected: the first failing check. ``detail`` names the part and what it hit;
     ``count`` is the number of cloud points for cloud hits; ``other`` the object id or wall name."""
 
@@ -124,7 +118,7 @@ class Rejection(_Part):
     approach_dir: Vec3 | None = Field(None, description="the candidate's Z_E, base frame")
 
 
-class Rejections(_Part):
+class Rejections(Part):
     """The per-candidate records, column-wise (row i: ``candidate[i]`` was rejected for ``reason[i]``...):
     about ten times cheaper to build and parse than a list of objects for ~1,000 candidates. Iterating
     (or ``rows()``) gives them as ``Rejection`` values."""
@@ -162,7 +156,7 @@ class Rejections(_Part):
                                                   self.count, self.other, pos, app, strict=True)]
 
 
-class GraspTimings(_Part):
+class GraspTimings(Part):
     """Wall time of each stage [s]."""
 
     candidates_s: float = 0.0

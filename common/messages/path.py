@@ -16,9 +16,9 @@ import math
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
-from common.messages.base import Float32Array, Pose, Reply, Request
+from common.messages.base import Float32Array, Part, Pose, Reply, Request
 from common.messages.sim import BoxSpec, GripperEvent
 
 __all__ = [
@@ -50,13 +50,7 @@ def _no_q() -> np.ndarray:
     return np.zeros((0, 6), dtype=np.float32)
 
 
-class _Part(BaseModel):
-    """A nested value (no stamp of its own): frozen, no unknown fields."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
-
-
-class PathGrasp(_Part):
+class PathGrasp(Part):
     """One grasp to reach: the TCP pose at the grasp, how to approach it, the finger gap.
 
     The hand approaches along ``approach_dir`` (unit, base frame; default: the hand's own Z_E) from the
@@ -81,7 +75,7 @@ class PathGrasp(_Part):
         return _finite(info.field_name, v)
 
 
-class PathObject(_Part):
+class PathObject(Part):
     """A fitted object of the scene: ``object_id`` (unique), catalogue ``model_id``, pose."""
 
     object_id: str = Field(min_length=1, max_length=64)
@@ -89,7 +83,7 @@ class PathObject(_Part):
     T_base_object: Pose
 
 
-class SubTarget(_Part):
+class SubTarget(Part):
     """A user via point (the paper's sub-target, Fig. 11): a joint configuration or a TCP pose (one of them).
     A TCP pose is solved with the IK branch of least phi_s from the waiting posture."""
 
@@ -138,7 +132,7 @@ class PathRequest(Request):
 SegmentName = Literal["to_pregrasp", "approach", "close", "lift", "to_place", "open", "retreat", "to_wait"]
 
 
-class PathSegment(_Part):
+class PathSegment(Part):
     """One segment of the plan. ``planner``: "direct" (one joint-space line), "sub_target" (via ``via``),
     "ompl" (the sampling fallback), "cartesian" (straight TCP line, IK continuity), "gripper" (a dwell).
     ``branch`` / ``phi_s_rad``: the IK branch of the end configuration and its phi_s (Eq. 3) from the
@@ -161,7 +155,7 @@ class PathSegment(_Part):
     blocked: tuple[str, ...] = Field((), description="cheaper routes tried first and why each was blocked")
 
 
-class PathRejection(_Part):
+class PathRejection(Part):
     """Why a grasp (``grasp_index``), a branch, a route or an input was not used."""
 
     grasp_index: int = -1
@@ -170,7 +164,7 @@ class PathRejection(_Part):
     reason: str
 
 
-class PathTimings(_Part):
+class PathTimings(Part):
     """Wall time of each stage [s]."""
 
     scene_s: float = 0.0

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from common.messages.base import Float32Array, Pose, Reply, Request
+from common.messages.base import Float32Array, Part, Pose, Reply, Request
 
 __all__ = [
     "Detection",
@@ -18,20 +18,14 @@ __all__ = [
 ]
 
 
-class _Part(BaseModel):
-    """A nested value (no stamp of its own): frozen, no unknown fields."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
-
-
-class Scan(_Part):
+class Scan(Part):
     """One view: measured points and the sensor origin each was measured from, both in the base frame [m]."""
 
     points: Float32Array(3) = Field(description="(N, 3) measured points [m], base frame")
     origins: Float32Array(3) = Field(description="(N, 3) sensor origin of each point [m], base frame")
 
 
-class Detection(_Part):
+class Detection(Part):
     """One recognised object. ``T_base_object`` is in the model's canonical symmetric representative
     (``common.objects.ObjectModel.canonical_pose``)."""
 
@@ -67,7 +61,7 @@ class RecognizeRequest(Request):
         "the cloud is not explained by the verified priors. Empty: a cold search. Robust mode only")
 
 
-class HypothesisCounts(_Part):
+class HypothesisCounts(Part):
     """As the paper reports them (36 converged, 11 under the threshold)."""
 
     tried: int = Field(0, ge=0)
@@ -75,7 +69,7 @@ class HypothesisCounts(_Part):
     under_threshold: int = Field(0, ge=0, description="converged with e below the threshold")
 
 
-class StageTimings(_Part):
+class StageTimings(Part):
     """Wall time of each stage [s]."""
 
     preprocess_s: float = 0.0

@@ -13,9 +13,9 @@ import re
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
-from common.messages.base import Float32Array, Message, Pose, Reply, Request
+from common.messages.base import Float32Array, Message, Part, Pose, Reply, Request
 from common.robot import LRF as _LRF
 
 _STEP_RAD = _LRF.fov_rad / (_LRF.n_rays - 1)  # the sensor's angular step [rad]
@@ -53,11 +53,7 @@ def _no_points() -> np.ndarray:
     return np.zeros((0, 3), dtype=np.float32)
 
 
-class _Spec(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-
-class LRFSpec(_Spec):
+class LRFSpec(Part):
     """The wrist line scanner. Geometry defaults from ``common.robot.LRF`` (a URG-04LX class sensor): the
     scan plane is the LRF y-z plane, ray direction (0, sin a, cos a), a in [-fov/2, fov/2] over n_rays.
 
@@ -86,7 +82,7 @@ class LRFSpec(_Spec):
         return self
 
 
-class ObjectSpec(_Spec):
+class ObjectSpec(Part):
     """One object placed explicitly: a catalogue model id and its pose."""
 
     name: str = Field(description="unique object name, e.g. 'cyl_top'")
@@ -101,7 +97,7 @@ class ObjectSpec(_Spec):
         return v
 
 
-class PileSpec(_Spec):
+class PileSpec(Part):
     """A seeded random pile: objects dropped over a region, stacked apart, settled by physics."""
 
     counts: dict[str, int] = Field(description="catalogue model id -> number of objects")
@@ -131,7 +127,7 @@ class PileSpec(_Spec):
         return v
 
 
-class BoxSpec(_Spec):
+class BoxSpec(Part):
     """An open box on the table (the bin, or the drop-off box): walls only, the table is its floor."""
 
     center_xy_m: Vec2 = (0.54, 0.0)
@@ -148,7 +144,7 @@ class BoxSpec(_Spec):
         return v
 
 
-class TableSpec(_Spec):
+class TableSpec(Part):
     """The table the robot stands on; its top is the plane z = top_z_m of the base frame."""
 
     top_z_m: float = Field(0.0, ge=-1.0, le=1.0)
@@ -156,7 +152,7 @@ class TableSpec(_Spec):
     size_xy_m: Vec2 = (1.5, 1.5)
 
 
-class SceneSpec(_Spec):
+class SceneSpec(Part):
     """A scene: explicit objects and/or a random pile, table, optional bin, drop-off box, LRF settings."""
 
     name: str = "scene"
@@ -181,7 +177,7 @@ class SceneSpec(_Spec):
         return self
 
 
-class ObjectState(_Spec):
+class ObjectState(Part):
     name: str
     model_id: str
     T_base_object: Pose
@@ -200,7 +196,7 @@ class ResetReply(Reply):
     settle_time_s: float = Field(0.0, description="physics time the pile took to settle [s]")
 
 
-class JointSweep(_Spec):
+class JointSweep(Part):
     """A scan sweep given in joint space: the arm moves linearly from q_start_rad to q_end_rad."""
 
     name: str = "custom"
@@ -227,7 +223,7 @@ class ScanReply(Reply):
     compute_s: float = Field(0.0, description="wall time of ray casting and noise [s]")
 
 
-class GripperEvent(_Spec):
+class GripperEvent(Part):
     """A gripper command at a trajectory time. "open" goes to ``width_m`` (the finger gap [m]; None: the
     widest), "close" to a zero gap (the force limit sets the squeeze; ``width_m`` must be None)."""
 
@@ -265,7 +261,7 @@ class ExecuteRequest(Request):
         return self
 
 
-class ContactReport(_Spec):
+class ContactReport(Part):
     robot_part: str = Field(description="robot geom (or body) name")
     other: str = Field(description="object name, 'table', 'bin_<wall>', 'dropoff_<wall>'")
     first_time_s: float
