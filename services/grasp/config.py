@@ -65,25 +65,15 @@ class HandConfig(BaseModel):
                                            "did")
     min_clearance_m: float = Field(0.003, ge=0, description="less room than this each side: too wide [m]")
     opening_quantum_m: float = Field(0.005, gt=0, description="openings are rounded up to this step [m]")
-    cloud_margin_m: float = Field(0.002, ge=0, description="hand parts grown by this against the cloud [m] "
-                                  "(the octree adds up to one voxel more)")
     cloud_octree_m: float = Field(0.002, gt=0, description="octree voxel of the cloud for the hand [m]")
     max_exact_counts: int = Field(8, ge=0, description="rejected poses per request (in rank order) whose "
                                   "points are counted exactly, and re-admitted if the exact count is zero")
-    table_band_m: float = Field(0.012, ge=0, description="points below the table top plus this are the "
-                                "table's (checked exactly instead) and left out of every cloud check [m]")
-    sparse_voxel_m: float = Field(0.008, gt=0, description="isolated-point filter: voxel [m] of the 3x3x3 "
-                                  "neighbourhood count")
-    sparse_min_points: int = Field(4, ge=1, description="fewer points in a point's neighbourhood: an outlier, "
-                                   "dropped before every cloud check (1: keep all)")
-    target_margin_m: float = Field(0.006, ge=0, description="points this close to a fitted object (the "
-                                   "target: its own, left out; the others and the bin walls: left to their exact "
-                                   "checks) are that object's [m] (recognition error + noise)")
+    cloud: HandCloudPolicy = Field(default_factory=HandCloudPolicy, description="the cloud points the hand "
+                                   "is checked against, shared with the path planner (common.collision.hand_cloud)")
     object_margin_m: float = Field(0.003, ge=0, description="hand vs fitted objects and walls margin [m]")
     table_margin_m: float = Field(0.005, ge=0, description="every hand part stays this far above the table")
     max_backoff_m: float = Field(0.015, ge=0, description="a TCP whose fingertips would come below the table "
                                  "margin is backed off the axis along -Z_E by up to this [m]")
-    include_lrf: bool = Field(True, description="the wrist LRF housing is part of the hand")
     shallow_backoff_m: float = Field(0.015, ge=0, description="every candidate also comes backed off by "
                                      "this along -Z_E (ranked after the others of its pattern; the fingertips "
                                      "then reach 5 mm below the axis): clears a wall top or a neighbour just "
@@ -96,13 +86,9 @@ class HandConfig(BaseModel):
                                    "reach of the grasp axis (swept, backed off) plus this [m]")
 
     def cloud_policy(self) -> HandCloudPolicy:
-        """The points the hand is checked against (``common.collision.hand_cloud``; the path planner checks
-        the approach with the same policy): a point within ``target_margin_m`` of another object's surface
-        is explained by it (the objects are grown by ``object_margin_m`` for their exact checks)."""
-        return HandCloudPolicy(table_band_m=self.table_band_m, target_margin_m=self.target_margin_m,
-                               explained_margin_m=max(self.target_margin_m, self.object_margin_m),
-                               sparse_voxel_m=self.sparse_voxel_m, sparse_min_points=self.sparse_min_points,
-                               cloud_margin_m=self.cloud_margin_m, include_lrf=self.include_lrf)
+        """The points the hand is checked against (``common.collision.hand_cloud``); the path planner checks
+        the approach with the same policy."""
+        return self.cloud
 
 
 class ReachConfig(BaseModel):

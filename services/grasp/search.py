@@ -80,7 +80,7 @@ def _back_off(cands: Candidates, table_z_m: float, h, shallow_m: float) -> tuple
                                                                                   np.ndarray]:
     """Lift TCPs whose fingertips would come within the table margin, by up to ``max_backoff_m`` along -Z_E;
     append the shallow copies (backed off ``shallow_m``). (candidates, shift [m], original index of each)."""
-    zmin, _ = table_clearance(cands.T, hand_at(GRIPPER.max_opening, h.include_lrf, h.cloud_margin_m))
+    zmin, _ = table_clearance(cands.T, hand_at(GRIPPER.max_opening, h.cloud.include_lrf, h.cloud.cloud_margin_m))
     need = table_z_m + h.table_margin_m - zmin
     down = -cands.T[:, 2, 2]  # how much backing off along -Z_E raises the hand, per metre
     shift = np.where((need > 0) & (down > 1e-3), need / np.maximum(down, 1e-3), 0.0)
@@ -126,7 +126,7 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     alive = ~grip.too_wide
     for op in np.unique(grip.opening[alive]):
         grp = np.flatnonzero(alive & (grip.opening == op))
-        hand = hand_at(float(op), h.include_lrf, h.cloud_margin_m)
+        hand = hand_at(float(op), h.cloud.include_lrf, h.cloud.cloud_margin_m)
         zmin, part = table_clearance(T[grp], swept_hand(hand, pre_m))
         low = zmin < tg.table_z_m + h.table_margin_m
         z_mm = np.round((zmin[low] - tg.table_z_m) * 1e3).astype(int).tolist()
@@ -135,12 +135,12 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
         alive[grp[low]] = False
     t1 = time.perf_counter()
     clock["candidates_s"] = t1 - t0
-    reach_m = float(np.linalg.norm(part_corners(swept_hand(hand_at(GRIPPER.max_opening, h.include_lrf,
-                                                                   h.cloud_margin_m), pre_m)), axis=2).max())
+    reach_m = float(np.linalg.norm(part_corners(swept_hand(hand_at(GRIPPER.max_opening, h.cloud.include_lrf,
+                                                                   h.cloud.cloud_margin_m), pre_m)), axis=2).max())
     span = max(abs(frame.span[0]), abs(frame.span[1]))
     rad = span + reach_m + h.max_backoff_m + h.neighbourhood_m
     lo, hi = frame.origin - rad, frame.origin + rad
-    lo[2] = max(lo[2], tg.table_z_m + h.table_band_m)  # the table's points: the table is checked exactly
+    lo[2] = max(lo[2], tg.table_z_m + h.cloud.table_band_m)  # the table's points: the table is checked exactly
     near = _near_axis(crop(tg.cloud, lo, hi), frame.origin, frame.direction, span, rad - span)
     obstacles = build_obstacles(tg.others, tg.bin, tg.table_z_m, h.object_margin_m)
     target_obs = build_obstacles([(tg.object_id, tg.model, tg.T_base_object)], None, tg.table_z_m,
@@ -175,7 +175,7 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
         ch = _cloud_stage(ch, T, grip.opening, checker, h, 0.0, "hand_cloud", rejects, budget)
         ch = _cloud_stage(ch, T, grip.opening, checker, h, pre_m, "approach", rejects, budget)
         t2 = time.perf_counter()
-        ch = _obstacle_stage(ch, T, grip.opening, obstacles, target_obs, h.include_lrf, pre_m, rejects)
+        ch = _obstacle_stage(ch, T, grip.opening, obstacles, target_obs, h.cloud.include_lrf, pre_m, rejects)
         t3 = time.perf_counter()
         clock["hand_s"] += t2 - t
         clock["obstacles_s"] += t3 - t2
@@ -201,7 +201,7 @@ def _cloud_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, checker: Cl
     keep = np.ones(len(ch), dtype=bool)
     for op in np.unique(opening[ch]):
         sel = np.flatnonzero(opening[ch] == op)
-        hand = swept_hand(hand_at(float(op), h.include_lrf, h.cloud_margin_m), pre_m)
+        hand = swept_hand(hand_at(float(op), h.cloud.include_lrf, h.cloud.cloud_margin_m), pre_m)
         hits = checker.hits(T[ch[sel]], hand)
         bad = sel[hits.bad]
         if hits.counts is not None:  # exact already, for every pose

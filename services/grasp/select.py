@@ -55,11 +55,11 @@ class ArmContext:
             r, tg = self.cfg.reach, self.tg
             h = self.cfg.hand
             big = np.full(3, np.inf)
-            pts = crop(tg.cloud, np.array([-np.inf, -np.inf, tg.table_z_m + h.table_band_m]), big)
-            pts = pts[~explained(pts, self.obstacles, max(0.0, h.target_margin_m - h.object_margin_m))]
-            pts = pts[remove_sparse(pts, h.sparse_voxel_m, h.sparse_min_points)]
+            pts = crop(tg.cloud, np.array([-np.inf, -np.inf, tg.table_z_m + h.cloud.table_band_m]), big)
+            pts = pts[~explained(pts, self.obstacles, max(0.0, h.cloud.target_margin_m - h.object_margin_m))]
+            pts = pts[remove_sparse(pts, h.cloud.sparse_voxel_m, h.cloud.sparse_min_points)]
             if r.arm_ignore_target and len(pts):
-                pts = pts[~target_points(pts, tg.model, tg.T_base_object, self.cfg.hand.target_margin_m)]
+                pts = pts[~target_points(pts, tg.model, tg.T_base_object, self.cfg.hand.cloud.target_margin_m)]
             self._octree = voxel_octree(pts, r.arm_octree_m)
         return self._octree
 
