@@ -22,7 +22,7 @@ from common.bus_config import BusConfig, add_bus_arguments
 from common.errors import ConfigError
 from common.messages.infra import LogRecord, ServiceConfig, ServiceStarted, StatusRequest
 
-__all__ = ["BusLogHandler", "load_config", "main_parser", "run_service", "stop_event"]
+__all__ = ["BusLogHandler", "StopEvent", "load_config", "main_parser", "run_service", "stop_event"]
 
 C = TypeVar("C", bound=BaseModel)
 log = logging.getLogger(__name__)
@@ -62,9 +62,27 @@ def load_config(cfg_type: type[C], path: str | None) -> C:
         raise ConfigError(f"config file '{path}' is not a valid {cfg_type.__name__}: {exc}") from exc
 
 
-def stop_event() -> threading.Event:
-    """An event set by SIGTERM (supervisord's stop) or SIGINT (Ctrl-C)."""
-    stop = threading.Event()
+class StopEvent(threading.Event):
+    """Set by SIGTERM (supervisord's stop) or SIGINT (Ctrl-C).
+
+    ``wait()`` without a timeout polls: the kernel may deliver a process signal to any thread, and when it
+    lands on one of zenoh's threads CPython only flags it, so a main thread blocked in a plain
+    ``Event.wait()`` would never run the handler and the service would ignore its stop.
+    """
+
+    POLL_S = 0.2
+
+    def wait(self, timeout: float | None = None) -> bool:
+        if timeout is not None:
+            return super().wait(timeout)
+        while not super().wait(self.POLL_S):
+            pass
+        return True
+
+
+def stop_event() -> StopEvent:
+    """A :class:`StopEvent` wired to SIGTERM and SIGINT."""
+    stop = StopEvent()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     return stop
