@@ -27,6 +27,8 @@ class SimConfig(BaseModel):
     settle_calm_s: float = Field(0.2, ge=0.0, description="... for this long [s]")
     max_tracking_error_rad: float = Field(0.15, gt=0.0, description="protective stop above this [rad]")
     start_tolerance_rad: float = Field(0.05, gt=0.0, description="trajectory start vs current joints [rad]")
+    target_match_tol_m: float = Field(0.03, gt=0.0, description="an execute request's target_pose names the "
+                                      "object whose centre is nearest it, if within this distance [m]")
     joint_state_period_s: float = Field(0.02, gt=0.0, description="joint_state stream period, physics [s]")
     truth_period_s: float = Field(0.1, gt=0.0, description="truth checked for changes this often [s]")
     truth_change_m: float = Field(5e-4, gt=0.0, description="a pose change above this is published [m]")

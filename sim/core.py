@@ -223,6 +223,7 @@ class SimCore:
             if req.target is not None and req.target not in w.object_names:
                 return ExecuteReply(ok=False, reason=f"unknown target '{req.target}'; objects: "
                                     f"{', '.join(w.object_names)}")
+            target = req.target if req.target is not None else self._match_target(req.target_pose)
             q = np.asarray(req.q_rad, dtype=float)
             off = float(np.abs(q[0] - w.robot.q).max())
             if off > self.cfg.start_tolerance_rad:
@@ -231,7 +232,7 @@ class SimCore:
                                     f"{self.cfg.start_tolerance_rad} rad)")
             traj = Trajectory(np.asarray(req.times_s, dtype=float), q,
                               tuple((e.time_s, e.command == "close", e.width_m) for e in req.gripper))
-            out = run_trajectory(w, traj, req.target, req.settle_s, self.cfg.max_tracking_error_rad,
+            out = run_trajectory(w, traj, target, req.settle_s, self.cfg.max_tracking_error_rad,
                                  on_tick=self._tick, tick_period_s=self.cfg.joint_state_period_s,
                                  pace=self.cfg.pace)
             self._publish_truth()
@@ -239,10 +240,20 @@ class SimCore:
                              for (p, o), v in sorted(out.contacts.pairs.items(), key=lambda kv: kv[1][0]))
             return ExecuteReply(ok=out.completed, reason=out.reason, completed=out.completed,
                                 duration_s=out.duration_s, tracking_error_max_rad=out.tracking_error_max_rad,
+                                target=target,
                                 tracking_error_final_rad=out.tracking_error_final_rad, contacts=contacts,
                                 held=out.held, lifted_m=out.lifted_m, q_final_rad=tuple(w.robot.q),
                                 gripper_opening_m=w.robot.gripper_opening_m, objects=self.objects(),
                                 wall_time_s=out.wall_time_s)
+
+    def _match_target(self, pose: Pose | None) -> str | None:
+        """The object whose centre is nearest ``pose``'s position, within the match tolerance; else None."""
+        w = self.world
+        if pose is None or not w.object_names:
+            return None
+        d = np.linalg.norm(w.object_poses()[:, :3, 3] - np.asarray(pose.position_m), axis=1)
+        k = int(np.argmin(d))
+        return w.object_names[k] if d[k] <= self.cfg.target_match_tol_m else None
 
     def render(self, req: RenderRequest) -> RenderReply:
         import base64

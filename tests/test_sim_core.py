@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from common.messages.base import Pose
 from common.messages.sim import ExecuteRequest, GripperEvent, ResetRequest, ScanRequest
 from common.robot import Q_WAIT
 from common.se3 import inv, transform_points
@@ -192,3 +193,27 @@ def test_scan_from_a_joint_space_sweep_and_a_scene_file(tmp_path):
     js = JointSweep(name="mine", q_start_rad=tuple(up.q_rad[0]), q_end_rad=tuple(up.q_rad[-1]))
     rep = core.scan(ScanRequest(viewpoints=(), sweeps=(js,)))
     assert rep.ok and rep.view_names == ("mine",) and rep.view_counts[0] > 1000
+
+
+def test_a_target_pose_names_the_nearest_object_and_hides_its_contacts():
+    core = SimCore()
+    w = core.world
+    T = w.object_poses()[w.object_index("cyl_left")]
+    G = top_down_grasp_pose(T)
+    G[2, 3] -= 0.015  # the fingers come down on the body: contacts with the target only
+    G[:3, :2] = G[:3, [1, 0]] * np.array([1, -1])
+    req = pick_request(w.robot.q, G, target=None, hold_s=0.0)
+    near = T[:3, 3] + np.array([0.008, -0.005, 0.004])  # a detection a few mm off
+    rep = core.execute(req.model_copy(update={"target_pose": Pose(position_m=tuple(near))}))
+    assert rep.target == "cyl_left"
+    assert "cyl_left" not in {c.other for c in rep.contacts}
+
+
+def test_a_target_pose_far_from_every_object_matches_none(core):
+    q = np.vstack([core.world.robot.q, core.world.robot.q])
+    rep = core.execute(ExecuteRequest(times_s=(0.0, 0.1), q_rad=q, settle_s=0.0,
+                                      target_pose=Pose(position_m=(0.2, 0.3, 0.05))))
+    assert rep.ok and rep.target is None
+    rep = core.execute(ExecuteRequest(times_s=(0.0, 0.1), q_rad=q, settle_s=0.0, target="cyl_top",
+                                      target_pose=Pose(position_m=(0.2, 0.3, 0.05))))
+    assert rep.target == "cyl_top"  # a name wins over a pose

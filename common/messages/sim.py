@@ -247,6 +247,10 @@ class ExecuteRequest(Request):
     q_rad: Float32Array(6) = Field(description="(N, 6) joint waypoints [rad]")
     gripper: tuple[GripperEvent, ...] = ()
     target: str | None = Field(None, description="object meant to be touched; its contacts are not reported")
+    target_pose: Pose | None = Field(None, description="where the caller believes the object meant to be touched "
+                                     "is (e.g. a detection) when it cannot name it: the hardware takes the object "
+                                     "whose centre is nearest, within its match tolerance, as the target "
+                                     "(``target`` wins when both are given)")
     settle_s: float = Field(0.3, ge=0.0, le=30.0, description="physics time after the last waypoint [s]")
 
     @model_validator(mode="after")
@@ -274,6 +278,8 @@ class ExecuteReply(Reply):
     tracking_error_max_rad: float = 0.0
     tracking_error_final_rad: float = 0.0
     contacts: tuple[ContactReport, ...] = ()
+    target: str | None = Field(None, description="the object taken as the target (named, or matched from "
+                               "target_pose; None: none or no match); its contacts are not in ``contacts``")
     held: str | None = Field(None, description="object between the closed fingers at the end")
     lifted_m: float = Field(0.0, description="rise of the held object since the start [m]")
     q_final_rad: Q6 = (0.0,) * 6
