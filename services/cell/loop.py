@@ -26,7 +26,7 @@ from common.se3 import rpy_deg_from_matrix
 from services.cell.calls import ResilientCaller, ServiceLost
 from services.cell.choose import order_targets
 from services.cell.config import CellConfig
-from services.cell.trajectory import split_at_lift
+from services.cell.trajectory import split_pick_place, with_target
 
 __all__ = ["run_session"]
 
@@ -129,9 +129,10 @@ def _record(cycle: int, attempt: int, oid: str, det: Detection, times: PhaseTime
     T = det.T_base_object.to_matrix()
     g = grasps.grasps[plan.grasp_index] if grasps and plan and plan.ok and plan.grasp_index >= 0 else None
     last = exe[0] if exe else None
-    held = last.held if last else None
-    # the hardware names what the hand touched; touching the object it ends up holding is the grasp itself
-    contacts = tuple(f"{c.robot_part}~{c.other}" for e in exe for c in e.contacts if c.other != held)
+    # the hardware names what the hand touched, less the target it matched from the detected pose; touching the
+    # object it ends up holding is the grasp itself
+    mine = {x for e in exe for x in (e.held, e.target) if x is not None}
+    contacts = tuple(f"{c.robot_part}~{c.other}" for e in exe for c in e.contacts if c.other not in mine)
     return PickRecord(
         cycle=cycle, attempt=attempt, object_id=oid, model_id=det.model_id, T_base_object=det.T_base_object,
         xyz_mm=tuple(float(x) for x in T[:3, 3] * 1e3), rpy_deg=tuple(float(a) for a in rpy_deg_from_matrix(T[:3, :3])),
@@ -252,24 +253,38 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
             s.picks.append(_record(s.cycle, attempt, oid, det, times, "no_path", plan.reason, grasps, plan))
             s.emit("pick_result", ok=False, pick=s.picks[-1])
             continue
-        pick_req, place_req = split_at_lift(plan)
-        pick, t_pick = s.execute("pick", pick_req)
+        parts = split_pick_place(plan, det.T_base_object)
+        pick, t_pick = s.execute("pick", parts.pick)
         times = times.model_copy(update={"pick_s": t_pick})
         held_ok = pick.ok and pick.held is not None and pick.lifted_m >= s.cfg.min_lift_m
         exe = [pick]
+        # the hardware matched the detection to one of its objects (or not); later parts name what it holds
+        mine = pick.held or pick.target
         if held_ok:
-            place, t_place = s.execute("place", place_req)
-            exe.append(place)
-            times = times.model_copy(update={"place_s": t_place})
-            result = "picked" if place.ok and place.completed else "execute_failed"
-            reason = "" if result == "picked" else (place.reason or "place not completed")
+            transfer, t_transfer = s.execute("place", with_target(parts.transfer, mine))
+            exe.append(transfer)
+            # verified again before opening: an object that slipped out on the way is not placed
+            still = transfer.ok and transfer.completed and transfer.held == pick.held
+            release, t_release = s.execute("place", with_target(parts.release, mine))
+            exe.append(release)
+            times = times.model_copy(update={"place_s": t_transfer + t_release})
+            if not still:
+                result = "dropped" if transfer.ok and transfer.completed else "execute_failed"
+                reason = (f"{pick.held} not held over the drop-off (held: {transfer.held})"
+                          if result == "dropped" else (transfer.reason or "transfer not completed"))
+            else:
+                result = "picked" if release.ok and release.completed else "execute_failed"
+                reason = "" if result == "picked" else (release.reason or "place not completed")
         else:
             result = "execute_failed" if not pick.ok else "not_held"
             reason = pick.reason or (f"held {pick.held}, lifted {pick.lifted_m * 1e3:.0f} mm"
                                      if pick.held else "nothing between the fingers after closing")
             # back off to the waiting posture through the rest of the plan (opens and retreats)
-            place, _ = s.execute("place", place_req)
-            exe.append(place)
+            for part in (parts.transfer, parts.release):
+                back, _ = s.execute("place", with_target(part, mine))
+                exe.append(back)
+                if not back.ok:
+                    break
         failures[key] = 0 if result == "picked" else attempt
         if result == "picked":
             s.prior = [d for d in s.prior if d is not det]

@@ -1,35 +1,73 @@
-"""Split a planned pick-and-place trajectory at the end of the lift (pure): the cell executes the pick, checks
-the object is held and lifted, and only then the place."""
+"""Split a planned pick-and-place trajectory (pure): the cell executes the pick (to the end of the lift), checks
+the object is held and lifted, then the transfer (to the end of ``to_place``), checks it is still held, and only
+then the release (open, retreat, back to waiting)."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
+from common.messages.base import Pose
 from common.messages.path import PathReply
 from common.messages.sim import ExecuteRequest, GripperEvent
 
-__all__ = ["split_at_lift"]
+__all__ = ["PickPlace", "split_at_lift", "split_pick_place", "with_target"]
 
 
 def _part(times: np.ndarray, q: np.ndarray, events: list[GripperEvent], t0: float, t1: float,
-          target: str | None) -> ExecuteRequest:
+          target: str | None, target_pose: Pose | None = None, events_at_end: bool = True) -> ExecuteRequest:
     keep = (times >= t0 - 1e-9) & (times <= t1 + 1e-9)
     t = times[keep] - t0
-    # copies keep every field of the event (the opening width among them), only shifted in time
+    # copies keep every field of the event (the opening width among them), only shifted in time; an event at
+    # t1 belongs to this part unless ``events_at_end`` is False (then to the next one, which starts there)
+    end = t1 + 1e-9 if events_at_end else t1 - 1e-9
     ev = tuple(e.model_copy(update={"time_s": max(e.time_s - t0, 0.0)})
-               for e in events if t0 - 1e-9 <= e.time_s <= t1 + 1e-9)
-    return ExecuteRequest(times_s=tuple(float(x) for x in t), q_rad=q[keep], gripper=ev, target=target)
+               for e in events if t0 - 1e-9 <= e.time_s <= end)
+    return ExecuteRequest(times_s=tuple(float(x) for x in t), q_rad=q[keep], gripper=ev, target=target,
+                          target_pose=target_pose)
+
+
+def _segment_end(plan: PathReply, name: str) -> float:
+    seg = [s for s in plan.segments if s.name == name]
+    if not seg:
+        raise ValueError(f"the plan has no '{name}' segment to split at")
+    return seg[-1].t_end_s
 
 
 def split_at_lift(plan: PathReply, target: str | None = None) -> tuple[ExecuteRequest, ExecuteRequest]:
     """(pick: start -> end of ``lift``, place: end of ``lift`` -> end), each starting at time 0."""
     times = np.asarray(plan.times_s, dtype=float)
     q = np.asarray(plan.q_rad, dtype=np.float32)
-    lift = [s for s in plan.segments if s.name == "lift"]
-    if not lift:
-        raise ValueError("the plan has no 'lift' segment to split at")
-    t_lift = lift[-1].t_end_s
+    t_lift = _segment_end(plan, "lift")
     events = list(plan.gripper)
     pick = _part(times, q, events, 0.0, t_lift, target)
     place = _part(times, q, events, t_lift, float(times[-1]), target)
     return pick, place
+
+
+class PickPlace(NamedTuple):
+    """The three parts, each starting at time 0. ``transfer`` and ``release`` have no target yet: the cell
+    names the object the pick reported held (``with_target``)."""
+
+    pick: ExecuteRequest
+    transfer: ExecuteRequest
+    release: ExecuteRequest
+
+
+def split_pick_place(plan: PathReply, target_pose: Pose | None = None) -> PickPlace:
+    """pick: start -> end of ``lift`` (``target_pose``: the detected pose of the object to pick, so the
+    hardware can tell touching it from touching others); transfer: -> end of ``to_place`` (the arm over the
+    drop-off, the object still held); release: -> the end (open, retreat, to waiting)."""
+    times = np.asarray(plan.times_s, dtype=float)
+    q = np.asarray(plan.q_rad, dtype=np.float32)
+    t_lift, t_place = _segment_end(plan, "lift"), _segment_end(plan, "to_place")
+    events = list(plan.gripper)
+    return PickPlace(_part(times, q, events, 0.0, t_lift, None, target_pose),
+                     _part(times, q, events, t_lift, t_place, None, events_at_end=False),
+                     _part(times, q, events, t_place, float(times[-1]), None))
+
+
+def with_target(req: ExecuteRequest, target: str | None) -> ExecuteRequest:
+    """The request with ``target`` named (the object the hardware reported, e.g. the one held)."""
+    return req.model_copy(update={"target": target})
