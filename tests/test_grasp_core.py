@@ -115,13 +115,18 @@ def test_the_chosen_grasp_is_the_closest_reachable_one():
     tie = CFG.reach.tie_m
     rank = CFG.reach.pattern_rank
 
-    def shallow(g) -> bool:  # the shallow copies rank after the full-depth grasps of their pattern rank
+    def shallow(g) -> bool:  # the shallow copies rank after every full-depth grasp
         return g.backoff_m >= CFG.hand.shallow_backoff_m - 1e-6
 
+    assert not shallow(best)
     for g in full.grasps[1:]:
+        if shallow(g):
+            continue
         assert g.distance_m >= best.distance_m - 1e-9
-        assert g.distance_m > best.distance_m + tie or (rank[g.pattern], shallow(g), g.phi_s_rad) >= (
-            rank[best.pattern], shallow(best), best.phi_s_rad)
+        assert g.distance_m > best.distance_m + tie or (rank[g.pattern], g.phi_s_rad) >= (
+            rank[best.pattern], best.phi_s_rad)
+    depth = [shallow(g) for g in full.grasps]
+    assert depth == sorted(depth)
     assert best.distance_m > 0.47  # the blocked near end is not chosen
 
 
@@ -178,3 +183,20 @@ def test_a_cylinder_cut_too_obliquely_is_too_wide():
     rep = _plan(request("t", [TARGET], patterns=["yaw_end"], exhaustive=True))
     assert rep.ok and all(g.object_width_m <= CFG.hand.max_oblique_ratio_round * 0.06 + 1e-9 for g in rep.grasps)
     assert rep.rejected.get("too_wide")  # the yaws beyond ~27 deg
+
+
+def test_shallow_copies_answer_only_when_no_full_depth_grasp_exists():
+    # a flat bar 20 mm high right beside the target: a full-depth finger hits it, one backed off 15 mm
+    # (fingertips 25 mm up) clears it; the staged search finds the grasp the exhaustive one ranks first
+    models = {"cylinder": {"shape": "cylinder", "radius_m": 0.03, "length_m": 0.15},
+              "bar": {"shape": "square_pillar", "side_m": 0.02, "length_m": 0.15}}
+    scene = [TARGET, ("bar", "bar", lying(0.54, 0.048, 0.01)), ("bar2", "bar", lying(0.54, -0.048, 0.01))]
+    req = request("t", scene, sampled_cloud(scene, models), models, patterns=["horizontal"])
+    rep = _plan(req)
+    assert rep.ok and rep.search_pass == "shallow", rep.reason
+    assert all(np.isclose(g.backoff_m, CFG.hand.shallow_backoff_m) for g in rep.grasps)
+    full = _plan(request("t", scene, sampled_cloud(scene, models), models, patterns=["horizontal"],
+                         exhaustive=True))
+    assert full.search_pass == "both" and full.grasps[0].T_base_hand == rep.grasps[0].T_base_hand
+    free = _plan(request("t", [TARGET]))
+    assert free.search_pass == "full" and all(g.backoff_m < CFG.hand.shallow_backoff_m for g in free.grasps)

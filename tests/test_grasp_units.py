@@ -4,6 +4,7 @@ swept hand volumes, tie groups, grip widths, IK reach."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from common.catalogue import Catalogue
 from common.collision.hand_check import count_hand_points, hand_model
@@ -102,27 +103,43 @@ def test_swept_hand_is_the_box_union_along_the_approach():
     assert np.isclose(z[0], 0.03 - 0.02)  # fingertips TCP_DEPTH_M below the TCP
 
 
-def test_obstacle_cull_keeps_every_real_hit():
-    model = CAT.get("cylinder")
-    others = [("nb", model, lying(0.54, 0.07, 0.03))]
-    box = BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.3, 0.3), wall_height_m=0.1)
-    obs = build_obstacles(others, box, 0.0, 0.0)
-    assert obs.names == ("nb", "wall_+x", "wall_-x", "wall_+y", "wall_-y")
-    shapes, centres = hand_shapes(hand_at(0.08, True, 0.0), with_between=True)
-    rng = np.random.default_rng(4)
-    T = np.repeat(np.eye(4)[None], 200, axis=0)
-    T[:, :3, 3] = rng.uniform([0.35, -0.2, 0.03], [0.75, 0.2, 0.2], (200, 3))
-    Ts = np.repeat(T[:, None], len(centres), axis=1)
-    Ts[:, :, :3, 3] += centres
-    ob, _ = first_hits(Ts, shapes, obs)
+@pytest.mark.parametrize("turned", [False, True])
+def test_obstacle_cull_and_certain_hits_give_fcl_first_hit(turned):
+    # the sphere cull (certain misses) and the inner balls (certain hits) answer as fcl alone would: the
+    # same first (shape, obstacle) pair for every pose
     import fcl
 
-    brute = np.zeros(200, dtype=bool)
-    for i in range(200):
+    from common.se3 import quat_wxyz_to_matrix
+
+    model = CAT.get("cylinder")
+    others = [("nb", model, lying(0.54, 0.07, 0.03)), ("nb2", CAT.get("square_pillar"), lying(0.5, -0.08, 0.02))]
+    box = BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.3, 0.3), wall_height_m=0.1)
+    obs = build_obstacles(others, box, 0.0, 0.0)
+    assert obs.names == ("nb", "nb2", "wall_+x", "wall_-x", "wall_+y", "wall_-y")
+    shapes, centres = hand_shapes(swept_hand(hand_at(0.08, True, 0.0), 0.08), with_between=True)
+    rng = np.random.default_rng(4)
+    n = 300
+    T = np.repeat(np.eye(4)[None], n, axis=0)
+    T[:, :3, 3] = rng.uniform([0.3, -0.25, 0.03], [0.8, 0.25, 0.4], (n, 3))
+    if turned:
+        qs = rng.normal(size=(n, 4))
+        T[:, :3, :3] = [quat_wxyz_to_matrix(q / np.linalg.norm(q)) for q in qs]
+    Ts = np.repeat(T[:, None], len(centres), axis=1)
+    Ts[:, :, :3, 3] += np.einsum("nij,kj->nki", T[:, :3, :3], centres)
+    ob, sh = first_hits(Ts, shapes, obs)
+    brute = []
+    for i in range(n):
+        first = (FIRST_HIT_NONE, FIRST_HIT_NONE)
         for k, g in enumerate(shapes.geoms):
             a = fcl.CollisionObject(g, fcl.Transform(Ts[i, k, :3, :3], Ts[i, k, :3, 3]))
-            brute[i] |= any(fcl.collide(a, o, fcl.CollisionRequest(), fcl.CollisionResult()) for o in obs.objects)
-    assert np.array_equal(ob != FIRST_HIT_NONE, brute)
+            m = next((m for m, o in enumerate(obs.objects)
+                      if fcl.collide(a, o, fcl.CollisionRequest(), fcl.CollisionResult())), None)
+            if m is not None:
+                first = (m, k)
+                break
+        brute.append(first)
+    assert 0.2 * n < sum(b[0] != FIRST_HIT_NONE for b in brute) < 0.9 * n  # both kinds well represented
+    assert list(zip(ob.tolist(), sh.tolist(), strict=True)) == brute
 
 
 def test_tie_groups_have_no_fixed_edges():

@@ -46,7 +46,7 @@ def arm_shapes(margin_m: float) -> tuple[RobotShapes, tuple[int, ...], np.ndarra
     offsets = np.zeros((len(shapes), n, 3))
     offsets[:, :, 2] = np.outer(h, t)
     sub_r = np.array(r) + np.array(h) / n
-    return (RobotShapes(tuple(s.name for s in shapes), geoms, radii, offsets, sub_r), links, T_link,
+    return (RobotShapes(tuple(s.name for s in shapes), geoms, radii, offsets, sub_r, np.array(r)), links, T_link,
             coal_geoms)
 
 

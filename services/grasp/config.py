@@ -74,10 +74,11 @@ class HandConfig(BaseModel):
     table_margin_m: float = Field(0.005, ge=0, description="every hand part stays this far above the table")
     max_backoff_m: float = Field(0.015, ge=0, description="a TCP whose fingertips would come below the table "
                                  "margin is backed off the axis along -Z_E by up to this [m]")
-    shallow_backoff_m: float = Field(0.015, ge=0, description="every candidate also comes backed off by "
-                                     "this along -Z_E (ranked after the others of its pattern; the fingertips "
-                                     "then reach 5 mm below the axis): clears a wall top or a neighbour just "
-                                     "below the fingertips [m] (0: none)")
+    shallow_backoff_m: float = Field(0.015, ge=0, description="when no full-depth candidate gives a grasp, "
+                                     "the search runs again on copies backed off by this along -Z_E (the "
+                                     "fingertips then reach 5 mm below the axis): clears a wall top or a "
+                                     "neighbour just below the fingertips [m] (0: none). An exhaustive search "
+                                     "checks both at once, the copies ranked after every full-depth one")
     shallow_backoff_flat_m: float = Field(0.025, ge=0, description="the same for a model with flat side "
                                           "faces (a square pillar): the fingertips then grip the faces over "
                                           "their upper 15 mm of a 40 mm pillar [m]")

@@ -126,20 +126,43 @@ def plan_grasps(req: GraspRequest, cfg: GraspConfig) -> GraspReply:
     o = req.options
     pre_m = cfg.hand.pre_grasp_distance_m if o.pre_grasp_distance_m is None else o.pre_grasp_distance_m
 
-    def run(c: GraspConfig) -> SearchResult:
+    exhaustive = cfg.reach.exhaustive if o.exhaustive is None else o.exhaustive
+
+    cache: dict = {}  # the scene, built by the first search and shared by the next
+    spent: dict[str, float] = {}
+
+    def run(c: GraspConfig, depth: str) -> SearchResult:
         return search(tg, c, tuple(o.patterns) if o.patterns is not None else None, pre_m,
                       o.max_grasps or cfg.reach.max_grasps, o.ranking or cfg.reach.ranking,
-                      cfg.reach.check_arm if o.check_arm is None else o.check_arm,
-                      cfg.reach.exhaustive if o.exhaustive is None else o.exhaustive)
+                      cfg.reach.check_arm if o.check_arm is None else o.check_arm, exhaustive, depth, cache)
 
-    h = cfg.hand
     try:
-        res = run(cfg)
-        if not res.accepted and h.opening == "fit" and h.tight_clearance_m < h.clearance_m:
-            # nothing with the usual room each side: again with the tight one (a target by a wall)
-            res = run(cfg.model_copy(update={"hand": h.model_copy(update={"clearance_m": h.tight_clearance_m})}))
+        for name, c, depth in _passes(cfg, exhaustive):
+            answered = name
+            res = run(c, depth)
+            for k, v in res.timings.items():
+                spent[k] = spent.get(k, 0.0) + v
+            if res.accepted:
+                break
+        res = res._replace(timings=spent)  # the stage times of every search run
     except BinpickError as exc:  # e.g. a degenerate fitted pose that passed the message checks
         return _fail(req, f"grasp search failed: {exc}", t0)
     cap = cfg.max_rejection_records if o.max_rejection_records is None else o.max_rejection_records
     rep = reply_from_search(req, res, pre_m, cap)
-    return rep.model_copy(update={"timings": rep.timings.model_copy(update={"total_s": time.perf_counter() - t0})})
+    return rep.model_copy(update={"search_pass": answered, "timings": rep.timings.model_copy(
+        update={"total_s": time.perf_counter() - t0})})
+
+
+def _passes(cfg: GraspConfig, exhaustive: bool) -> list[tuple[str, GraspConfig, str]]:
+    """The searches run in turn until one finds a grasp: (name, config, depth). First the full-depth
+    candidates, then their shallow copies (fingertips clear of a wall top or a low neighbour), then both with
+    the tight clearance (a target by a wall). An exhaustive search checks both depths in one pass."""
+    h = cfg.hand
+    shallow = h.shallow_backoff_m > 0 or h.shallow_backoff_flat_m > 0
+    out = [("both", cfg, "both") if exhaustive and shallow else ("full", cfg, "full")]
+    if shallow and not exhaustive:
+        out.append(("shallow", cfg, "shallow"))
+    if h.opening == "fit" and h.tight_clearance_m < h.clearance_m:
+        out.append(("tight", cfg.model_copy(update={"hand": h.model_copy(
+            update={"clearance_m": h.tight_clearance_m})}), "both"))
+    return out

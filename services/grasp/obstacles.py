@@ -48,17 +48,21 @@ def _distance_to(obstacles: ObstacleSet, m: int, p: np.ndarray) -> np.ndarray:
 class RobotShapes(NamedTuple):
     """Robot primitives: ``names`` (K,), fcl ``geoms`` (K,), bounding ``radii`` (K,) [m]; optionally a
     tighter cover of each by ``S`` spheres: centres ``sub_offsets`` (K, S, 3) in the shape's frame and
-    ``sub_radii`` (K,) [m] (None: the bounding sphere alone)."""
+    ``sub_radii`` (K,) [m] (None: the bounding sphere alone), and ``sub_inner`` (K,) [m], the radius of a
+    ball around each of those centres that lies inside the shape (an obstacle that reaches into it is hit
+    for certain, with no fcl call)."""
 
     names: tuple[str, ...]
     geoms: tuple
     radii: np.ndarray
     sub_offsets: np.ndarray | None = None
     sub_radii: np.ndarray | None = None
+    sub_inner: np.ndarray | None = None
 
 
-def sphere_cover(halves: np.ndarray, n: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` equal spheres along each box's longest axis that cover it: offsets (K, n, 3), radii (K,)."""
+def sphere_cover(halves: np.ndarray, n: int = 4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``n`` equal spheres along each box's longest axis that cover it: offsets (K, n, 3), radii (K,), and
+    the radius (K,) of the ball around each offset that the box contains."""
     halves = np.asarray(halves, dtype=float).reshape(-1, 3)
     K = len(halves)
     axis = halves.argmax(axis=1)
@@ -68,7 +72,7 @@ def sphere_cover(halves: np.ndarray, n: int = 4) -> tuple[np.ndarray, np.ndarray
     offsets[np.arange(K)[:, None], np.arange(n)[None, :], axis[:, None]] = t
     rest = halves.copy()
     rest[np.arange(K), axis] = step / 2
-    return offsets, np.linalg.norm(rest, axis=1)
+    return offsets, np.linalg.norm(rest, axis=1), rest.min(axis=1)
 
 
 def explained(points: np.ndarray, obstacles: ObstacleSet, margin_m: float) -> np.ndarray:
@@ -110,13 +114,17 @@ def hand_shapes(hand: HandModel, with_between: bool) -> tuple[RobotShapes, np.nd
         centres.append(hand.between_centre)
     geoms = tuple(fcl.Box(*(2 * np.asarray(h, dtype=float))) for h in halves)
     radii = np.array([float(np.linalg.norm(h)) for h in halves])
-    offsets, sub_r = sphere_cover(np.array(halves))
-    return RobotShapes(tuple(names), geoms, radii, offsets, sub_r), np.array(centres)
+    offsets, sub_r, inner = sphere_cover(np.array(halves))
+    return RobotShapes(tuple(names), geoms, radii, offsets, sub_r, inner), np.array(centres)
 
 
 def first_hits(T_shapes: np.ndarray, shapes: RobotShapes, obstacles: ObstacleSet) -> tuple[np.ndarray, np.ndarray]:
     """For candidates whose shapes sit at ``T_shapes`` (N, K, 4, 4) in base: the first obstacle hit and the
-    shape that hit it, (N,) each, ``FIRST_HIT_NONE`` where free."""
+    shape that hit it, (N,) each, ``FIRST_HIT_NONE`` where free. "First" is in (shape, obstacle) order.
+
+    Pairs whose covering spheres miss the obstacle are free; pairs where an obstacle reaches into a ball
+    the shape contains (``sub_inner``) are hit; only the rest go to ``fcl.collide``, and only up to each
+    candidate's first certain hit."""
     n = len(T_shapes)
     hit_ob = np.full(n, FIRST_HIT_NONE)
     hit_sh = np.full(n, FIRST_HIT_NONE)
@@ -126,29 +134,39 @@ def first_hits(T_shapes: np.ndarray, shapes: RobotShapes, obstacles: ObstacleSet
     # cull: the distance from the shape's covering spheres to each obstacle, exact for its primitive
     if shapes.sub_offsets is not None:
         S = shapes.sub_offsets.shape[1]
-        q = p[:, :, None, :] + np.einsum("nkij,ksj->nksi", T_shapes[:, :, :3, :3], shapes.sub_offsets)
+        R = T_shapes[:, :, :3, :3]
+        q = p[:, :, None, :] + np.matmul(R[:, :, None], shapes.sub_offsets[None, :, :, :, None])[..., 0]
         rad = shapes.sub_radii
+        inner = shapes.sub_inner if shapes.sub_inner is not None else np.zeros(len(rad))
     else:
-        S, q, rad = 1, p[:, :, None, :], shapes.radii
-    ii, kk, mm = [], [], []
+        S, q, rad, inner = 1, p[:, :, None, :], shapes.radii, np.zeros(len(shapes.radii))
+    ii, kk, mm, sure = [], [], [], []
     for m in range(len(obstacles.names)):
         d = _distance_to(obstacles, m, q.reshape(-1, 3)).reshape(n, -1, S).min(axis=2)
         i, k = np.nonzero(d <= rad[None, :])
         ii.append(i)
         kk.append(k)
         mm.append(np.full(len(i), m))
-    ii, kk, mm = np.concatenate(ii), np.concatenate(kk), np.concatenate(mm)
+        sure.append(d[i, k] < inner[k])
+    ii, kk, mm, sure = (np.concatenate(a) for a in (ii, kk, mm, sure))
     if len(ii) == 0:
         return hit_ob, hit_sh
     first = np.lexsort((mm, kk, ii))
-    ii, kk, mm = ii[first], kk[first], mm[first]
+    ii, kk, mm, sure = ii[first], kk[first], mm[first], sure[first]
+    # each candidate's first certain pair; the uncertain pairs before it still need fcl
+    cut = np.full(n, len(ii))
+    pos = np.flatnonzero(sure)
+    np.minimum.at(cut, ii[pos], pos)
+    todo = np.flatnonzero(~sure & (np.arange(len(ii)) < cut[ii]))
     movers = [fcl.CollisionObject(g, fcl.Transform()) for g in shapes.geoms]
     req = fcl.CollisionRequest()
-    for i, k, m in zip(ii.tolist(), kk.tolist(), mm.tolist(), strict=True):
+    for i, k, m in zip(ii[todo].tolist(), kk[todo].tolist(), mm[todo].tolist(), strict=True):
         if hit_ob[i] != FIRST_HIT_NONE:
             continue
         T = T_shapes[i, k]
         movers[k].setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
         if fcl.collide(movers[k], obstacles.objects[m], req, fcl.CollisionResult()):
             hit_ob[i], hit_sh[i] = m, k
+    rest = np.flatnonzero((hit_ob == FIRST_HIT_NONE) & (cut < len(ii)))
+    hit_ob[rest], hit_sh[rest] = mm[cut[rest]], kk[cut[rest]]
     return hit_ob, hit_sh

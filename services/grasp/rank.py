@@ -15,9 +15,9 @@ import numpy as np
 __all__ = ["distance_bins", "distances", "order"]
 
 
-def distances(T: np.ndarray, robot_point_m: tuple[float, float, float]) -> np.ndarray:
-    """Horizontal distance (N,) [m] of the TCPs ``T`` (N, 4, 4) from the robot."""
-    d = T[:, :2, 3] - np.asarray(robot_point_m[:2], dtype=float)
+def distances(p: np.ndarray, robot_point_m: tuple[float, float, float]) -> np.ndarray:
+    """Horizontal distance (N,) [m] of the TCP positions ``p`` (N, 3) from the robot."""
+    d = p[:, :2] - np.asarray(robot_point_m[:2], dtype=float)
     return np.hypot(d[:, 0], d[:, 1])
 
 

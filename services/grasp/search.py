@@ -5,11 +5,17 @@ table); the survivors then go in rank order, a chunk at a time, through the hand
 
 With ``closest`` ranking the chunks end on distance-bin boundaries, so every candidate ranked above the last
 returned grasp has been checked: the list is exactly the best ``max_grasps``. Lengths [m], times [s].
+
+``plan_grasps`` runs the search in stages until one finds a grasp (``core._passes``): the full-depth
+candidates (about 800 for a cylinder, 1,200 for a square pillar), then their shallow copies, then both with
+the tight finger clearance; the stages share the scene (the cloud near the target, its octree, the fitted
+obstacles), built once.
 """
 
 from __future__ import annotations
 
 import time
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -24,7 +30,7 @@ from services.grasp.checks import hand_at, part_corners, swept_hand, table_clear
 from services.grasp.cloud import CloudChecker, crop
 from services.grasp.config import GraspConfig
 from services.grasp.frames import axis_frame
-from services.grasp.obstacles import FIRST_HIT_NONE, build_obstacles, first_hits, hand_shapes
+from services.grasp.obstacles import FIRST_HIT_NONE, ObstacleSet, build_obstacles, first_hits, hand_shapes
 from services.grasp.patterns import Candidates, generate
 from services.grasp.rank import distance_bins, distances
 from services.grasp.select import Accepted, ArmContext, ik_and_arm
@@ -76,23 +82,59 @@ def _near_axis(cloud: np.ndarray, origin: np.ndarray, d: np.ndarray, half: float
     return cloud[((rel - s[:, None] * d) ** 2).sum(axis=1) <= radius * radius]
 
 
-def _back_off(cands: Candidates, table_z_m: float, h, shallow_m: float) -> tuple[Candidates, np.ndarray,
-                                                                                  np.ndarray]:
-    """Lift TCPs whose fingertips would come within the table margin, by up to ``max_backoff_m`` along -Z_E;
-    append the shallow copies (backed off ``shallow_m``). (candidates, shift [m], original index of each)."""
+def _back_off(cands: Candidates, table_z_m: float, h, shallow_m: float, depth: str) -> tuple[
+        Candidates, np.ndarray, np.ndarray, np.ndarray]:
+    """Lift TCPs whose fingertips would come within the table margin, by up to ``max_backoff_m`` along -Z_E.
+    ``depth`` 'full': those; 'shallow': only their shallow copies (backed off ``shallow_m``, of those backed
+    off less); 'both': the two, the copies appended. (candidates, shift [m], is a shallow copy, and the TCP
+    position (N, 3) each ranks by: a copy ranks at its full-depth original's distance)."""
     zmin, _ = table_clearance(cands.T, hand_at(GRIPPER.max_opening, h.cloud.include_lrf, h.cloud.cloud_margin_m))
     need = table_z_m + h.table_margin_m - zmin
     down = -cands.T[:, 2, 2]  # how much backing off along -Z_E raises the hand, per metre
     shift = np.where((need > 0) & (down > 1e-3), need / np.maximum(down, 1e-3), 0.0)
     shift = np.where(shift <= h.max_backoff_m, shift, 0.0)  # beyond the limit: left for the table check
-    extra = np.flatnonzero(shift < shallow_m - 1e-9) if shallow_m > 0 else np.zeros(0, int)
-    origin = np.concatenate([np.arange(len(shift)), extra])
-    if len(extra):  # shallower copies (fingertips clear of a wall top or a neighbour just below them)
-        cands = Candidates(*(np.concatenate([a, a[extra]]) for a in cands))
-        shift = np.concatenate([shift, np.full(len(extra), shallow_m)])
+    rank_p = cands.T[:, :3, 3] - shift[:, None] * cands.T[:, :3, 2]
+    extra = np.flatnonzero(shift < shallow_m - 1e-9) if shallow_m > 0 and depth != "full" else np.zeros(0, int)
+    full = np.arange(len(shift)) if depth != "shallow" else np.zeros(0, int)
+    pick = np.concatenate([full, extra])  # shallower copies: fingertips clear of a wall top or a neighbour
+    cands = Candidates(*(a[pick] for a in cands))
+    shift = np.concatenate([shift[full], np.full(len(extra), shallow_m)])
     T = cands.T.copy()
     T[:, :3, 3] -= shift[:, None] * T[:, :3, 2]
-    return cands._replace(T=T), shift, origin
+    return cands._replace(T=T), shift, np.arange(len(pick)) >= len(full), rank_p[pick]
+
+
+class _Scene(NamedTuple):
+    """What the checks of one target test against: the cloud near it, the obstacles, the arm context."""
+
+    n_points: int
+    checker: CloudChecker
+    obstacles: ObstacleSet
+    target_obs: ObstacleSet
+    ctx: ArmContext
+
+
+def _prepare(tg: Target, cfg: GraspConfig, frame, pre_m: float, check_arm: bool) -> _Scene:
+    """The cloud the hand checks see (within the hand's reach of the grasp axis, not the table's, not what
+    a fitted object explains) and the exact obstacles."""
+    h = cfg.hand
+    reach_m = float(np.linalg.norm(part_corners(swept_hand(hand_at(GRIPPER.max_opening, h.cloud.include_lrf,
+                                                                   h.cloud.cloud_margin_m), pre_m)), axis=2).max())
+    span = max(abs(frame.span[0]), abs(frame.span[1]))
+    rad = span + reach_m + h.max_backoff_m + h.neighbourhood_m
+    lo, hi = frame.origin - rad, frame.origin + rad
+    lo[2] = max(lo[2], tg.table_z_m + h.cloud.table_band_m)  # the table's points: the table is checked exactly
+    near = _near_axis(crop(tg.cloud, lo, hi), frame.origin, frame.direction, span, rad - span)
+    obstacles = build_obstacles(tg.others, tg.bin, tg.table_z_m, h.object_margin_m)
+    target_obs = build_obstacles([(tg.object_id, tg.model, tg.T_base_object)], None, tg.table_z_m,
+                                 h.object_margin_m)
+    # what the fitted target and obstacles explain is left to their own (exact) checks: the policy the
+    # path planner applies to the approach too (common.collision.hand_cloud)
+    bare = build_obstacles(tg.others, tg.bin, tg.table_z_m, 0.0)
+    near = hand_points(near, (tg.model, tg.T_base_object), bare.kinds, bare.sizes, bare.T_base, tg.table_z_m,
+                       h.cloud_policy())
+    return _Scene(len(near), CloudChecker(near, h.cloud_octree_m), obstacles, target_obs,
+                  ArmContext(tg, obstacles, cfg, check_arm))
 
 
 def _chunks(order: np.ndarray, bins: np.ndarray, size: int) -> list[np.ndarray]:
@@ -108,15 +150,19 @@ def _chunks(order: np.ndarray, bins: np.ndarray, size: int) -> list[np.ndarray]:
 
 
 def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m: float, max_grasps: int,
-           ranking: str, check_arm: bool, exhaustive: bool) -> SearchResult:
-    """Run the search (see the module doc) for one target."""
+           ranking: str, check_arm: bool, exhaustive: bool, depth: str = "both",
+           cache: dict | None = None) -> SearchResult:
+    """Run the search (see the module doc) for one target; ``depth`` picks the full-depth candidates, their
+    shallow copies, or both (the copies rank after every full-depth candidate). Searches on one target
+    that differ only in ``depth`` or the finger clearance may share a ``cache`` (the scene they check
+    against is built once)."""
     h, rcfg = cfg.hand, cfg.reach
     clock = {"candidates_s": 0.0, "hand_s": 0.0, "obstacles_s": 0.0}
     t0 = time.perf_counter()
     frame = axis_frame(tg.model, tg.T_base_object, np.asarray(cfg.reference_point_m))
     shallow_m = h.shallow_backoff_m if isinstance(tg.model, CylinderModel) else h.shallow_backoff_flat_m
-    cands, backoff, origin = _back_off(generate(frame, cfg.patterns, patterns), tg.table_z_m, h, shallow_m)
-    shallow = np.arange(len(origin)) != origin
+    cands, backoff, shallow, rank_p = _back_off(generate(frame, cfg.patterns, patterns), tg.table_z_m, h,
+                                                shallow_m, depth)
     grip = grip_geometry(tg.model, tg.T_base_object, cands.T, h)
     T = cands.T
     rejects: list[Reject] = []
@@ -135,35 +181,25 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
         alive[grp[low]] = False
     t1 = time.perf_counter()
     clock["candidates_s"] = t1 - t0
-    reach_m = float(np.linalg.norm(part_corners(swept_hand(hand_at(GRIPPER.max_opening, h.cloud.include_lrf,
-                                                                   h.cloud.cloud_margin_m), pre_m)), axis=2).max())
-    span = max(abs(frame.span[0]), abs(frame.span[1]))
-    rad = span + reach_m + h.max_backoff_m + h.neighbourhood_m
-    lo, hi = frame.origin - rad, frame.origin + rad
-    lo[2] = max(lo[2], tg.table_z_m + h.cloud.table_band_m)  # the table's points: the table is checked exactly
-    near = _near_axis(crop(tg.cloud, lo, hi), frame.origin, frame.direction, span, rad - span)
-    obstacles = build_obstacles(tg.others, tg.bin, tg.table_z_m, h.object_margin_m)
-    target_obs = build_obstacles([(tg.object_id, tg.model, tg.T_base_object)], None, tg.table_z_m,
-                                 h.object_margin_m)
-    # what the fitted target and obstacles explain is left to their own (exact) checks: the policy the
-    # path planner applies to the approach too (common.collision.hand_cloud)
-    bare = build_obstacles(tg.others, tg.bin, tg.table_z_m, 0.0)
-    near = hand_points(near, (tg.model, tg.T_base_object), bare.kinds, bare.sizes, bare.T_base, tg.table_z_m,
-                       h.cloud_policy())
-    checker = CloudChecker(near, h.cloud_octree_m)
-    ctx = ArmContext(tg, obstacles, cfg, check_arm)
+    sc = cache.get("scene") if cache is not None else None
+    if sc is None:
+        sc = _prepare(tg, cfg, frame, pre_m, check_arm)
+        if cache is not None:
+            cache["scene"] = sc
+    checker, obstacles, target_obs, ctx = sc.checker, sc.obstacles, sc.target_obs, sc.ctx
+    ik0, arm0 = ctx.ik_s, ctx.arm_s
     T_pre = T.copy()
     T_pre[:, :3, 3] -= pre_m * T[:, :3, 2]
-    dist = distances(T, rcfg.robot_point_m)[origin]  # a shallow copy ranks at its original's distance
+    dist = distances(rank_p, rcfg.robot_point_m)
     bins = np.zeros(len(dist), dtype=np.int64)
     bins[alive] = distance_bins(dist[alive], rcfg.tie_m)
     tie = cands.pattern * 10.0 + np.abs(cands.angle)  # the paper's pattern order, then small turns first
     prank = np.array([rcfg.pattern_rank.get(p, 0) for p in PATTERN_NAMES])[cands.pattern]
-    group = (bins * 10 + prank) * 2 + shallow  # within a distance tie, the preferred patterns first, the
-    # shallow copies after the full-depth grasps of their pattern rank
+    # the shallow copies after every full-depth grasp; within a distance tie, the preferred patterns first
+    group = shallow * (10 * (int(bins.max(initial=0)) + 1)) + bins * 10 + prank
     surv = np.flatnonzero(alive)
     by_rank = ranking == "closest" and not exhaustive
-    order = surv[np.lexsort((tie[surv], bins[surv]))]
+    order = surv[np.lexsort((tie[surv], bins[surv], shallow[surv]))]
     chunks = _chunks(order, bins, rcfg.chunk) if by_rank else [order]
     budget = [h.max_exact_counts]
     clock["hand_s"] += time.perf_counter() - t1
@@ -190,9 +226,10 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     else:
         accepted.sort(key=lambda a: (group[a.candidate], a.phi_s, tie[a.candidate]))
     chosen = accepted[:max_grasps]
-    clock.update(ik_s=ctx.ik_s, arm_s=ctx.arm_s, total_s=time.perf_counter() - t0)
+    clock.update(ik_s=ctx.ik_s - ik0, arm_s=ctx.arm_s - arm0, total_s=time.perf_counter() - t0)
     n_unchecked = len(cands.pattern) - len(rejects) - len(chosen)
-    return SearchResult(cands, backoff, grip.width, grip.opening, chosen, rejects, n_unchecked, len(near), clock)
+    return SearchResult(cands, backoff, grip.width, grip.opening, chosen, rejects, n_unchecked, sc.n_points,
+                        clock)
 
 
 def _cloud_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, checker: CloudChecker, h, pre_m: float,
@@ -226,6 +263,12 @@ def _cloud_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, checker: Cl
     return ch[keep]
 
 
+@lru_cache(maxsize=256)
+def _hand_shapes(opening_m: float, include_lrf: bool, swept_m: float, with_between: bool):
+    """The fcl shapes of the hand at an opening, swept ``swept_m`` along its approach (built once)."""
+    return hand_shapes(swept_hand(hand_at(opening_m, include_lrf, 0.0), swept_m), with_between=with_between)
+
+
 def _obstacle_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, obstacles, target, include_lrf: bool,
                     pre_m: float, rejects: list[Reject]) -> np.ndarray:
     """The hand vs the other fitted objects and the bin walls (with the region between the fingers: another
@@ -234,11 +277,9 @@ def _obstacle_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, obstacle
     keep = np.ones(len(ch), dtype=bool)
     passes = ((False, obstacles, True), (False, target, False), (True, obstacles, False), (True, target, False))
     for op in np.unique(opening[ch]):
-        hand = hand_at(float(op), include_lrf, 0.0)
         for swept, obs, with_between in passes:
             sel = np.flatnonzero((opening[ch] == op) & keep)
-            model = swept_hand(hand, pre_m) if swept else hand
-            shapes, centres = hand_shapes(model, with_between=with_between)
+            shapes, centres = _hand_shapes(float(op), include_lrf, pre_m if swept else 0.0, with_between)
             Tc = T[ch[sel]]
             Ts = np.repeat(Tc[:, None], len(centres), axis=1)
             Ts[:, :, :3, 3] += np.einsum("nij,kj->nki", Tc[:, :3, :3], centres)
