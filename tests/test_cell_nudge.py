@@ -1,0 +1,93 @@
+"""The nudge (services.cell.nudge): its geometry, its checks, and in the sim alone (no bus) a lying cylinder
+against a bin wall rolled out far enough for the fingers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from common.catalogue import load_catalogue
+from common.messages.base import Pose
+from common.messages.sim import BoxSpec, ExecuteRequest, GripperEvent, ObjectSpec, ResetRequest, ScanRequest, SceneSpec
+from common.robot import Q_WAIT
+from common.se3 import make_T
+from services.cell.nudge import nudge_move, plan_nudge, wall_gaps
+
+BIN = BoxSpec()  # inner 0.40 x 0.40 at (0.54, 0), walls 0.10 m
+CAT = load_catalogue()
+CYL, PIL = CAT.get("cylinder_r30_l150"), CAT.get("pillar_s40_l150")
+
+
+def _lying(x, y, z, yaw_deg=0.0):
+    """Model z (the long axis) along the base direction yaw_deg from +x, lying on the table."""
+    a = np.radians(yaw_deg)
+    axis = np.array([np.cos(a), np.sin(a), 0.0])
+    side = np.array([-np.sin(a), np.cos(a), 0.0])
+    R = np.column_stack([side, np.array([0.0, 0.0, 1.0]), axis])
+    R[:, 1] = np.cross(R[:, 2], R[:, 0])
+    return make_T(R, np.array([x, y, z]))
+
+
+def test_wall_gaps_of_a_cylinder_along_the_left_wall():
+    T = _lying(0.54, 0.20 - 0.03 - 0.004, 0.03)  # 4 mm from the left wall's inner face (y = 0.20)
+    g = wall_gaps(CYL, T, BIN)
+    assert g["left"] == pytest.approx(0.004, abs=1e-6)
+    assert g["right"] == pytest.approx(0.40 - 0.06 - 0.004, abs=1e-6)
+
+
+def test_plan_rolls_a_cylinder_away_from_the_wall_and_leaves_others_alone():
+    T = _lying(0.54, 0.166, 0.03)
+    plan = plan_nudge(CYL, T, BIN)
+    assert plan is not None and plan.kind == "roll" and plan.wall == "left"
+    above, on, dragged, risen = plan.poses
+    assert np.allclose(plan.away_xy, (0.0, -1.0))
+    assert dragged[1, 3] < on[1, 3] - 0.04  # the hand travels about twice the shift it wants
+    assert on[2, 3] < above[2, 3] and risen[2, 3] > dragged[2, 3]
+    assert plan_nudge(CYL, _lying(0.54, 0.0, 0.03), BIN) is None  # in the middle of the bin
+    assert plan_nudge(CYL, _lying(0.54, 0.166, 0.09), BIN) is None  # lying on something, not on the floor
+    assert plan_nudge(PIL, _lying(0.54, 0.178, 0.02), BIN).kind == "drag"
+
+
+def test_the_move_is_refused_when_something_lies_in_the_way():
+    T = _lying(0.54, 0.166, 0.03)
+    plan = plan_nudge(CYL, T, BIN)
+    free = nudge_move(plan, CYL, T, [], np.zeros((0, 3)), BIN, Q_WAIT, Q_WAIT)
+    assert not free.reason, free.reason
+    assert free.q_rad.shape[1] == 6 and np.all(np.diff(free.times_s) > 0)
+    np.testing.assert_allclose(free.q_rad[0], Q_WAIT)
+    blocker = ("obj1", CYL, _lying(0.54, 0.166 - 0.066, 0.03))  # a neighbour 6 mm off its far side
+    blocked = nudge_move(plan, CYL, T, [blocker], np.zeros((0, 3)), BIN, Q_WAIT, Q_WAIT)
+    assert "not clear" in blocked.reason and "obj1" in blocked.reason
+
+
+@pytest.mark.slow
+def test_in_the_sim_a_cylinder_against_a_wall_rolls_out_far_enough_for_the_fingers():
+    from sim.core import SimCore
+
+    T = _lying(0.56, 0.20 - 0.03 - 0.002, 0.03)
+    scene = SceneSpec(name="wall_cylinder", bin=BIN, objects=(
+        ObjectSpec(name="cyl", model_id="cylinder_r30_l150", T_base_object=Pose.from_matrix(T)),
+        ObjectSpec(name="pil", model_id="pillar_s40_l150", T_base_object=Pose.from_matrix(_lying(0.50, -0.08, 0.02))),
+    ))
+    core = SimCore()
+    assert core.reset(ResetRequest(scene=scene)).ok
+    w = core.world
+    T0 = w.object_poses()[w.object_index("cyl")]
+    gap0 = wall_gaps(CYL, T0, BIN)["left"]
+    assert gap0 < 0.012  # no room for a finger
+    seen = T0.copy()
+    seen[:3, 3] += (0.002, -0.002, 0.001)  # as a detection would be
+    plan = plan_nudge(CYL, seen, BIN)
+    scan = core.scan(ScanRequest())
+    cloud = scan.points[scan.points[:, 2] > 0.012]
+    others = [("pil", PIL, w.object_poses()[w.object_index("pil")])]
+    move = nudge_move(plan, CYL, seen, others, cloud, BIN, w.robot.q, Q_WAIT)
+    assert not move.reason, move.reason
+    rep = core.execute(ExecuteRequest(times_s=tuple(float(t) for t in move.times_s), q_rad=move.q_rad,
+                                      gripper=(GripperEvent(time_s=0.0, command="close"),),
+                                      target_pose=Pose.from_matrix(seen)))
+    assert rep.ok and rep.completed and rep.target == "cyl"
+    assert not rep.contacts, rep.contacts  # nothing but the target touched
+    T1 = w.object_poses()[w.object_index("cyl")]
+    assert wall_gaps(CYL, T1, BIN)["left"] > 0.02  # room for the 12 mm fingers and clearance
+    assert abs(T1[2, 2]) < 0.2 and abs(T1[2, 3] - 0.03) < 0.003  # still lying on the floor
