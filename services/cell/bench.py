@@ -80,7 +80,8 @@ def run(args: argparse.Namespace) -> dict:
     finally:
         sup.stop()
     picks = [p for r in replies for p in r.picks]
-    executed = [p for p in picks if p.result not in ("no_grasp", "no_path", "error")]
+    executed = [p for p in picks if p.result not in ("no_grasp", "no_path", "error", "nudged")]
+    nudged = [p for p in picks if p.result == "nudged"]
     ok = [p for p in picks if p.result == "picked"]
     total = sum(r.objects_in_scene for r in replies)
     phase = {k: [getattr(p.times, k) for p in ok] for k in ("scan_s", "recognize_s", "grasp_s", "path_s",
@@ -88,12 +89,13 @@ def run(args: argparse.Namespace) -> dict:
     compute = [p.times.compute_s for p in ok]
     reasons: dict[str, int] = {}
     for p in picks:
-        if p.result != "picked":
+        if p.result not in ("picked", "nudged"):
             reasons[p.result] = reasons.get(p.result, 0) + 1
     return {
         "piles": args.piles, "objects_per_pile": args.objects, "seed": args.seed,
         "objects": total, "picked": len(ok), "attempts": len(executed),
-        "unplanned_targets": len(picks) - len(executed),
+        "unplanned_targets": len(picks) - len(executed) - len(nudged),
+        "nudges": len(nudged),
         "pick_success_per_attempt": len(ok) / len(executed) if executed else 0.0,
         "cleared_share": len(ok) / total if total else 0.0,
         "piles_cleared": sum(r.remaining_detected == 0 and r.picked == r.objects_in_scene for r in replies),
@@ -117,6 +119,7 @@ def render(f: dict) -> str:
         f"  objects cleared           {f['cleared_share']:.1%}  ({f['picked']}/{f['objects']}), piles cleared "
         f"{f['piles_cleared']}/{f['piles']}   goal >= 98 %",
         f"  contacts with non-targets {f['contacts_non_target']}   goal 0",
+        f"  nudges off a bin wall     {f.get('nudges', 0)}",
         f"  retries                   {f['retries']}  {f['failures_by_result']}",
         f"  compute per pick          median {f['compute_per_pick_s']['median']:.2f} s, p90 "
         f"{f['compute_per_pick_s']['p90']:.2f} s   goal <= 1 s median",

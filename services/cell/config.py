@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-__all__ = ["CellConfig", "Timeouts"]
+__all__ = ["CellConfig", "NudgeConfig", "Timeouts"]
 
 
 class Timeouts(BaseModel):
@@ -22,6 +22,21 @@ class Timeouts(BaseModel):
     execute_s: float = Field(300.0, gt=0)
     service_return_s: float = Field(60.0, gt=0, description="how long to wait for a vanished service's "
                                     "liveliness token (the supervisor restarts it) before giving up")
+
+
+class NudgeConfig(BaseModel):
+    """The recovery for an object without a grasp because of a bin wall (``services.cell.nudge``)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    enabled: bool = True
+    kinds: tuple[Literal["roll", "drag"], ...] = Field(("roll",), description="roll: a lying cylinder (proven "
+                                                       "in the sim); drag: a lying pillar (unreliable, off)")
+    max_gap_m: float = Field(0.02, ge=0, description="nudge an object lying this close to a wall [m]")
+    target_gap_m: float = Field(0.035, gt=0, description="the gap the move aims at (fingers are 12 mm) [m]")
+    press_m: float = Field(0.004, ge=0, le=0.01, description="fingertips this far below the object's top [m]")
+    per_object: int = Field(1, ge=0, le=3, description="nudges per object (by wall and place along it)")
+    per_session: int = Field(6, ge=0, le=20, description="nudges per session")
 
 
 class CellConfig(BaseModel):
@@ -52,3 +67,4 @@ class CellConfig(BaseModel):
                                                "stops answering the session ends instead of retrying")
     call_retries: int = Field(3, ge=0, le=20, description="retries of a call whose service vanished")
     timeouts: Timeouts = Field(default_factory=Timeouts)
+    nudge: NudgeConfig = Field(default_factory=NudgeConfig)

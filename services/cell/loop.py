@@ -8,6 +8,7 @@ session with a reason. The ground truth is never read here, only what the hardwa
 
 from __future__ import annotations
 
+import itertools
 import logging
 import time
 from collections.abc import Callable
@@ -20,12 +21,21 @@ from common.messages.cell import CellEvent, PhaseTimes, PickRecord, RunReply, Ru
 from common.messages.grasp import GraspObject, GraspOptions, GraspReply, GraspRequest
 from common.messages.path import PathGrasp, PathObject, PathReply, PathRequest
 from common.messages.recognition import Detection, RecognizeReply, RecognizeRequest, Scan
-from common.messages.sim import ExecuteReply, ResetReply, ResetRequest, ScanReply, ScanRequest
+from common.messages.sim import (
+    ExecuteReply,
+    ExecuteRequest,
+    GripperEvent,
+    ResetReply,
+    ResetRequest,
+    ScanReply,
+    ScanRequest,
+)
 from common.robot import Q_WAIT
 from common.se3 import rpy_deg_from_matrix
 from services.cell.calls import ResilientCaller, ServiceLost
 from services.cell.choose import order_targets
 from services.cell.config import CellConfig
+from services.cell.nudge import nudge_move, plan_nudge
 from services.cell.trajectory import split_pick_place, with_target
 
 __all__ = ["run_session"]
@@ -68,6 +78,16 @@ class _Session:
         self.prior: list[Detection] = []
         self.cycle = 0
         self.q_now = None
+        self.nudges: dict[str, int] = {}  # model, wall and place along it -> nudges done
+        self._catalogue = None
+
+    @property
+    def catalogue(self):
+        if self._catalogue is None:
+            from common.catalogue import load_catalogue
+
+            self._catalogue = load_catalogue()
+        return self._catalogue
 
     def emit(self, kind: str, **kw: Any) -> None:
         self.emit_fn(CellEvent(session=self.req.session, kind=kind, cycle=self.cycle, **kw))
@@ -166,10 +186,11 @@ def run_session(bus: Any, cfg: CellConfig, req: RunRequest, emit: Callable[[Cell
         stop = f"unrecoverable: {exc}"
     remaining = s.remaining
     picked = sum(p.result == "picked" for p in s.picks)
-    executed = sum(p.result not in _UNPLANNED for p in s.picks)
+    executed = sum(p.result not in _NOT_ATTEMPTS for p in s.picks)
+    nudges = sum(p.result == "nudged" for p in s.picks)
     reply = RunReply(ok=picked > 0 or remaining == 0, reason=stop if picked == 0 and remaining else "",
                      session=req.session, picks=s.picks, picked=picked, attempts=executed,
-                     unplanned=len(s.picks) - executed, cycles=s.cycle,
+                     unplanned=len(s.picks) - executed - nudges, nudges=nudges, cycles=s.cycle,
                      objects_in_scene=n_objects, remaining_detected=remaining,
                      contacts_non_target=sum(len(p.contacts) for p in s.picks), stop_reason=stop,
                      wall_s=time.perf_counter() - t_start, waits=s.calls.waits)
@@ -182,6 +203,7 @@ class _Stop(Exception):
 
 
 _UNPLANNED = ("no_grasp", "no_path", "error")
+_NOT_ATTEMPTS = (*_UNPLANNED, "nudged")  # a nudge moves the hardware but is not a pick attempt
 
 
 def _loop(s: _Session, max_cycles: int, bin_spec) -> str:
@@ -207,11 +229,13 @@ def _loop(s: _Session, max_cycles: int, bin_spec) -> str:
         if not order:
             return f"every remaining object failed {cfg.attempts_per_object} attempts ({s.remaining} left)"
         picked = _attempt(s, objs, order, scan, t_scan, t_rec, failures, bin_spec)
-        failed_cycles = 0 if picked else failed_cycles + 1
+        # a nudge is progress too (the object is re-measured where it rolled to)
+        failed_cycles = 0 if picked or (s.picks and s.picks[-1].result == "nudged" and s.picks[-1].cycle == s.cycle) \
+            else failed_cycles + 1
         s.emit("cycle_end", ok=picked)
         if failed_cycles >= cfg.max_failed_cycles:
             return f"{failed_cycles} cycles in a row without a pick ({s.remaining} objects left)"
-        if sum(p.result not in _UNPLANNED for p in s.picks) >= cfg.max_attempts:
+        if sum(p.result not in _NOT_ATTEMPTS for p in s.picks) >= cfg.max_attempts:
             return f"attempt budget of {cfg.max_attempts} used ({s.remaining} objects left)"
     return f"cycle bound of {max_cycles} reached"
 
@@ -242,6 +266,8 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
             failures[key] = attempt
             s.picks.append(_record(s.cycle, attempt, oid, det, times, "no_grasp", grasps.reason))
             s.emit("pick_result", ok=False, pick=s.picks[-1])
+            if grasps.rejected.get("bin_wall", 0) and _nudge(s, oid, det, objs, cloud, bin_spec, times, attempt):
+                return False  # the object moved: measure again
             continue
         try:
             plan, t_p = s.path(oid, objs, cloud, grasps, bin_spec)
@@ -292,3 +318,64 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
         s.emit("pick_result", ok=result == "picked", pick=s.picks[-1])
         return result == "picked"  # after any execution the pile may have moved: measure again
     return False
+
+
+def _nudge(s: _Session, oid: str, det: Detection, objs, cloud: np.ndarray, bin_spec, times: PhaseTimes,
+           attempt: int) -> bool:
+    """No grasp because of a bin wall: roll the object away from the wall with the closed hand, if it is a kind
+    the config allows, the budget is not used up and the move is clear (``services.cell.nudge``). True if the
+    hardware moved (re-scan)."""
+    nc = s.cfg.nudge
+    if not nc.enabled or bin_spec is None or sum(s.nudges.values()) >= nc.per_session:
+        return False
+    model = s.catalogue.get(det.model_id)
+    T = det.T_base_object.to_matrix()
+    plan = plan_nudge(model, T, bin_spec, max_gap_m=nc.max_gap_m, target_gap_m=nc.target_gap_m,
+                      press_m=nc.press_m, table_z_m=s.cfg.table_z_m)
+    if plan is None or plan.kind not in nc.kinds:
+        return False
+    along = np.array([-plan.away_xy[1], plan.away_xy[0]]) @ T[:2, 3]
+    nkey = f"{det.model_id}@{plan.wall}:{round(along / 0.05)}"
+    if s.nudges.get(nkey, 0) >= nc.per_object:
+        return False
+    others = [(i, s.catalogue.get(d.model_id), d.T_base_object.to_matrix()) for i, d in objs if i != oid]
+    t0 = time.perf_counter()
+    move = nudge_move(plan, model, T, others, cloud, bin_spec, np.asarray(s.q_now), Q_WAIT, s.cfg.table_z_m)
+    t_plan = time.perf_counter() - t0
+    what = f"{oid} {det.model_id} {plan.gap_m * 1e3:.0f} mm from the {plan.wall} wall"
+    if move.reason:
+        s.emit("nudge", ok=False, duration_s=t_plan, message=f"{what}: no nudge, {move.reason}")
+        return False
+    s.nudges[nkey] = s.nudges.get(nkey, 0) + 1
+    req = ExecuteRequest(times_s=tuple(float(x) for x in move.times_s), q_rad=move.q_rad.astype(np.float32),
+                         gripper=(GripperEvent(time_s=0.0, command="close"),), target_pose=det.T_base_object)
+    exe, t_exe = s.execute("nudge", req)
+    done = exe.ok and exe.completed
+    s.emit("nudge", ok=done, duration_s=t_plan + t_exe,
+           message=f"{what}: {plan.kind} away from it along {np.round(plan.away_xy, 2).tolist()}, "
+           f"{'done' if done else exe.reason or 'not completed'}")
+    if not done and exe.duration_s > 0:  # a protective stop: the arm is where it stopped; back out upwards
+        _back_out(s, np.asarray(exe.q_final_rad, dtype=float))
+    rec = _record(s.cycle, attempt, oid, det, times.model_copy(update={"pick_s": t_exe}), "nudged",
+                  f"{plan.kind} {plan.gap_m * 1e3:.0f} mm from the {plan.wall} wall"
+                  + ("" if exe.ok and exe.completed else f": {exe.reason or 'not completed'}"), exe=[exe])
+    s.picks.append(rec)
+    s.emit("pick_result", ok=False, pick=rec)
+    return True
+
+
+def _back_out(s: _Session, q: np.ndarray) -> None:
+    """From a stop near the pile: the TCP straight up 80 mm, then to the waiting posture (unchecked: the way
+    the hand came in)."""
+    from common.kinematics import tcp_pose
+    from services.cell.nudge import ik_near
+
+    s.q_now = tuple(float(x) for x in q)
+    T = tcp_pose(q)
+    T[2, 3] += 0.08
+    q_up = ik_near(T, q)
+    qs = [q] + ([q_up] if q_up is not None else []) + [np.asarray(Q_WAIT, dtype=float)]
+    dt = [max(1.0, float(np.abs(b - a).max()) / 0.5) for a, b in itertools.pairwise(qs)]
+    req = ExecuteRequest(times_s=tuple(float(x) for x in np.concatenate([[0.0], np.cumsum(dt)])),
+                         q_rad=np.array(qs, dtype=np.float32), gripper=(GripperEvent(time_s=0.0, command="open"),))
+    s.execute("nudge", req)
