@@ -45,7 +45,7 @@ def test_plan_rolls_a_cylinder_away_from_the_wall_and_leaves_others_alone():
     assert on[2, 3] < above[2, 3] and risen[2, 3] > dragged[2, 3]
     assert plan_nudge(CYL, _lying(0.54, 0.0, 0.03), BIN) is None  # in the middle of the bin
     assert plan_nudge(CYL, _lying(0.54, 0.166, 0.09), BIN) is None  # lying on something, not on the floor
-    assert plan_nudge(PIL, _lying(0.54, 0.178, 0.02), BIN).kind == "drag"
+    assert plan_nudge(PIL, _lying(0.54, 0.178, 0.02), BIN).kind == "tip"
 
 
 def test_the_move_is_refused_when_something_lies_in_the_way():
@@ -60,7 +60,6 @@ def test_the_move_is_refused_when_something_lies_in_the_way():
     assert "not clear" in blocked.reason and "obj1" in blocked.reason
 
 
-@pytest.mark.slow
 def test_in_the_sim_a_cylinder_against_a_wall_rolls_out_far_enough_for_the_fingers():
     from sim.core import SimCore
 
@@ -91,3 +90,26 @@ def test_in_the_sim_a_cylinder_against_a_wall_rolls_out_far_enough_for_the_finge
     T1 = w.object_poses()[w.object_index("cyl")]
     assert wall_gaps(CYL, T1, BIN)["left"] > 0.02  # room for the 12 mm fingers and clearance
     assert abs(T1[2, 2]) < 0.2 and abs(T1[2, 3] - 0.03) < 0.003  # still lying on the floor
+
+
+def test_in_the_sim_a_pillar_against_a_wall_tips_over_away_from_it():
+    from sim.core import SimCore
+
+    T = _lying(0.54, 0.20 - 0.02 - 0.001, 0.02)
+    scene = SceneSpec(name="wall_pillar", bin=BIN, objects=(
+        ObjectSpec(name="pil", model_id="pillar_s40_l150", T_base_object=Pose.from_matrix(T)),))
+    core = SimCore()
+    assert core.reset(ResetRequest(scene=scene)).ok
+    w = core.world
+    T0 = w.object_poses()[0]
+    plan = plan_nudge(PIL, T0, BIN)
+    assert plan.kind == "tip"
+    scan = core.scan(ScanRequest())
+    move = nudge_move(plan, PIL, T0, [], scan.points[scan.points[:, 2] > 0.012], BIN, w.robot.q, Q_WAIT)
+    assert not move.reason, move.reason
+    rep = core.execute(ExecuteRequest(times_s=tuple(float(t) for t in move.times_s), q_rad=move.q_rad,
+                                      gripper=(GripperEvent(time_s=0.0, command="close"),), target="pil"))
+    assert rep.ok and rep.completed and not rep.contacts
+    T1 = w.object_poses()[0]
+    assert wall_gaps(PIL, T1, BIN)["left"] > 0.03  # a quarter turn: one side width (40 mm) out
+    assert abs(T1[2, 3] - 0.02) < 0.003  # lying on a face again

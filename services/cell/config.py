@@ -30,8 +30,8 @@ class NudgeConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     enabled: bool = True
-    kinds: tuple[Literal["roll", "drag"], ...] = Field(("roll",), description="roll: a lying cylinder (proven "
-                                                       "in the sim); drag: a lying pillar (unreliable, off)")
+    kinds: tuple[Literal["roll", "tip"], ...] = Field(("roll", "tip"), description="roll: a lying cylinder; tip: a "
+                                                      "lying pillar tipped over its far edge")
     max_gap_m: float = Field(0.02, ge=0, description="nudge an object lying this close to a wall [m]")
     target_gap_m: float = Field(0.035, gt=0, description="the gap the move aims at (fingers are 12 mm) [m]")
     press_m: float = Field(0.004, ge=0, le=0.01, description="fingertips this far below the object's top [m]")

@@ -1,8 +1,9 @@
 """A non-prehensile recovery for an object the two-finger grasp cannot take because it lies against a bin wall
 (pure geometry, no bus): the closed fingers come down on the object's top, press lightly and drag it
 horizontally away from the wall, then rise. A lying cylinder rolls (its centre moves about half the hand's
-travel); a lying square pillar is dragged by friction on its top, the contact set towards the wall so it tips
-over its far bottom edge or slides. Either way the wall side gets the fingers' room (12 mm each).
+travel); a lying square pillar, pressed harder at the middle of its top and dragged, tips over its far bottom
+edge (a quarter turn: its centre moves one side width). Either way the wall side gets the fingers' room (12 mm
+each).
 
 ``wall_gaps`` measures the gap between an object (fitted model and pose) and each bin wall; ``plan_nudge``
 gives the TCP poses of the move (hand pointing down, X_E along the object's axis) or None when the object is
@@ -51,7 +52,7 @@ class NudgePlan(NamedTuple):
     gap_m: float
     away_xy: tuple[float, float]  # unit direction from the wall into the bin
     poses: tuple[np.ndarray, ...]  # T_base_tcp: above, on the top (pressing), dragged, risen
-    kind: str  # "roll" (cylinder) or "drag" (pillar)
+    kind: str  # "roll" (cylinder) or "tip" (pillar)
 
 
 def _down_pose(p: np.ndarray, x_axis: np.ndarray) -> np.ndarray:
@@ -67,13 +68,14 @@ def _down_pose(p: np.ndarray, x_axis: np.ndarray) -> np.ndarray:
 
 
 def plan_nudge(model: ObjectModel, T_base_object: np.ndarray, bin_spec: BoxSpec, max_gap_m: float = 0.02,
-               target_gap_m: float = 0.035, press_m: float = 0.004, clear_m: float = 0.06,
-               max_axis_z: float = 0.35, max_travel_m: float = 0.12, pillar_offset: float = 0.5,
-               pillar_press_m: float | None = None, pillar_extra_m: float = 0.01, table_z_m: float = 0.0,
+               target_gap_m: float = 0.035, press_m: float = 0.004, clear_m: float = 0.08,
+               max_axis_z: float = 0.35, max_travel_m: float = 0.12, pillar_offset: float = 0.0,
+               pillar_press_m: float = 0.008, pillar_extra_m: float = 0.03, table_z_m: float = 0.0,
                max_raised_m: float = 0.01) -> NudgePlan | None:
     """The TCP poses of a nudge away from the nearest wall, if the object lies (|axis . z| <= ``max_axis_z``)
     within ``max_gap_m`` of it; the drag aims at a gap of ``target_gap_m`` (a rolling cylinder moves half
-    the hand's travel), capped at ``max_travel_m``. ``press_m``: fingertips this far below the top. Only an
+    the hand's travel; a tipping pillar one side width), capped at ``max_travel_m``. ``press_m`` /
+    ``pillar_press_m``: fingertips this far below the top. Only an
     object on the floor (its underside within ``max_raised_m`` of ``table_z_m``) is nudged."""
     gaps = wall_gaps(model, T_base_object, bin_spec)
     if not gaps:
@@ -91,10 +93,10 @@ def plan_nudge(model: ObjectModel, T_base_object: np.ndarray, bin_spec: BoxSpec,
     shift = max(target_gap_m - gap, 0.01)
     if isinstance(model, CylinderModel):
         kind, travel, contact = "roll", 2.0 * shift, p.copy()
-    else:  # a pillar: press on the wall side of its top so the drag tips it over its far bottom edge
-        kind, travel = "drag", shift + pillar_extra_m
+    else:  # a pillar: pressed on its top (``pillar_offset`` x half its width towards the wall), it tips over
+        kind, travel = "tip", shift + pillar_extra_m
         contact = p + n * pillar_offset * _extent(model, R, n)
-        press_m = pillar_press_m if pillar_press_m is not None else press_m
+        press_m = pillar_press_m
     travel = min(travel, max_travel_m)
     tip_z = top - press_m
     tcp_z = tip_z + TCP_DEPTH_M  # the TCP sits TCP_DEPTH_M up from the fingertips; the hand points down
