@@ -160,3 +160,28 @@ def test_the_near_grid_never_misses_a_box_within_reach():
     near = grid.near(c, r)
     assert touching.any() and not (touching & ~near).any()
     assert near.mean() < 0.9  # and it does cull
+
+
+def test_the_coarse_pass_never_hides_a_collision_between_its_samples():
+    """A small cloud blob touched by the hand at one sample only, between the first chunk's samples: the
+    leg is still found blocked, at the first colliding sample of the check order (as a sample-by-sample
+    scan finds it), for legs of every length around the chunking and two-pass thresholds."""
+    parts = robot_parts(0.09)
+    names = [p.name for p in parts]
+    rng = np.random.default_rng(11)
+    for n_turn in (0.3, 0.5, 1.0, 1.9, 2.5):
+        q1 = Q_WAIT.copy()
+        q1[0] += n_turn
+        Q = densify(Q_WAIT, q1, 0.03, 0.01)
+        order = check_order(len(Q))
+        k = int(order[-1])  # the last sample of the check order: never in the first chunk
+        palm = part_poses(Q[k][None], parts)[0, names.index("palm"), :3, 3]
+        pts = palm + rng.uniform(-0.004, 0.004, (30, 3))
+        chk = SceneChecker(parts, [cloud_item(build_octree(pts, 0.005), pts)])
+        single = np.array([chk.check(q).collides for q in Q])
+        assert single[k]
+        res = chk.check_many(Q)
+        assert res.collides and single[res.index]
+        if len(Q) <= 64:  # one pass: the first colliding sample of the check order
+            assert res.index == int(order[np.argmax(single[order])])
+            assert res.n_checked == int(np.argmax(single[order])) + 1

@@ -1,8 +1,8 @@
 """The numpy broad phase of the path checker: which (configuration, robot part, obstacle) triples and which
 (configuration, part pair) pairs are close enough to need an exact coal test, and the exact table test.
 
-Level 0: one bounding sphere per part against a coarse distance grid of everything (``nearfield``).
-Level 1: the survivors against each item's box (and, for the cloud, each occupied cell). Level 2: the
+Level 0: one bounding sphere per part against a coarse distance grid of everything (``nearfield.NearGrid``).
+Level 1: the survivors against each item's box (and, for a cloud, each occupied cell). Level 2: the
 part's sphere cover (``sphere_cover``: a few spheres along its axis whose union holds it) against the
 boxes; part pairs likewise. Lengths [m].
 """
@@ -18,7 +18,7 @@ from services.path.environment import EnvItem
 from services.path.nearfield import NearGrid
 from services.path.robot_parts import Part, link_poses
 
-__all__ = ["Broadphase", "Candidates", "sphere_cover"]
+__all__ = ["Broadphase", "Candidates", "part_arrays", "sphere_cover"]
 
 
 class _LowestZ:
@@ -77,6 +77,41 @@ class Candidates(NamedTuple):
     what: np.ndarray
 
 
+class _PartArrays(NamedTuple):
+    """What the broad phase precomputes of a part list (shared by every checker of the same parts)."""
+
+    radii: np.ndarray
+    s_local: np.ndarray
+    s_r: np.ndarray
+    lowest: _LowestZ
+    links: np.ndarray
+    T_lp: np.ndarray
+
+
+_PART_CACHE: dict[tuple, _PartArrays] = {}
+
+
+def _part_key(p: Part) -> tuple:
+    return p.name, p.link, p.kind, p.size, p.radius_m, p.T_link_part.tobytes()
+
+
+def part_arrays(parts: list[Part]) -> _PartArrays:
+    """The parts' bounding radii, padded sphere covers (homogeneous centres (P, K, 4), radii (P, K)), lowest-z
+    evaluator, link indices and link-to-part frames, cached by the parts' values (a request builds four to
+    six checkers of mostly the same parts)."""
+    key = tuple(_part_key(p) for p in parts)
+    got = _PART_CACHE.get(key)
+    if got is None:
+        cover = [_padded_cover(p.kind, p.size) for p in parts]
+        got = _PartArrays(np.array([p.radius_m for p in parts]), np.stack([c for c, _ in cover]),
+                          np.stack([r for _, r in cover]), _LowestZ(parts), np.array([p.link for p in parts]),
+                          np.stack([p.T_link_part for p in parts]))
+        if len(_PART_CACHE) >= 64:  # bounded: held objects make new keys
+            _PART_CACHE.clear()
+        _PART_CACHE[key] = got
+    return got
+
+
 class Broadphase:
     """Precomputed arrays of ``parts`` against ``env``; ``allowed`` (P, E) masks pairs never checked,
     ``pairs`` (K, 2) part pairs checked against each other, ``table_z`` [m] the plane to stay above."""
@@ -86,19 +121,11 @@ class Broadphase:
         self.n_env, self.pairs, self.allowed = len(env), pairs, allowed
         self.grid = grid if grid is not None else NearGrid(env)
         self.table_parts, self.table_z = table_parts, table_z
-        self.radii = np.array([p.radius_m for p in parts])
-        cover = [_padded_cover(p.kind, p.size) for p in parts]
-        self.s_local = np.stack([c for c, _ in cover])  # (P, K, 4) homogeneous sphere centres
-        self.s_r = np.stack([r for _, r in cover])  # (P, K)
-        self.lowest = _LowestZ(parts)
-        self.links = np.array([p.link for p in parts])
-        self.T_lp = np.stack([p.T_link_part for p in parts])
+        pa = part_arrays(parts)
+        self.radii, self.s_local, self.s_r, self.lowest, self.links, self.T_lp = pa
         self.lo = np.array([e.lo for e in env]).reshape(-1, 3)
         self.hi = np.array([e.hi for e in env]).reshape(-1, 3)
-        clouds = [i for i, e in enumerate(env) if e.cells_lo is not None]
-        self.cloud = clouds[0] if clouds else -1
-        if clouds:
-            self.clo, self.chi = env[self.cloud].cells_lo, env[self.cloud].cells_hi
+        self.cells = [(i, e.cells_lo, e.cells_hi) for i, e in enumerate(env) if e.cells_lo is not None]
 
     def poses(self, Q: np.ndarray) -> np.ndarray:
         """Part poses (N, P, 4, 4) for configurations ``Q`` (N, 6) [rad]."""
@@ -107,31 +134,55 @@ class Broadphase:
     def table(self, T: np.ndarray) -> np.ndarray:
         return (self.lowest(T) < self.table_z) & self.table_parts
 
-    def candidates(self, T: np.ndarray, table: np.ndarray) -> Candidates:
-        """The triples and pairs that need an exact test, for part poses ``T``."""
+    def near(self, T: np.ndarray) -> np.ndarray:
+        """Level 0: (N, P) whether each part's bounding sphere may touch any item (the coarse grid)."""
+        n, p = T.shape[:2]
+        return self.grid.near(T[..., :3, 3].reshape(-1, 3), np.tile(self.radii, n)).reshape(n, p)
+
+    def candidates(self, T: np.ndarray, table: np.ndarray, near: np.ndarray | None = None,
+                   cfgs: np.ndarray | None = None) -> Candidates:
+        """The triples and pairs that need an exact test, for part poses ``T`` (``near``: level 0 if
+        already known), of the configurations ``cfgs`` only if given (indices into ``T``)."""
+        if cfgs is not None:
+            got = self.candidates(T[cfgs], table[cfgs], None if near is None else near[cfgs])
+            return got._replace(T=T, table=table, cfg=cfgs[got.cfg])
         c = T[..., :3, 3]
-        n, p = c.shape[:2]
-        near = self.grid.near(c.reshape(-1, 3), np.tile(self.radii, n)).reshape(n, p)  # anything at all?
+        ci, cp, ce = self._env_candidates(T, c, self.near(T) if near is None else near)
+        si, sk = self._pair_candidates(T, c)
+        part = np.concatenate([cp, self.pairs[sk, 0] if len(sk) else sk])
+        return Candidates(T, table, np.concatenate([ci, si]), part, np.concatenate([ce, self.n_env + sk]))
+
+    def _env_candidates(self, T: np.ndarray, c: np.ndarray,
+                        near: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(configuration, part, env item) triples: bounding spheres vs the coarse grid (``near``), then vs
+        the items' boxes (a cloud's: its occupied cells), then the sphere covers vs the boxes."""
         ui, up = np.nonzero(near)
+        if not len(ui):
+            return ui, up, up
         x = c[ui, up][:, None]
         d = np.minimum(np.maximum(x, self.lo[None]), self.hi[None]) - x  # (M, E, 3)
         near = (np.einsum("mei,mei->me", d, d) <= (self.radii[up] ** 2)[:, None]) & self.allowed[up]
         mi, ce = np.nonzero(near)
         ci, cp = ui[mi], up[mi]
-        if len(ci) and self.cloud >= 0:  # a cloud candidate must be near an occupied cell
-            cl = np.flatnonzero(ce == self.cloud)
+        for e, clo, chi in self.cells:  # a cloud candidate must be near one of its occupied cells
+            cl = np.flatnonzero(ce == e)
             if len(cl):
                 x = c[ci[cl], cp[cl]][:, None]
-                d = np.minimum(np.maximum(x, self.clo[None]), self.chi[None]) - x  # (M, C, 3)
-                near = (np.einsum("mci,mci->mc", d, d) <= (self.radii[cp[cl]] ** 2)[:, None]).any(axis=1)
-                keep = np.ones(len(ci), dtype=bool)
-                keep[cl[~near]] = False
-                ci, cp, ce = ci[keep], cp[keep], ce[keep]
-        if len(ci):
-            sc = np.einsum("mij,mkj->mki", T[ci, cp, :3, :], self.s_local[cp])  # (M, k, 3)
-            d = np.maximum(self.lo[ce][:, None] - sc, 0) + np.maximum(sc - self.hi[ce][:, None], 0)
-            keep = ((d * d).sum(-1) <= self.s_r[cp] ** 2).any(axis=1)
-            ci, cp, ce = ci[keep], cp[keep], ce[keep]
+                d = np.minimum(np.maximum(x, clo[None]), chi[None]) - x  # (M, C, 3)
+                far = ~(np.einsum("mci,mci->mc", d, d) <= (self.radii[cp[cl]] ** 2)[:, None]).any(axis=1)
+                if far.any():
+                    keep = np.ones(len(ci), dtype=bool)
+                    keep[cl[far]] = False
+                    ci, cp, ce = ci[keep], cp[keep], ce[keep]
+        if not len(ci):
+            return ci, cp, ce
+        sc = np.einsum("mij,mkj->mki", T[ci, cp, :3, :], self.s_local[cp])  # (M, k, 3)
+        d = np.maximum(self.lo[ce][:, None] - sc, 0) + np.maximum(sc - self.hi[ce][:, None], 0)
+        keep = ((d * d).sum(-1) <= self.s_r[cp] ** 2).any(axis=1)
+        return ci[keep], cp[keep], ce[keep]
+
+    def _pair_candidates(self, T: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(configuration, pair) of the part pairs whose sphere covers overlap."""
         si = sk = np.zeros(0, dtype=int)
         if len(self.pairs):
             a, b = self.pairs[:, 0], self.pairs[:, 1]
@@ -143,5 +194,4 @@ class Broadphase:
                 dist = np.linalg.norm(ca[:, :, None] - cb[:, None], axis=-1)  # (M, k, k)
                 keep = (dist <= self.s_r[pa][:, :, None] + self.s_r[pb][:, None]).any(axis=(1, 2))
                 si, sk = si[keep], sk[keep]
-        part = np.concatenate([cp, self.pairs[sk, 0] if len(sk) else sk])
-        return Candidates(T, table, np.concatenate([ci, si]), part, np.concatenate([ce, self.n_env + sk]))
+        return si, sk

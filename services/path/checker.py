@@ -96,9 +96,9 @@ class SceneChecker:
                            dtype=bool).reshape(len(parts), len(env))
         self._robot_self = _robot_self_checker() if self_collision else None
         known = {s.name for s in (*ARM_SHAPES, *HAND_SHAPES)}
-        pairs = [(a, b) for a in range(len(parts)) for b in range(a + 1, len(parts))
-                 if abs(parts[a].link - parts[b].link) >= 3
-                 and not (parts[a].name in known and parts[b].name in known)] if self_collision else []
+        own = [i for i, p in enumerate(parts) if p.name not in known]  # held objects: paired here
+        pairs = sorted({(min(a, u), max(a, u)) for u in own for a in range(len(parts))
+                        if a != u and abs(parts[a].link - parts[u].link) >= 3}) if self_collision else []
         self._pairs = np.array(pairs, dtype=int).reshape(-1, 2)
         table_parts = np.array([p.link not in table_exempt for p in parts])
         self._bp = Broadphase(parts, env, allowed, self._pairs, table_parts, table_z_m + table_margin_m, grid)
@@ -133,7 +133,9 @@ class SceneChecker:
         res = self._run(Q[first], True)
         if res.collides:
             return res._replace(index=int(first[res.index]))
-        rest = np.setdiff1d(np.arange(len(Q)), first)
+        rest = np.ones(len(Q), dtype=bool)
+        rest[first] = False
+        rest = np.flatnonzero(rest)
         res2 = self._run(Q[rest], True)
         n = res.n_checked + res2.n_checked
         return res2._replace(index=int(rest[res2.index]), n_checked=n) if res2.collides else res2._replace(n_checked=n)
@@ -178,17 +180,25 @@ class SceneChecker:
                 i = int(selfhit[np.argmin(rank[selfhit])])
                 hits = [h._replace(kind="self") for h in self._robot_self.check(Q[i]).hits]
                 return BatchCheck(True, i, CheckResult.of(hits), int(rank[i]) + 1)
-        cand = self._bp.candidates(T, table)
+        near = self._bp.near(T)
         hit_cfg, hits = -1, []
-        for k in np.argsort(rank[cand.cfg], kind="stable"):
-            i = int(cand.cfg[k])
-            if hit_cfg >= 0 and i != hit_cfg:
-                break
-            hit = self._narrow(cand, k)
-            if hit is not None:
-                hits.append(hit)
-                if stop:
-                    hit_cfg = i
+        if near.any() or len(self._pairs):
+            # coarse to fine: the exact levels for the first samples of the check order, then the rest, so a
+            # blocked leg usually stops after an eighth of the work; the first hit in check order either way
+            chunks = [order[:(n + 7) // 8], order[(n + 7) // 8:]] if stop and n >= 16 else [None]
+            for cfgs in chunks:
+                cand = self._bp.candidates(T, table, near, cfgs)
+                for k in np.argsort(rank[cand.cfg], kind="stable"):
+                    i = int(cand.cfg[k])
+                    if hit_cfg >= 0 and i != hit_cfg:
+                        break
+                    hit = self._narrow(cand, k)
+                    if hit is not None:
+                        hits.append(hit)
+                        if stop:
+                            hit_cfg = i
+                if hit_cfg >= 0:
+                    break
         if not stop:  # one configuration (``check``): every hit, the table's and the robot's own too
             hits = [Collision(self.parts[p].name, "table", "table") for p in np.flatnonzero(table[0])] + hits
             if len(selfhit):

@@ -71,7 +71,7 @@ def line_segment(name: str, q_start: np.ndarray, T_start: np.ndarray, direction:
         frac = res.index / max(1, len(line.q) - 1)
         return Refusal(name, f"blocked {frac * distance_m:.3f} m along: {describe(res.result)}", res.n_checked)
     phi = float(np.abs(line.q[-1] - q_wait).sum()) if q_wait is not None else 0.0
-    return PlannedSegment(name, "cartesian", (), [line.q], branch, phi, route_cost(list(line.q)), res.n_checked)
+    return PlannedSegment(name, "cartesian", (), [line.q], branch, phi, route_cost(line.q), res.n_checked)
 
 
 def plan_route_segment(name: str, start: np.ndarray, goal: np.ndarray, checker: Checker, vias: list[Via],

@@ -43,6 +43,7 @@ def leg_cost(qa: np.ndarray, qb: np.ndarray) -> float:
     return float(np.abs(np.asarray(qb, dtype=float) - np.asarray(qa, dtype=float)).sum())
 
 
-def route_cost(waypoints: list[np.ndarray]) -> float:
-    """Total joint travel [rad] of a polyline route."""
-    return float(sum(leg_cost(a, b) for a, b in itertools.pairwise(waypoints)))
+def route_cost(waypoints: list[np.ndarray] | np.ndarray) -> float:
+    """Total joint travel [rad] of a polyline route (the legs' ``leg_cost`` summed in order, in one pass)."""
+    Q = np.asarray(waypoints, dtype=float).reshape(-1, 6)
+    return float(sum(np.abs(np.diff(Q, axis=0)).sum(axis=1).tolist()))
