@@ -20,6 +20,7 @@ from common.se3 import make_T, quat_wxyz_to_matrix, rot_y, rot_z
 
 __all__ = [
     "CYLINDER",
+    "PILE_DROPOFF",
     "PILLAR",
     "InitialObject",
     "check_models",
@@ -67,7 +68,13 @@ def random_pile_scene(n: int, seed: int, with_bin: bool = True) -> SceneSpec:
     pile = PileSpec(counts={k: v for k, v in counts.items() if v > 0}, center_xy_m=(0.54, 0.0),
                     size_xy_m=(0.20, 0.20))
     box = BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.40, 0.40)) if with_bin else None
-    return SceneSpec(name=f"pile_n{n}_s{seed}", seed=seed, pile=pile, bin=box)
+    return SceneSpec(name=f"pile_n{n}_s{seed}", seed=seed, pile=pile, bin=box, dropoff=PILE_DROPOFF)
+
+
+PILE_DROPOFF = BoxSpec(center_xy_m=(0.10, -0.45), inner_size_xy_m=(0.30, 0.30), wall_height_m=0.15)
+"""The drop-off of random piles: it holds a whole pile. The scene default (0.25 m square, 0.08 m walls, 5 L)
+is less than ten objects' heap: released 0.37 m up, 0-5 of 10 bounced out (sim, 4 runs), 13 of 109 in a
+12-pile bench (seeds 40-51), some onto the floor; this one kept 39-40 of 40 and the heap stays below 0.15 m."""
 
 
 def write_random_scene(n: int, seed: int, path: str | Path) -> SceneSpec:
