@@ -185,3 +185,19 @@ def test_the_coarse_pass_never_hides_a_collision_between_its_samples():
         if len(Q) <= 64:  # one pass: the first colliding sample of the check order
             assert res.index == int(order[np.argmax(single[order])])
             assert res.n_checked == int(np.argmax(single[order])) + 1
+
+
+def test_a_lazy_octree_is_built_only_when_needed_and_answers_alike():
+    from services.path.environment import LazyOctree
+
+    T = part_poses(Q_WAIT[None], robot_parts(0.09))[0]
+    names = [p.name for p in robot_parts(0.09)]
+    pts = T[names.index("palm"), :3, 3] + np.random.default_rng(3).uniform(-0.01, 0.01, (50, 3))
+    lazy = LazyOctree(pts, 0.005)
+    chk = SceneChecker(robot_parts(0.09), [cloud_item(lazy, pts)])
+    far = Q_WAIT.copy()
+    far[0] += 2.0  # the arm turned away: the broad phase clears it
+    assert not chk.check(far).collides and lazy._tree is None
+    eager = SceneChecker(robot_parts(0.09), [cloud_item(build_octree(pts, 0.005), pts)])
+    assert chk.check(Q_WAIT) == eager.check(Q_WAIT) and chk.check(Q_WAIT).collides
+    assert lazy._tree is not None

@@ -18,7 +18,7 @@ import numpy as np
 from common.collision.results import CheckResult, Collision
 from common.robot import ARM_SHAPES, HAND_SHAPES
 from services.path.broadphase import Broadphase, Candidates, sphere_cover
-from services.path.environment import EnvItem, cloud_item, obstacle_items
+from services.path.environment import EnvItem, cloud_item, geometry, obstacle_items
 from services.path.nearfield import NearGrid
 from services.path.robot_parts import Part
 
@@ -151,7 +151,7 @@ class SceneChecker:
         i, p, w = int(cand.cfg[k]), int(cand.part[k]), int(cand.what[k])
         if w < len(self.env):
             item = self.env[w]
-            g, tf, name, kind = item.geom, item.tf, item.name, item.kind
+            g, tf, name, kind = geometry(item), item.tf, item.name, item.kind
         else:
             pb = int(self._pairs[w - len(self.env), 1])
             g, tf, name, kind = self.parts[pb].geom, self._set(pb, cand.T, i), self.parts[pb].name, "self"

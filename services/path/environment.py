@@ -1,5 +1,6 @@
 """The static collision world of a request as coal geometry with bounding boxes for the broad phase: the
-cloud octree (with the boxes of its occupied grid cells) and exact primitives (fitted objects, walls)."""
+cloud octree (with the boxes of its occupied grid cells; built on first use) and exact primitives (fitted
+objects, walls)."""
 
 from __future__ import annotations
 
@@ -7,14 +8,37 @@ from typing import NamedTuple
 
 import numpy as np
 
-from common.collision.octree import CloudOctree
+from common.collision.octree import CloudOctree, build_octree
 from common.collision.primitives import Obstacle, coal_geometry
 
-__all__ = ["EnvItem", "cloud_item", "obstacle_items"]
+__all__ = ["EnvItem", "LazyOctree", "cloud_item", "geometry", "obstacle_items"]
+
+
+class LazyOctree:
+    """The coal octree of ``points`` (N, 3) [m] at ``resolution_m`` [m], built on first use of ``tree``: a
+    request whose robot never comes near a cloud (the broad phase clears every configuration) needs only
+    the cloud's cell boxes, not its octree."""
+
+    def __init__(self, points: np.ndarray, resolution_m: float):
+        self.points, self.resolution_m = points, float(resolution_m)
+        self._tree = None
+
+    @property
+    def tree(self):
+        if self._tree is None:
+            self._tree = build_octree(self.points, self.resolution_m).tree
+        return self._tree
+
+
+def geometry(item: EnvItem):
+    """The coal geometry of ``item`` (a lazy octree built now if it was not yet)."""
+    g = item.geom
+    return g.tree if isinstance(g, LazyOctree) else g
 
 
 class EnvItem(NamedTuple):
-    """A static obstacle: ``kind`` "cloud" or "obstacle", a coal ``geom`` at ``tf``, AABB ``lo``/``hi`` [m];
+    """A static obstacle: ``kind`` "cloud" or "obstacle", a coal ``geom`` at ``tf`` (a cloud's may be a
+    ``LazyOctree``: use ``geometry(item)``), AABB ``lo``/``hi`` [m];
     a cloud also has the tight AABBs of its occupied grid cells (``cells_lo``/``cells_hi`` (C, 3)), so a
     part near the cloud's overall box but far from every point costs no octree call."""
 
@@ -50,9 +74,9 @@ def obstacle_items(obstacles: list[Obstacle]) -> list[EnvItem]:
     return items
 
 
-def cloud_item(octree: CloudOctree, points: np.ndarray, cell_m: float = 0.08) -> EnvItem | None:
+def cloud_item(octree: CloudOctree | LazyOctree, points: np.ndarray, cell_m: float = 0.08) -> EnvItem | None:
     """The cloud octree (None when the cloud is empty): its AABB and its occupied ``cell_m`` [m] grid cells'
-    point AABBs, all grown by one voxel."""
+    point AABBs, all grown by one voxel. A ``LazyOctree`` stays unbuilt until a narrow-phase test needs it."""
     if len(points) == 0:
         return None
     r = octree.resolution_m
@@ -63,5 +87,6 @@ def cloud_item(octree: CloudOctree, points: np.ndarray, cell_m: float = 0.08) ->
     k, p = key[order], points[order]
     starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])  # one group per occupied cell
     lo, hi = np.minimum.reduceat(p, starts, axis=0), np.maximum.reduceat(p, starts, axis=0)
-    return EnvItem("cloud", "cloud", octree.tree, _tf(np.eye(4)), points.min(axis=0) - r, points.max(axis=0) + r,
+    geom = octree if isinstance(octree, LazyOctree) else octree.tree
+    return EnvItem("cloud", "cloud", geom, _tf(np.eye(4)), points.min(axis=0) - r, points.max(axis=0) + r,
                    lo - r, hi + r)

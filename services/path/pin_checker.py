@@ -17,7 +17,7 @@ import numpy as np
 from common.kinematics import pin_model
 from common.robot import JOINT_NAMES, Q_WAIT
 from common.robot_chain import T_WRIST3_FLANGE
-from services.path.environment import EnvItem
+from services.path.environment import EnvItem, geometry
 from services.path.robot_parts import Part, part_poses
 
 __all__ = ["pin_predicate"]
@@ -61,7 +61,7 @@ def pin_predicate(parts: list[Part], env: list[EnvItem], allowed: np.ndarray, ta
     for e in env:
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = e.tf.getRotation(), e.tf.getTranslation()
-        env_ids.append(gm.addGeometryObject(pin.GeometryObject(f"env:{e.name}", 0, pin.SE3(T), e.geom)))
+        env_ids.append(gm.addGeometryObject(pin.GeometryObject(f"env:{e.name}", 0, pin.SE3(T), geometry(e))))
     table = gm.addGeometryObject(pin.GeometryObject(
         "table", 0, pin.SE3.Identity(), coal.Halfspace(np.array([0.0, 0.0, 1.0]), float(table_z_m))))
     for i in range(len(parts)):

@@ -13,9 +13,10 @@
   cloud.
 - ``free``: after release: the open hand, the target gone.
 
-The target's points are always left out of the octree: while the target is an obstacle it is its exact
-fitted primitive (grown by ``target_margin_m``, so it covers those points). Cloud points within
-``floor_clearance_m`` of the table are the table, checked as a plane.
+Octrees are built on first use (``environment.LazyOctree``): a pick whose arm stays clear of a cloud in
+the broad phase never builds it. The target's points are always left out of the octree: while the target
+is an obstacle it is its exact fitted primitive (grown by ``target_margin_m``, so it covers those points).
+Cloud points within ``floor_clearance_m`` of the table are the table, checked as a plane.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 from common.catalogue import Catalogue
 from common.collision.hand_check import target_points
 from common.collision.hand_cloud import hand_at, hand_points, swept_counts
-from common.collision.octree import build_octree, validate_cloud
+from common.collision.octree import validate_cloud
 from common.collision.primitives import Obstacle, bin_walls, obstacle_from_model
 from common.messages.path import PathObject
 from common.messages.sim import BoxSpec
@@ -35,7 +36,7 @@ from common.objects import ObjectModel
 from common.robot import GRIPPER, TABLE_Z_M
 from services.path.checker import SceneChecker
 from services.path.config import PathConfig
-from services.path.environment import EnvItem, cloud_item, obstacle_items
+from services.path.environment import EnvItem, LazyOctree, cloud_item, obstacle_items
 from services.path.nearfield import NearGrid
 from services.path.robot_parts import held_part, link_poses, robot_parts
 
@@ -87,7 +88,7 @@ def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, ca
     T_target = target.T_base_object.to_matrix()
     mine = target_points(pts, model, T_target, cfg.target_margin_m) if len(pts) else np.zeros(0, bool)
     rest = pts[~mine]
-    item = cloud_item(build_octree(rest, cfg.octree_resolution_m), rest) if len(rest) else None
+    item = cloud_item(LazyOctree(rest, cfg.octree_resolution_m), rest) if len(rest) else None
     obstacles = [obstacle_from_model(catalogue.get(o.model_id), o.T_base_object.to_matrix(), o.object_id,
                                      cfg.object_margin_m) for o in objects if o.object_id != target_id]
     obstacles += box_obstacles(bin_box or cfg.bin, "bin") + box_obstacles(cfg.dropoff, "dropoff")
@@ -107,7 +108,7 @@ def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, ca
 def _named_cloud(points: np.ndarray, resolution_m: float) -> EnvItem | None:
     if len(points) == 0:
         return None
-    return cloud_item(build_octree(points, resolution_m), points)._replace(name="hand_cloud")
+    return cloud_item(LazyOctree(points, resolution_m), points)._replace(name="hand_cloud")
 
 
 _HAND = ("palm", "lrf", "finger_left", "finger_right")
