@@ -201,3 +201,34 @@ def test_a_lazy_octree_is_built_only_when_needed_and_answers_alike():
     eager = SceneChecker(robot_parts(0.09), [cloud_item(build_octree(pts, 0.005), pts)])
     assert chk.check(Q_WAIT) == eager.check(Q_WAIT) and chk.check(Q_WAIT).collides
     assert lazy._tree is not None
+
+
+def test_the_broad_phase_passes_every_cloud_contact_to_the_exact_test():
+    """Configurations grazing two clouds (the cloud and a second, finer one, as the hand's): the hits of
+    ``check`` are exactly those of coal on every (part, cloud) pair with no broad phase at all."""
+    import coal
+
+    parts = robot_parts(0.08)
+    rng = np.random.default_rng(5)
+    Q = Q_WAIT + rng.normal(0.0, 0.6, (400, 6))
+    T = part_poses(Q, parts)
+    moving = [i for i, p in enumerate(parts) if p.link >= 4]
+    pick = rng.choice(moving, 12)  # points around random moving parts of random configurations
+    centres = T[rng.integers(0, len(Q), 12), pick, :3, 3] + rng.normal(0.0, 0.05, (12, 3))
+    pts = (centres[:, None] + rng.normal(0.0, 0.015, (12, 40, 3))).reshape(-1, 3)
+    a, b = pts[: len(pts) // 2], pts[len(pts) // 2:]
+    env = [cloud_item(build_octree(a, 0.005), a), cloud_item(build_octree(b, 0.002), b)._replace(name="fine")]
+    chk = SceneChecker(parts, env, table_z_m=-10.0, self_collision=False)
+    req = coal.CollisionRequest()
+    n_hits = 0
+    for i, q in enumerate(Q):
+        want = set()
+        for p, part in enumerate(parts):
+            tf = coal.Transform3s(T[i, p, :3, :3], T[i, p, :3, 3])
+            for e in env:
+                if coal.collide(part.geom, tf, e.geom, e.tf, req, coal.CollisionResult()):
+                    want.add((part.name, e.name))
+        got = {(h.part, h.other) for h in chk.check(q).hits}
+        assert got == want, i
+        n_hits += bool(want)
+    assert 40 < n_hits < 360  # a mix of free and grazing configurations

@@ -4,7 +4,8 @@
 Level 0: one bounding sphere per part against a coarse distance grid of everything (``nearfield.NearGrid``).
 Level 1: the survivors against each item's box (and, for a cloud, each occupied cell). Level 2: the
 part's sphere cover (``sphere_cover``: a few spheres along its axis whose union holds it) against the
-boxes; part pairs likewise. Lengths [m].
+boxes and, for a cloud, against the occupied cells its bounding sphere reaches (the cells' boxes hold every
+octree leaf: their points' box grown by one voxel); part pairs likewise. Lengths [m].
 """
 
 from __future__ import annotations
@@ -155,7 +156,8 @@ class Broadphase:
     def _env_candidates(self, T: np.ndarray, c: np.ndarray,
                         near: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(configuration, part, env item) triples: bounding spheres vs the coarse grid (``near``), then vs
-        the items' boxes (a cloud's: its occupied cells), then the sphere covers vs the boxes."""
+        the items' boxes (a cloud's: its occupied cells), then the sphere covers vs the boxes (a cloud's: the
+        cells near the part)."""
         ui, up = np.nonzero(near)
         if not len(ui):
             return ui, up, up
@@ -179,6 +181,17 @@ class Broadphase:
         sc = np.einsum("mij,mkj->mki", T[ci, cp, :3, :], self.s_local[cp])  # (M, k, 3)
         d = np.maximum(self.lo[ce][:, None] - sc, 0) + np.maximum(sc - self.hi[ce][:, None], 0)
         keep = ((d * d).sum(-1) <= self.s_r[cp] ** 2).any(axis=1)
+        for e, clo, chi in self.cells:  # a cloud candidate's cover must reach one of the cells near it
+            cl = np.flatnonzero(keep & (ce == e))
+            if len(cl):
+                x = c[ci[cl], cp[cl]][:, None]
+                d = np.minimum(np.maximum(x, clo[None]), chi[None]) - x  # (M, C, 3)
+                m, cc = np.nonzero(np.einsum("mci,mci->mc", d, d) <= (self.radii[cp[cl]] ** 2)[:, None])
+                s = sc[cl[m]]  # (P, k, 3): the covers of the (candidate, nearby cell) pairs
+                d = np.maximum(clo[cc][:, None] - s, 0) + np.maximum(s - chi[cc][:, None], 0)
+                ok = np.zeros(len(cl), dtype=bool)
+                ok[m[((d * d).sum(-1) <= self.s_r[cp[cl[m]]] ** 2).any(axis=1)]] = True
+                keep[cl] = ok
         return ci[keep], cp[keep], ce[keep]
 
     def _pair_candidates(self, T: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
