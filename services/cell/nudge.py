@@ -178,7 +178,8 @@ def nudge_move(plan: NudgePlan, model: ObjectModel, T_base_object: np.ndarray,
     # the corridor: the object at its start and shifted on to where it should stop, plus a margin
     away = np.array([*plan.away_xy, 0.0])
     travel = float(np.linalg.norm(plan.poses[2][:3, 3] - plan.poses[1][:3, 3]))
-    shift = travel / 2 if plan.kind == "roll" else travel
+    # a rolling cylinder moves half the hand's travel; a tipping pillar lands one side width further out
+    shift = travel / 2 if plan.kind == "roll" else 2 * _extent(model, T_base_object[:3, :3], -away)
     body = obstacle_from_model(model, T_base_object, "target", 0.0)
     for s in np.linspace(0.0, shift + 0.01, 6)[1:]:
         T = T_base_object.copy()
