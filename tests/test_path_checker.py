@@ -144,14 +144,16 @@ def test_the_fallbacks_c_predicate_agrees_with_the_checker():
         np.testing.assert_array_equal(a, b)
 
 
-def test_the_near_grid_never_misses_a_box_within_reach():
+@pytest.mark.parametrize("floor_z", [None, 0.0, -0.2])
+def test_the_near_grid_never_misses_a_box_within_reach(floor_z):
     from services.path.nearfield import NearGrid
 
     rng = np.random.default_rng(7)
     obstacles = [Obstacle(f"b{i}", "box", tuple(rng.uniform(0.01, 0.08, 3)), make_T(t=rng.uniform(-0.4, 0.4, 3)))
                  for i in range(6)]
+    obstacles += [Obstacle("low", "box", (0.05, 0.05, 0.01), make_T(t=(0.1, 0.1, 0.01)))]  # on the floor
     items = obstacle_items(obstacles)
-    grid = NearGrid(items)
+    grid = NearGrid(items, floor_z_m=floor_z)
     c = rng.uniform(-0.9, 0.9, (20000, 3))
     r = rng.uniform(0.0, 0.35, 20000)
     lo, hi = np.array([e.lo for e in items]), np.array([e.hi for e in items])
