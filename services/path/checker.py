@@ -64,6 +64,15 @@ def check_order(n: int) -> np.ndarray:
     return order
 
 
+@lru_cache(maxsize=512)
+def _check_rank(n: int) -> np.ndarray:
+    """The position of each sample in ``check_order(n)``."""
+    rank = np.empty(n, dtype=int)
+    rank[check_order(n)] = np.arange(n)
+    rank.setflags(write=False)
+    return rank
+
+
 def describe(result: CheckResult) -> str:
     """'free', or the hits as 'part hits other' joined by '; ' (cloud hits without a point count: the
     octree answers occupied or not)."""
@@ -164,9 +173,7 @@ class SceneChecker:
         if n == 0:
             return BatchCheck(False, -1, CheckResult.free(), 0)
         T = self._bp.poses(Q)
-        order = check_order(n)
-        rank = np.empty(n, dtype=int)
-        rank[order] = np.arange(n)
+        order, rank = check_order(n), _check_rank(n)
         table = self._bp.table(T)  # (N, P) exact
         t_cfg = np.flatnonzero(table.any(axis=1))
         if len(t_cfg) and stop:  # an exact answer: no narrow phase needed

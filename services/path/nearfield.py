@@ -75,16 +75,20 @@ class NearGrid:
         self.shape = np.ceil((hi + pad - self.origin) / self.cell).astype(int) + 1
         occ = _occupancy(tuple(self.shape), np.floor((b_lo - self.origin) / self.cell).astype(int),
                          np.floor((b_hi - self.origin) / self.cell).astype(int) + 1)
-        self.dist = _chebyshev(occ, math.ceil(self.reach / self.cell) + 1)
+        k_max = math.ceil(self.reach / self.cell) + 1
+        self.dist = _chebyshev(occ, k_max)
+        # (k - 1) * cell_m per cell, in a border of one cell: beyond the reach outside the grid, except
+        # under a floor cut, where anything counts as near
+        clear = np.full(tuple(self.shape + 2), k_max * self.cell)
+        clear[1:-1, 1:-1, 1:-1] = (self.dist - 1.0) * self.cell
+        if floor_z_m is not None:
+            clear[:, :, 0] = -1.0
+        self._clear, self._top = clear, self.shape + 1
 
     def near(self, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
         """Mask (M,) of spheres (centres (M, 3), radii (M,) [m]) that may touch an item."""
         if self.empty:
             return np.zeros(len(centres), dtype=bool)
-        idx = np.floor((centres - self.origin) / self.cell).astype(int)
-        inside = ((idx >= 0) & (idx < self.shape)).all(axis=1)
-        out = (radii > self.reach) | (idx[:, 2] < 0)  # below the grid (under the floor): near
-        i = idx[inside]
-        k = self.dist[i[:, 0], i[:, 1], i[:, 2]]
-        out[inside] |= (k.astype(float) - 1.0) * self.cell <= radii[inside]
-        return out
+        idx = np.floor((centres - self.origin) / self.cell).astype(int) + 1
+        np.clip(idx, 0, self._top, out=idx)  # outside the grid: its border cells
+        return (self._clear[idx[:, 0], idx[:, 1], idx[:, 2]] <= radii) | (radii > self.reach)
