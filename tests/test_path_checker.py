@@ -167,7 +167,7 @@ def test_the_near_grid_never_misses_a_box_within_reach(floor_z):
 def test_the_coarse_pass_never_hides_a_collision_between_its_samples():
     """A small cloud blob touched by the hand at one sample only, between the first chunk's samples: the
     leg is still found blocked, at the first colliding sample of the check order (as a sample-by-sample
-    scan finds it), for legs of every length around the chunking and two-pass thresholds."""
+    scan finds it), for legs of every length around the chunking (32) and two-pass (64) thresholds."""
     parts = robot_parts(0.09)
     names = [p.name for p in parts]
     rng = np.random.default_rng(11)

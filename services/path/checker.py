@@ -192,7 +192,7 @@ class SceneChecker:
         if near.any() or len(self._pairs):
             # coarse to fine: the exact levels for the first samples of the check order, then the rest, so a
             # blocked leg usually stops after an eighth of the work; the first hit in check order either way
-            chunks = [order[:(n + 7) // 8], order[(n + 7) // 8:]] if stop and n >= 16 else [None]
+            chunks = [order[:(n + 7) // 8], order[(n + 7) // 8:]] if stop and n >= 32 else [None]
             for cfgs in chunks:
                 cand = self._bp.candidates(T, table, near, cfgs)
                 for k in np.argsort(rank[cand.cfg], kind="stable"):
