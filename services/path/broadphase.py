@@ -128,9 +128,10 @@ class Broadphase:
         self.hi = np.array([e.hi for e in env]).reshape(-1, 3)
         self.cells = [(i, e.cells_lo, e.cells_hi) for i, e in enumerate(env) if e.cells_lo is not None]
 
-    def poses(self, Q: np.ndarray) -> np.ndarray:
-        """Part poses (N, P, 4, 4) for configurations ``Q`` (N, 6) [rad]."""
-        return link_poses(Q)[:, self.links] @ self.T_lp[None]
+    def poses(self, Q: np.ndarray, links: np.ndarray | None = None) -> np.ndarray:
+        """Part poses (N, P, 4, 4) for configurations ``Q`` (N, 6) [rad] (``links``: their link poses, if
+        known)."""
+        return (link_poses(Q) if links is None else links)[:, self.links] @ self.T_lp[None]
 
     def table(self, T: np.ndarray) -> np.ndarray:
         return (self.lowest(T) < self.table_z) & self.table_parts

@@ -95,6 +95,8 @@ class SceneChecker:
     (part name, env name) left out; ``grid``: a ``NearGrid`` of (a superset of) ``env``, shared by the
     checkers of one request (built here if None)."""
 
+    takes_links = True  # ``check_many(Q, links=...)``: the samples' link poses, when the caller has them
+
     def __init__(self, parts: list[Part], env: list[EnvItem], table_z_m: float = 0.0,
                  table_margin_m: float = 0.002, self_collision: bool = True, table_exempt: tuple[int, ...] = (0, 1),
                  skip: tuple[tuple[str, str], ...] = (), grid: NearGrid | None = None):
@@ -131,21 +133,22 @@ class SceneChecker:
         """The answer for one configuration ``q`` (6,) [rad], every hit named."""
         return self._run(np.asarray(q, dtype=float).reshape(1, 6), stop=False).result
 
-    def check_many(self, Q: np.ndarray, stop: bool = True) -> BatchCheck:
+    def check_many(self, Q: np.ndarray, stop: bool = True, links: np.ndarray | None = None) -> BatchCheck:
         """Check ``Q`` (N, 6) [rad] coarse to fine, returning at the first colliding configuration
-        (``stop=False`` is for a single configuration: every hit reported). On paths of more than 64
-        samples every 16th is checked first on its own, so a blocked path costs a fraction of a free one."""
+        (``stop=False`` is for a single configuration: every hit reported); ``links``: their link poses
+        (N, 8, 4, 4) if already known (``segments.dense_leg``). On paths of more than 64 samples every 16th
+        is checked first on its own, so a blocked path costs a fraction of a free one."""
         Q = np.asarray(Q, dtype=float).reshape(-1, 6)
         if not stop or len(Q) <= 64:
-            return self._run(Q, stop)
+            return self._run(Q, stop, links)
         first = np.arange(0, len(Q), 16)
-        res = self._run(Q[first], True)
+        res = self._run(Q[first], True, None if links is None else links[first])
         if res.collides:
             return res._replace(index=int(first[res.index]))
         rest = np.ones(len(Q), dtype=bool)
         rest[first] = False
         rest = np.flatnonzero(rest)
-        res2 = self._run(Q[rest], True)
+        res2 = self._run(Q[rest], True, None if links is None else links[rest])
         n = res.n_checked + res2.n_checked
         return res2._replace(index=int(rest[res2.index]), n_checked=n) if res2.collides else res2._replace(n_checked=n)
 
@@ -168,11 +171,11 @@ class SceneChecker:
         self._collide(self.parts[p].geom, self._set(p, cand.T, i), g, tf, self._req, self._res)
         return Collision(self.parts[p].name, name, kind) if self._res.isCollision() else None
 
-    def _run(self, Q: np.ndarray, stop: bool) -> BatchCheck:
+    def _run(self, Q: np.ndarray, stop: bool, links: np.ndarray | None = None) -> BatchCheck:
         n = len(Q)
         if n == 0:
             return BatchCheck(False, -1, CheckResult.free(), 0)
-        T = self._bp.poses(Q)
+        T = self._bp.poses(Q, links)
         order, rank = check_order(n), _check_rank(n)
         table = self._bp.table(T)  # (N, P) exact
         t_cfg = np.flatnonzero(table.any(axis=1))

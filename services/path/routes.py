@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from services.path.checker import BatchCheck, Checker, describe
-from services.path.segments import densify
+from services.path.segments import dense_leg
 
 __all__ = ["Route", "RouteSearch", "Via", "search_route"]
 
@@ -73,14 +73,15 @@ def search_route(start: np.ndarray, goal: np.ndarray, checker: Checker, vias: li
         keyed.append((cost, len(via), via, keys))
     keyed.sort(key=lambda c: (c[0], c[1]))
     legs: dict[tuple[str, str], tuple[np.ndarray, BatchCheck]] = {}
+    takes_links = getattr(checker, "takes_links", False)  # reuses the legs' FK (``SceneChecker``)
     blocked: list[tuple[str, str]] = []
     n_checked = 0
     for cost, _, via, keys in keyed[:max_candidates]:
         free = True
         for a, b in itertools.pairwise(keys):
             if (a, b) not in legs:
-                Q = densify(nodes[a], nodes[b], joint_step_rad, tcp_step_m)
-                res = checker.check_many(Q)
+                Q, L = dense_leg(nodes[a], nodes[b], joint_step_rad, tcp_step_m)
+                res = checker.check_many(Q, links=L) if L is not None and takes_links else checker.check_many(Q)
                 n_checked += res.n_checked
                 legs[(a, b)] = (Q, res)
             Q, res = legs[(a, b)]

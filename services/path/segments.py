@@ -12,24 +12,36 @@ import math
 
 import numpy as np
 
-from common.kinematics import tcp_poses
+from common.robot import T_FLANGE_TCP
+from services.path.robot_parts import link_poses
 
-__all__ = ["densify", "leg_cost", "route_cost", "route_samples"]
+_T_FLANGE_TCP = np.asarray(T_FLANGE_TCP, dtype=float)
+
+__all__ = ["dense_leg", "densify", "leg_cost", "route_cost", "route_samples"]
 
 
-def densify(qa: np.ndarray, qb: np.ndarray, joint_step_rad: float, tcp_step_m: float) -> np.ndarray:
-    """Samples (M, 6) [rad] of the straight leg qa -> qb, ends included (M >= 2)."""
+def dense_leg(qa: np.ndarray, qb: np.ndarray, joint_step_rad: float,
+              tcp_step_m: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """Samples (M, 6) [rad] of the straight leg qa -> qb, ends included (M >= 2), and their link poses
+    (M, 8, 4, 4) (``robot_parts.link_poses``) when the first sampling was fine enough (else None): the
+    checker then needs no FK of its own."""
     qa, qb = np.asarray(qa, dtype=float), np.asarray(qb, dtype=float)
     n = max(1, math.ceil(float(np.abs(qb - qa).max()) / joint_step_rad))
     s = np.linspace(0.0, 1.0, n + 1)[:, None]
     Q = qa + s * (qb - qa)
-    p = tcp_poses(Q)[:, :3, 3]
+    L = link_poses(Q)
+    p = L[:, 7, :3, :3] @ _T_FLANGE_TCP[:3, 3] + L[:, 7, :3, 3]  # TCP positions
     chord = float(np.linalg.norm(np.diff(p, axis=0), axis=1).max())
     if chord > tcp_step_m:
         n = math.ceil(n * chord / tcp_step_m * 1.05)  # chords shrink about linearly with the step
         s = np.linspace(0.0, 1.0, n + 1)[:, None]
-        Q = qa + s * (qb - qa)
-    return Q
+        return qa + s * (qb - qa), None
+    return Q, L
+
+
+def densify(qa: np.ndarray, qb: np.ndarray, joint_step_rad: float, tcp_step_m: float) -> np.ndarray:
+    """Samples (M, 6) [rad] of the straight leg qa -> qb, ends included (M >= 2)."""
+    return dense_leg(qa, qb, joint_step_rad, tcp_step_m)[0]
 
 
 def route_samples(waypoints: list[np.ndarray], joint_step_rad: float, tcp_step_m: float) -> np.ndarray:
