@@ -2,10 +2,10 @@
 (configuration, part pair) pairs are close enough to need an exact coal test, and the exact table test.
 
 Level 0: one bounding sphere per part against a coarse distance grid of everything (``nearfield.NearGrid``).
-Level 1: the survivors against each item's box (and, for a cloud, each occupied cell). Level 2: the
-part's sphere cover (``sphere_cover``: a few spheres along its axis whose union holds it) against the
-boxes and, for a cloud, against the occupied cells its bounding sphere reaches (the cells' boxes hold every
-octree leaf: their points' box grown by one voxel); part pairs likewise. Lengths [m].
+Level 1: the survivors against each item's box. Level 2: the part's sphere cover (``sphere_cover``: a few
+spheres along its axis whose union holds it) against the boxes and, for a cloud, against the occupied cells
+its bounding sphere reaches (the cells' boxes hold every octree leaf: their points' box grown by one voxel);
+part pairs likewise. Lengths [m].
 """
 
 from __future__ import annotations
@@ -157,8 +157,8 @@ class Broadphase:
     def _env_candidates(self, T: np.ndarray, c: np.ndarray,
                         near: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(configuration, part, env item) triples: bounding spheres vs the coarse grid (``near``), then vs
-        the items' boxes (a cloud's: its occupied cells), then the sphere covers vs the boxes (a cloud's: the
-        cells near the part)."""
+        the items' boxes, then the sphere covers vs the boxes and, for a cloud, vs its occupied cells that
+        the bounding sphere reaches."""
         ui, up = np.nonzero(near)
         if not len(ui):
             return ui, up, up
@@ -167,16 +167,6 @@ class Broadphase:
         near = (np.einsum("mei,mei->me", d, d) <= (self.radii[up] ** 2)[:, None]) & self.allowed[up]
         mi, ce = np.nonzero(near)
         ci, cp = ui[mi], up[mi]
-        for e, clo, chi in self.cells:  # a cloud candidate must be near one of its occupied cells
-            cl = np.flatnonzero(ce == e)
-            if len(cl):
-                x = c[ci[cl], cp[cl]][:, None]
-                d = np.minimum(np.maximum(x, clo[None]), chi[None]) - x  # (M, C, 3)
-                far = ~(np.einsum("mci,mci->mc", d, d) <= (self.radii[cp[cl]] ** 2)[:, None]).any(axis=1)
-                if far.any():
-                    keep = np.ones(len(ci), dtype=bool)
-                    keep[cl[far]] = False
-                    ci, cp, ce = ci[keep], cp[keep], ce[keep]
         if not len(ci):
             return ci, cp, ce
         sc = np.einsum("mij,mkj->mki", T[ci, cp, :3, :], self.s_local[cp])  # (M, k, 3)

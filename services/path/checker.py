@@ -81,6 +81,9 @@ def describe(result: CheckResult) -> str:
     return "; ".join(f"{h.part} hits {h.other}" for h in result.hits)
 
 
+_ROBOT_SHAPES = frozenset(s.name for s in (*ARM_SHAPES, *HAND_SHAPES))  # the robot checker's own parts
+
+
 @lru_cache(maxsize=1)
 def _robot_self_checker():
     from common.collision.robot_check import RobotChecker
@@ -103,10 +106,11 @@ class SceneChecker:
         import coal
 
         self.parts, self.env = parts, env
-        allowed = np.array([[(p.name, e.name) not in skip for e in env] for p in parts],
+        skipped = set(skip)
+        allowed = np.array([[(p.name, e.name) not in skipped for e in env] for p in parts],
                            dtype=bool).reshape(len(parts), len(env))
         self._robot_self = _robot_self_checker() if self_collision else None
-        known = {s.name for s in (*ARM_SHAPES, *HAND_SHAPES)}
+        known = _ROBOT_SHAPES
         own = [i for i, p in enumerate(parts) if p.name not in known]  # held objects: paired here
         pairs = sorted({(min(a, u), max(a, u)) for u in own for a in range(len(parts))
                         if a != u and abs(parts[a].link - parts[u].link) >= 3}) if self_collision else []
