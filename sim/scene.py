@@ -20,7 +20,6 @@ from common.se3 import make_T, quat_wxyz_to_matrix, rot_y, rot_z
 
 __all__ = [
     "CYLINDER",
-    "PILE_DROPOFF",
     "PILLAR",
     "InitialObject",
     "check_models",
@@ -68,15 +67,8 @@ def random_pile_scene(n: int, seed: int, with_bin: bool = True) -> SceneSpec:
     pile = PileSpec(counts={k: v for k, v in counts.items() if v > 0}, center_xy_m=(0.54, 0.0),
                     size_xy_m=(0.20, 0.20))
     box = BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.40, 0.40)) if with_bin else None
-    return SceneSpec(name=f"pile_n{n}_s{seed}", seed=seed, pile=pile, bin=box, dropoff=PILE_DROPOFF)
+    return SceneSpec(name=f"pile_n{n}_s{seed}", seed=seed, pile=pile, bin=box)
 
-
-PILE_DROPOFF = BoxSpec(center_xy_m=(0.10, -0.45), inner_size_xy_m=(0.30, 0.30), wall_height_m=0.08)
-"""The drop-off of random piles: wider than the scene default (0.25 m square), same centre and wall height. The
-small one overflowed: 13 of 109 placed objects bounced out onto the table or the floor (bench, seeds 40-51);
-released 10 at a time 0.37 m up in the sim, 55 of 60 stayed in it, 58 of 60 in this one. Taller walls (0.15 m)
-kept every object in but the arm, coming in low over the bin-side wall to reach along the bin's -y wall, hit
-them (the path service models the drop-off as 0.25 m / 0.08 m; over a 0.08 m wall that arm keeps 66 mm)."""
 
 
 def write_random_scene(n: int, seed: int, path: str | Path) -> SceneSpec:
