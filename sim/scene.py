@@ -70,7 +70,6 @@ def random_pile_scene(n: int, seed: int, with_bin: bool = True) -> SceneSpec:
     return SceneSpec(name=f"pile_n{n}_s{seed}", seed=seed, pile=pile, bin=box)
 
 
-
 def write_random_scene(n: int, seed: int, path: str | Path) -> SceneSpec:
     """Write a random pile spec (``binpick scene --objects N --seed S -o FILE``) and return it."""
     scene = random_pile_scene(n, seed)
