@@ -135,7 +135,7 @@ class SceneChecker:
 
     def check(self, q: np.ndarray) -> CheckResult:
         """The answer for one configuration ``q`` (6,) [rad], every hit named."""
-        return self._run(np.asarray(q, dtype=float).reshape(1, 6), stop=False).result
+        return self._all_hits(np.asarray(q, dtype=float).reshape(1, 6)).result
 
     def check_many(self, Q: np.ndarray, stop: bool = True, links: np.ndarray | None = None) -> BatchCheck:
         """Check ``Q`` (N, 6) [rad] coarse to fine, returning at the first colliding configuration
@@ -143,18 +143,17 @@ class SceneChecker:
         (N, 8, 4, 4) if already known (``segments.dense_leg``). On paths of more than 64 samples every 16th
         is checked first on its own, so a blocked path costs a fraction of a free one."""
         Q = np.asarray(Q, dtype=float).reshape(-1, 6)
-        if not stop or len(Q) <= 64:
-            return self._run(Q, stop, links)
-        first = np.arange(0, len(Q), 16)
-        res = self._run(Q[first], True, None if links is None else links[first])
-        if res.collides:
-            return res._replace(index=int(first[res.index]))
-        rest = np.ones(len(Q), dtype=bool)
+        n = len(Q)
+        if n == 0:
+            return BatchCheck(False, -1, CheckResult.free(), 0)
+        if not stop:
+            return self._all_hits(Q, links)
+        if n <= 64:
+            return self._run(Q, [np.arange(n)], links)
+        first = np.arange(0, n, 16)
+        rest = np.ones(n, dtype=bool)
         rest[first] = False
-        rest = np.flatnonzero(rest)
-        res2 = self._run(Q[rest], True, None if links is None else links[rest])
-        n = res.n_checked + res2.n_checked
-        return res2._replace(index=int(rest[res2.index]), n_checked=n) if res2.collides else res2._replace(n_checked=n)
+        return self._run(Q, [first, np.flatnonzero(rest)], links)
 
     def _set(self, p: int, T: np.ndarray, i: int):
         tf = self._tfs[p]
@@ -175,49 +174,69 @@ class SceneChecker:
         self._collide(self.parts[p].geom, self._set(p, cand.T, i), g, tf, self._req, self._res)
         return Collision(self.parts[p].name, name, kind) if self._res.isCollision() else None
 
-    def _run(self, Q: np.ndarray, stop: bool, links: np.ndarray | None = None) -> BatchCheck:
+    def _run(self, Q: np.ndarray, passes: list[np.ndarray], links: np.ndarray | None = None) -> BatchCheck:
+        """The first colliding configuration of ``Q`` (N, 6): ``passes`` (sample indices) one after the other,
+        each in its own check order (``check_order``): the table, then the robot itself, then the exact
+        tests of the broad phase's candidates, coarse to fine. The poses, the table and self answers and the
+        coarse grid are computed for all samples at once."""
         n = len(Q)
-        if n == 0:
-            return BatchCheck(False, -1, CheckResult.free(), 0)
         T = self._bp.poses(Q, links)
-        order, rank = check_order(n), _check_rank(n)
         table = self._bp.table(T)  # (N, P) exact
-        t_cfg = np.flatnonzero(table.any(axis=1))
-        if len(t_cfg) and stop:  # an exact answer: no narrow phase needed
-            i = int(t_cfg[np.argmin(rank[t_cfg])])
-            hits = [Collision(self.parts[p].name, "table", "table") for p in np.flatnonzero(table[i])]
-            return BatchCheck(True, i, CheckResult.of(hits), int(rank[i]) + 1)
-        selfhit = np.zeros(0, dtype=int)
+        t_any = table.any(axis=1)
+        selfhit = np.zeros(n, dtype=bool)
         if self._robot_self is not None:
-            selfhit = np.flatnonzero(self._robot_self.collides_batch(Q))
-            if len(selfhit) and stop:
-                i = int(selfhit[np.argmin(rank[selfhit])])
-                hits = [h._replace(kind="self") for h in self._robot_self.check(Q[i]).hits]
-                return BatchCheck(True, i, CheckResult.of(hits), int(rank[i]) + 1)
+            selfhit = self._robot_self.collides_batch(Q)
         near = self._bp.near(T)
-        hit_cfg, hits = -1, []
-        if near.any() or len(self._pairs):
-            # coarse to fine: the exact levels for the first samples of the check order, then the rest, so a
-            # blocked leg usually stops after an eighth of the work; the first hit in check order either way
-            chunks = [order[:(n + 7) // 8], order[(n + 7) // 8:]] if stop and n >= 32 else [None]
-            for cfgs in chunks:
-                cand = self._bp.candidates(T, table, near, cfgs)
-                for k in np.argsort(rank[cand.cfg], kind="stable"):
-                    i = int(cand.cfg[k])
-                    if hit_cfg >= 0 and i != hit_cfg:
-                        break
-                    hit = self._narrow(cand, k)
-                    if hit is not None:
-                        hits.append(hit)
-                        if stop:
+        done = 0
+        rank = np.empty(n, dtype=int)
+        for P in passes:
+            m = len(P)
+            order = P[check_order(m)]
+            rank[P] = _check_rank(m)
+            t_cfg = P[t_any[P]]
+            if len(t_cfg):  # an exact answer: no narrow phase needed
+                i = int(t_cfg[np.argmin(rank[t_cfg])])
+                hits = [Collision(self.parts[p].name, "table", "table") for p in np.flatnonzero(table[i])]
+                return BatchCheck(True, i, CheckResult.of(hits), done + int(rank[i]) + 1)
+            s_cfg = P[selfhit[P]]
+            if len(s_cfg):
+                i = int(s_cfg[np.argmin(rank[s_cfg])])
+                hits = [h._replace(kind="self") for h in self._robot_self.check(Q[i]).hits]
+                return BatchCheck(True, i, CheckResult.of(hits), done + int(rank[i]) + 1)
+            if near[P].any() or len(self._pairs):
+                # coarse to fine: the exact levels for the first samples of the check order, then the rest,
+                # so a blocked leg usually stops after an eighth of the work; the first hit in check order
+                whole = None if m == n else P
+                for cfgs in ([order[:(m + 7) // 8], order[(m + 7) // 8:]] if m >= 32 else [whole]):
+                    cand = self._bp.candidates(T, table, near, cfgs)
+                    hit_cfg, hits = -1, []
+                    for k in np.argsort(rank[cand.cfg], kind="stable"):
+                        i = int(cand.cfg[k])
+                        if hit_cfg >= 0 and i != hit_cfg:
+                            break
+                        hit = self._narrow(cand, k)
+                        if hit is not None:
+                            hits.append(hit)
                             hit_cfg = i
-                if hit_cfg >= 0:
-                    break
-        if not stop:  # one configuration (``check``): every hit, the table's and the robot's own too
-            hits = [Collision(self.parts[p].name, "table", "table") for p in np.flatnonzero(table[0])] + hits
-            if len(selfhit):
-                hits += [h._replace(kind="self") for h in self._robot_self.check(Q[0]).hits]
-            return BatchCheck(bool(hits), 0 if hits else -1, CheckResult.of(hits), n)
-        if hit_cfg >= 0:
-            return BatchCheck(True, hit_cfg, CheckResult.of(hits), int(rank[hit_cfg]) + 1)
+                    if hit_cfg >= 0:
+                        return BatchCheck(True, hit_cfg, CheckResult.of(hits), done + int(rank[hit_cfg]) + 1)
+            done += m
         return BatchCheck(False, -1, CheckResult.free(), n)
+
+    def _all_hits(self, Q: np.ndarray, links: np.ndarray | None = None) -> BatchCheck:
+        """One configuration (``check``): every hit, the table's and the robot's own too."""
+        n = len(Q)
+        T = self._bp.poses(Q, links)
+        table = self._bp.table(T)
+        hits = []
+        near = self._bp.near(T)
+        if near.any() or len(self._pairs):
+            cand = self._bp.candidates(T, table, near)
+            for k in np.argsort(cand.cfg, kind="stable"):
+                hit = self._narrow(cand, k)
+                if hit is not None:
+                    hits.append(hit)
+        hits = [Collision(self.parts[p].name, "table", "table") for p in np.flatnonzero(table[0])] + hits
+        if self._robot_self is not None and self._robot_self.collides_batch(Q).any():
+            hits += [h._replace(kind="self") for h in self._robot_self.check(Q[0]).hits]
+        return BatchCheck(bool(hits), 0 if hits else -1, CheckResult.of(hits), n)
