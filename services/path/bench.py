@@ -39,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--queries", type=int, default=24, help="synthetic queries (scenes) [count]")
     parser.add_argument("--seed", type=int, default=0, help="seed of the scenes and of OMPL")
     parser.add_argument("--repeat", type=int, default=5, help="timed runs per plan (median kept)")
-    parser.add_argument("--fallback-time", type=float, default=1.0, help="OMPL time bound [s]")
+    parser.add_argument("--fallback-time", type=float, default=1.0, help="OMPL time bound per plan (all its "
+                        "legs) [s]")
     parser.add_argument("--grasp", action=argparse.BooleanOptionalAction, default=True,
                         help="include the grasp planner's figures (default: yes)")
     try:
@@ -171,7 +172,7 @@ def _route_figures(queries, cfg: PathConfig, fallback_s: float, seed: int) -> di
 
 
 def run(args: argparse.Namespace) -> dict:
-    cfg = PathConfig(fallback_time_s=args.fallback_time, fallback_plan_s=max(2 * args.fallback_time, 0.01))
+    cfg = PathConfig(fallback_time_s=args.fallback_time, fallback_plan_s=args.fallback_time)  # 1 s a plan
     queries = _queries(args.queries, args.seed, cfg)
     plan_path(queries[0][1], cfg, default_catalogue(None))  # warm caches and imports
     figures = {"plans": _plan_figures(queries, cfg, max(1, args.repeat)),

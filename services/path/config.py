@@ -94,7 +94,8 @@ class PathConfig(BaseModel):
     max_grasps: int = Field(8, ge=1, le=64, description="ranked grasps tried at most")
     # -- fallback ---------------------------------------------------------------------------------------
     fallback_time_s: float = Field(1.0, gt=0.0, le=30.0, description="OMPL RRTConnect bound per route [s]")
-    fallback_plan_s: float = Field(2.0, gt=0.0, le=60.0, description="OMPL time per request, all routes [s]")
+    fallback_plan_s: float = Field(1.0, gt=0.0, le=60.0, description="OMPL time per request, all routes [s]: "
+                                   "the fallback is bounded at 1 s per plan, not per leg")
     fallback_seed: int = Field(1, ge=0)
     # -- timing -----------------------------------------------------------------------------------------
     velocity_scale: float = Field(0.5, gt=0.0, le=1.0, description="share of the UR5e joint speed limits")
