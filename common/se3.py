@@ -21,6 +21,9 @@ __all__ = [
 ]
 
 
+_EYE3 = np.eye(3)
+
+
 def validate_transform(T: np.ndarray, name: str = "transform", tol: float = 1e-6) -> np.ndarray:
     """Return ``T`` as a float64 4x4 array, or raise InvalidPose naming what is wrong."""
     T = np.asarray(T, dtype=float)
@@ -29,11 +32,15 @@ def validate_transform(T: np.ndarray, name: str = "transform", tol: float = 1e-6
     if not np.all(np.isfinite(T)):
         raise InvalidPose(f"{name} has non-finite entries: {T.tolist()}")
     R = T[:3, :3]
-    err = float(np.abs(R @ R.T - np.eye(3)).max())
-    if err > tol or np.linalg.det(R) < 0:
+    err = float(np.abs(R @ R.T - _EYE3).max())
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()  # the determinant in plain floats: no LAPACK call per pose
+    if err > tol:
         raise InvalidPose(f"{name} rotation is not orthonormal (|R R^T - I| = {err:.2e})")
-    if not np.allclose(T[3], [0, 0, 0, 1]):
-        raise InvalidPose(f"{name} last row must be [0, 0, 0, 1], got {T[3].tolist()}")
+    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0:
+        raise InvalidPose(f"{name} rotation is a reflection (det R < 0), not a rotation")
+    last = T[3].tolist()
+    if max(abs(x - y) for x, y in zip(last, (0.0, 0.0, 0.0, 1.0), strict=True)) > 1e-8:
+        raise InvalidPose(f"{name} last row must be [0, 0, 0, 1], got {last}")
     return T
 
 

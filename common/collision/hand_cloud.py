@@ -25,8 +25,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from common.collision.hand_check import HandModel, count_hand_points, hand_model, target_points
 from common.objects import ObjectModel
 
-__all__ = ["HandCloudPolicy", "distance_to_primitive", "explained", "hand_at", "hand_points", "remove_sparse",
-           "swept_counts", "swept_hand"]
+__all__ = ["HandCloudPolicy", "distance_to_primitive", "distances_to_primitives", "explained", "hand_at",
+           "hand_points", "remove_sparse", "swept_counts", "swept_hand"]
 
 
 class HandCloudPolicy(BaseModel):
@@ -109,6 +109,28 @@ def distance_to_primitive(kind: str, size: tuple[float, ...], T_base: np.ndarray
     if kind == "capsule":
         return np.maximum(np.hypot(radial, np.maximum(axial, 0.0)) - size[0], 0.0)
     return np.hypot(np.maximum(radial - size[0], 0.0), np.maximum(axial, 0.0))
+
+
+def distances_to_primitives(kinds, sizes, T_base: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Distance (M, N) [m] of points ``p`` (N, 3) from each of M primitives (``distance_to_primitive``), one
+    broadcast per kind."""
+    p = np.asarray(p, dtype=float).reshape(-1, 3)
+    out = np.empty((len(kinds), len(p)))
+    for kind in set(kinds):
+        m = np.array([i for i, k in enumerate(kinds) if k == kind])
+        T = T_base[m]
+        local = np.matmul(p[None] - T[:, None, :3, 3], T[:, :3, :3])  # (m, N, 3)
+        sz = np.array([sizes[i] for i in m], dtype=float)
+        if kind == "box":
+            out[m] = np.linalg.norm(np.maximum(np.abs(local) - sz[:, None, :], 0.0), axis=2)
+            continue
+        radial = np.hypot(local[..., 0], local[..., 1])
+        axial = np.abs(local[..., 2]) - sz[:, 1:2]
+        if kind == "capsule":
+            out[m] = np.maximum(np.hypot(radial, np.maximum(axial, 0.0)) - sz[:, 0:1], 0.0)
+        else:
+            out[m] = np.hypot(np.maximum(radial - sz[:, 0:1], 0.0), np.maximum(axial, 0.0))
+    return out
 
 
 def explained(points: np.ndarray, kinds, sizes, T_base: np.ndarray, margin_m: float) -> np.ndarray:

@@ -15,7 +15,7 @@ import fcl
 import numpy as np
 
 from common.collision.hand_check import HandModel
-from common.collision.hand_cloud import distance_to_primitive
+from common.collision.hand_cloud import distances_to_primitives
 from common.collision.hand_cloud import explained as explained_points
 from common.collision.primitives import bin_walls, fcl_geometry, obstacle_from_model
 from common.messages.sim import BoxSpec
@@ -38,11 +38,6 @@ class ObstacleSet(NamedTuple):
     kinds: tuple[str, ...]
     sizes: tuple[tuple[float, ...], ...]
     T_base: np.ndarray
-
-
-def _distance_to(obstacles: ObstacleSet, m: int, p: np.ndarray) -> np.ndarray:
-    """Distance (N,) [m] of points ``p`` (N, 3) in base from obstacle ``m`` (0 inside)."""
-    return distance_to_primitive(obstacles.kinds[m], obstacles.sizes[m], obstacles.T_base[m], p)
 
 
 class RobotShapes(NamedTuple):
@@ -140,19 +135,12 @@ def first_hits(T_shapes: np.ndarray, shapes: RobotShapes, obstacles: ObstacleSet
         inner = shapes.sub_inner if shapes.sub_inner is not None else np.zeros(len(rad))
     else:
         S, q, rad, inner = 1, p[:, :, None, :], shapes.radii, np.zeros(len(shapes.radii))
-    ii, kk, mm, sure = [], [], [], []
-    for m in range(len(obstacles.names)):
-        d = _distance_to(obstacles, m, q.reshape(-1, 3)).reshape(n, -1, S).min(axis=2)
-        i, k = np.nonzero(d <= rad[None, :])
-        ii.append(i)
-        kk.append(k)
-        mm.append(np.full(len(i), m))
-        sure.append(d[i, k] < inner[k])
-    ii, kk, mm, sure = (np.concatenate(a) for a in (ii, kk, mm, sure))
+    d = distances_to_primitives(obstacles.kinds, obstacles.sizes, obstacles.T_base, q.reshape(-1, 3))
+    d = d.reshape(len(obstacles.names), n, -1, S).min(axis=3)  # (M, N, K)
+    ii, kk, mm = np.nonzero(d.transpose(1, 2, 0) <= rad[None, :, None])  # sorted by candidate, shape, obstacle
     if len(ii) == 0:
         return hit_ob, hit_sh
-    first = np.lexsort((mm, kk, ii))
-    ii, kk, mm, sure = ii[first], kk[first], mm[first], sure[first]
+    sure = d[mm, ii, kk] < inner[kk]
     # each candidate's first certain pair; the uncertain pairs before it still need fcl
     cut = np.full(n, len(ii))
     pos = np.flatnonzero(sure)
