@@ -27,6 +27,17 @@ def test_upper_first_then_nearest():
     assert order_targets([]) == []
 
 
+def test_a_target_with_no_grasp_is_tried_again_once_the_pile_changed():
+    from services.cell.loop import _key, eligible
+
+    dets = [_det(0.60, 0.0, 0.03), _det(0.50, 0.1, 0.03), _det(0.45, -0.1, 0.03)]
+    unplanned = {_key(dets[0]): 2}  # no grasp when 2 objects had been picked or nudged
+    failures = {_key(dets[1]): 3}  # three executed attempts failed
+    assert eligible(dets, [0, 1, 2], failures, unplanned, 2, 3) == [2]  # the pile as it was: skipped
+    assert eligible(dets, [0, 1, 2], failures, unplanned, 3, 3) == [0, 2]  # something moved: planned again
+    assert eligible(dets, [0, 1, 2], failures, unplanned, 3, 4) == [0, 1, 2]
+
+
 def test_split_at_lift_keeps_times_and_gripper_events():
     q = np.tile(np.linspace(0, 1, 7)[:, None], (1, 6)).astype(np.float32)
     segs = [PathSegment(name=n, planner="direct", q_start_rad=(0,) * 6, q_end_rad=(0,) * 6, t_start_s=a, t_end_s=b)

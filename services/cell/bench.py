@@ -1,7 +1,7 @@
 """``binpick bench clearing --piles N --objects M --seed S``: clear random piles of mixed cylinders and square
 pillars with the whole stack (every service a real process under supervisord) and report pick success per
-attempt, the share of objects cleared, contacts with non-targets, retries, compute time per pick by phase and
-each service's peak memory."""
+attempt, the share of objects cleared, contacts with non-targets, retries, compute time per pick by phase (and
+with the grasp and path searches on the targets its cycle tried first) and each service's peak memory."""
 
 from __future__ import annotations
 
@@ -87,6 +87,10 @@ def run(args: argparse.Namespace) -> dict:
     phase = {k: [getattr(p.times, k) for p in ok] for k in ("scan_s", "recognize_s", "grasp_s", "path_s",
                                                                "pick_s", "place_s")}
     compute = [p.times.compute_s for p in ok]
+    # the same, plus the grasp and path searches on the targets tried before it in its cycle (no grasp / path)
+    cycle = [p.times.scan_s + p.times.recognize_s + sum(q.times.grasp_s + q.times.path_s for q in r.picks
+                                                        if q.cycle == p.cycle)
+             for r in replies for p in r.picks if p.result == "picked"]
     reasons: dict[str, int] = {}
     for p in picks:
         if p.result not in ("picked", "nudged"):
@@ -102,6 +106,7 @@ def run(args: argparse.Namespace) -> dict:
         "contacts_non_target": sum(r.contacts_non_target for r in replies),
         "retries": len(executed) - len(ok), "failures_by_result": reasons,
         "compute_per_pick_s": {"median": _pct(compute, 50), "p90": _pct(compute, 90)},
+        "compute_per_pick_cycle_s": {"median": _pct(cycle, 50), "p90": _pct(cycle, 90)},
         "phase_median_s": {k[:-2]: _pct(v, 50) for k, v in phase.items()},
         "pile_wall_s": {"median": _pct(wall, 50), "max": max(wall) if wall else 0.0},
         "peak_rss_mb": memory,
@@ -123,6 +128,8 @@ def render(f: dict) -> str:
         f"  retries                   {f['retries']}  {f['failures_by_result']}",
         f"  compute per pick          median {f['compute_per_pick_s']['median']:.2f} s, p90 "
         f"{f['compute_per_pick_s']['p90']:.2f} s   goal <= 1 s median",
+        f"  ... with its cycle's      median {f['compute_per_pick_cycle_s']['median']:.2f} s, p90 "
+        f"{f['compute_per_pick_cycle_s']['p90']:.2f} s   (plus the searches on targets tried first)",
         "  phase medians [s]         " + ", ".join(f"{k} {v:.3f}" for k, v in ph.items()),
         f"  pile wall time            median {f['pile_wall_s']['median']:.0f} s, max {f['pile_wall_s']['max']:.0f} s",
         "  peak memory [MiB]         " + ", ".join(f"{k} {v:.0f}" for k, v in f["peak_rss_mb"].items()),

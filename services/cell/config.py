@@ -49,7 +49,9 @@ class CellConfig(BaseModel):
         "upper_then_nearest", description="the paper: upper objects first, then the one nearest the robot")
     upper_tolerance_m: float = Field(0.02, ge=0, description="centres this close to the highest one count as "
                                      "'upper' [m]")
-    attempts_per_object: int = Field(3, ge=1, le=10, description="next grasp candidate, then a re-scan")
+    attempts_per_object: int = Field(3, ge=1, le=10, description="executed attempts per object (next grasp "
+                                     "candidate, then a re-scan); a target with no grasp or path is tried again "
+                                     "only after something was picked or nudged")
     max_attempts: int = Field(60, ge=1, description="executed pick attempts per session")
     max_cycles: int = Field(60, ge=1, description="scan-recognise cycles per session")
     max_failed_cycles: int = Field(4, ge=1, description="consecutive cycles without a pick before stopping")

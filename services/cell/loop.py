@@ -38,7 +38,7 @@ from services.cell.config import CellConfig
 from services.cell.nudge import nudge_move, plan_nudge
 from services.cell.trajectory import split_pick_place, with_target
 
-__all__ = ["run_session"]
+__all__ = ["eligible", "run_session"]
 
 log = logging.getLogger(__name__)
 
@@ -209,6 +209,9 @@ _NOT_ATTEMPTS = (*_UNPLANNED, "nudged")  # a nudge moves the hardware but is not
 def _loop(s: _Session, max_cycles: int, bin_spec) -> str:
     cfg = s.cfg
     failures: dict[str, int] = {}  # a coarse key of the object's position -> failed attempts
+    # planning failures (no grasp, no path) hold only while the pile stays as it was: once something is
+    # picked or nudged, an object hemmed in by it is planned again (key -> pile changes at the failure)
+    unplanned: dict[str, int] = {}
     failed_cycles = 0
     s.remaining = 0
     while s.cycle < max_cycles:
@@ -224,11 +227,16 @@ def _loop(s: _Session, max_cycles: int, bin_spec) -> str:
         if not rec.detections:
             return "recognition finds nothing: the pile is cleared"
         objs = _objects(rec.detections)
-        order = [i for i in order_targets(rec.detections, cfg.target_policy, cfg.upper_tolerance_m)
-                 if failures.get(_key(rec.detections[i]), 0) < cfg.attempts_per_object]
+        changes = sum(p.result in ("picked", "nudged") for p in s.picks)
+        order = eligible(rec.detections, order_targets(rec.detections, cfg.target_policy, cfg.upper_tolerance_m),
+                         failures, unplanned, changes, cfg.attempts_per_object)
         if not order:
-            return f"every remaining object failed {cfg.attempts_per_object} attempts ({s.remaining} left)"
+            return (f"every remaining object failed {cfg.attempts_per_object} attempts or has no grasp or path "
+                    f"in the pile as it is ({s.remaining} left)")
         picked = _attempt(s, objs, order, scan, t_scan, t_rec, failures, bin_spec)
+        for p in s.picks:
+            if p.cycle == s.cycle and p.result in _UNPLANNED:
+                unplanned[_key(p)] = changes
         # a nudge is progress too (the object is re-measured where it rolled to)
         failed_cycles = 0 if picked or (s.picks and s.picks[-1].result == "nudged" and s.picks[-1].cycle == s.cycle) \
             else failed_cycles + 1
@@ -238,6 +246,14 @@ def _loop(s: _Session, max_cycles: int, bin_spec) -> str:
         if sum(p.result not in _NOT_ATTEMPTS for p in s.picks) >= cfg.max_attempts:
             return f"attempt budget of {cfg.max_attempts} used ({s.remaining} objects left)"
     return f"cycle bound of {max_cycles} reached"
+
+
+def eligible(dets: list[Detection], order: list[int], failures: dict[str, int], unplanned: dict[str, int],
+             changes: int, attempts_per_object: int) -> list[int]:
+    """The targets of ``order`` still worth trying: fewer than ``attempts_per_object`` executed failures, and
+    no planning failure since the pile last changed (``changes``: picks and nudges so far)."""
+    return [i for i in order if failures.get(_key(dets[i]), 0) < attempts_per_object
+            and unplanned.get(_key(dets[i])) != changes]
 
 
 def _key(d: Detection) -> str:
@@ -263,7 +279,6 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
             grasps, t_g = GraspReply(ok=False, reason=f"grasp service error: {exc}"), 0.0
         times = times.model_copy(update={"grasp_s": t_g})
         if not grasps.ok or not grasps.grasps:
-            failures[key] = attempt
             s.picks.append(_record(s.cycle, attempt, oid, det, times, "no_grasp", grasps.reason))
             s.emit("pick_result", ok=False, pick=s.picks[-1])
             if grasps.rejected.get("bin_wall", 0) and _nudge(s, oid, det, objs, cloud, bin_spec, times, attempt):
@@ -275,7 +290,6 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
             plan, t_p = PathReply(ok=False, reason=f"path service error: {exc}"), 0.0
         times = times.model_copy(update={"path_s": t_p})
         if not plan.ok:
-            failures[key] = attempt
             s.picks.append(_record(s.cycle, attempt, oid, det, times, "no_path", plan.reason, grasps, plan))
             s.emit("pick_result", ok=False, pick=s.picks[-1])
             continue
