@@ -12,7 +12,7 @@ from common.messages.base import Pose
 from common.messages.path import PathObject, PathRequest, SubTarget
 from common.messages.sim import BoxSpec, ExecuteRequest
 from common.robot import ACC_LIMITS, Q_UPPER, Q_WAIT, VEL_LIMITS
-from common.se3 import make_T, rot_y
+from common.se3 import make_T, rot_x, rot_y
 from services.path.config import PathConfig
 from services.path.core import plan_path
 from services.path.inputs import default_catalogue, ik_branches
@@ -258,3 +258,27 @@ def test_target_points_are_those_within_the_margin_of_its_fit(cat, cfg, above_mm
     assert r.ok == ok, r.reason
     if not ok:
         assert any(j.stage in ("lift", "approach") and "cloud" in j.reason for j in r.rejections)
+
+
+def test_auto_lift_tilts_out_from_under_a_neighbour_resting_over_the_targets_end(cat):
+    # a pillar along x; a cylinder lies across its far end, 15 mm above it (as one leaning on the pile would):
+    # lifting along the axis or straight up brings the held pillar's end into it, up and toward the robot not
+    pillar = PathObject(object_id="p", model_id="pillar_s40_l150",
+                        T_base_object=Pose.from_matrix(make_T(rot_y(math.pi / 2), np.array([0.54, 0.0, 0.02]))))
+    over = PathObject(object_id="c", model_id=CYLINDER, T_base_object=Pose.from_matrix(
+        make_T(rot_x(math.pi / 2), np.array([0.62, 0.0, 0.085]))))
+    g = top_grasp(pillar)
+    T = g.T_base_tcp.to_matrix()
+    T[2, 3] = 0.035  # fingertips 15 mm above the table
+    req = scenario_request([pillar, over], "p", cat, allow_fallback=False,
+                           grasps=[g.model_copy(update={"T_base_tcp": Pose.from_matrix(T)})])
+    for mode in ("axis", "vertical", "retreat_vertical"):
+        r = plan_path(req, PathConfig(lift_mode=mode), cat)
+        assert not r.ok and any("held:p hits c" in j.reason for j in r.rejections if j.stage == "lift"), mode
+    r = plan_path(req, PathConfig(), cat)
+    assert r.ok, r.reason
+    from common.kinematics import tcp_poses
+
+    lift = next(s for s in r.segments if s.name == "lift")
+    d = tcp_poses(np.array(lift.q_end_rad))[:3, 3] - tcp_poses(np.array(lift.q_start_rad))[:3, 3]
+    assert d[2] > 0.05 and d[0] < -0.05  # up and toward the robot, out from under the cylinder

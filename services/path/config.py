@@ -83,11 +83,15 @@ class PathConfig(BaseModel):
     cartesian_step_m: float = Field(0.005, gt=0.0, le=0.05, description="IK sample spacing on a line [m]")
     max_ik_jump_rad: float = Field(0.2, gt=0.0, description="larger joint jump between samples: singular")
     lift_distance_m: float = Field(0.12, gt=0.0, le=0.5, description="straight lift after closing [m]")
-    lift_mode: Literal["auto", "axis", "vertical", "retreat_vertical"] = Field(
+    lift_mode: Literal["auto", "axis", "vertical", "retreat_vertical", "tilted"] = Field(
         "auto", description="the lift: 'axis' straight back out along the approach axis; 'vertical' straight "
         "up; 'retreat_vertical' ``lift_retreat_m`` back along the axis, then up to ``lift_distance_m`` in all; "
-        "'auto' the first free of axis, vertical, retreat_vertical (a tilted lift in a pile can drag the "
-        "object into a neighbour or a wall that a vertical one clears, and the other way round)")
+        "'tilted' up and sideways at ``lift_tilt_rad`` from vertical, toward the robot, then to either side, "
+        "then away (the first free: out from under a neighbour that rests on the target's end); "
+        "'auto' the first free of axis, vertical, retreat_vertical, tilted (a tilted lift in a pile can drag "
+        "the object into a neighbour or a wall that a vertical one clears, and the other way round)")
+    lift_tilt_rad: float = Field(0.785, ge=0.0, le=1.2, description="'tilted': the lift's angle from "
+                                 "vertical [rad]")
     lift_retreat_m: float = Field(0.02, ge=0.0, le=0.2, description="'retreat_vertical': the first, axial "
                                   "part of the lift [m]")
     retreat_distance_m: float = Field(0.08, ge=0.0, le=0.5, description="straight retreat after release [m]")

@@ -77,11 +77,11 @@ def _place_tail(q_lift: np.ndarray, held, world: World, res: Resolved, cfg: Path
 
 def lift_segment(q_grasp: np.ndarray, T_grasp: np.ndarray, a: np.ndarray, held, cfg: PathConfig, branch: int,
                  q_wait: np.ndarray) -> PlannedSegment | Refusal:
-    """The lift from the grasp (``cfg.lift_mode``): back along the approach axis ``a``, straight up, or a
-    short retreat along the axis then up; one segment, a polyline per straight part."""
+    """The lift from the grasp (``cfg.lift_mode``): back along the approach axis ``a``, straight up, a short
+    retreat along the axis then up, or up and sideways; one segment, a polyline per straight part."""
     if cfg.lift_mode == "auto":
         first = None
-        for mode in ("axis", "vertical", "retreat_vertical"):
+        for mode in ("axis", "vertical", "retreat_vertical", "tilted"):
             seg = lift_segment(q_grasp, T_grasp, a, held, cfg.model_copy(update={"lift_mode": mode}), branch,
                                q_wait)
             if not isinstance(seg, Refusal):
@@ -91,6 +91,18 @@ def lift_segment(q_grasp: np.ndarray, T_grasp: np.ndarray, a: np.ndarray, held, 
     up = np.array([0.0, 0.0, 1.0])
     if cfg.lift_mode == "axis":
         return line_segment("lift", q_grasp, T_grasp, -a, cfg.lift_distance_m, held, cfg, branch, q_wait)
+    if cfg.lift_mode == "tilted":
+        first = None
+        toward = -T_grasp[:2, 3] / max(float(np.linalg.norm(T_grasp[:2, 3])), 1e-9)  # toward the robot's base
+        side = np.array([-toward[1], toward[0]])
+        cos_t, sin_t = np.cos(cfg.lift_tilt_rad), np.sin(cfg.lift_tilt_rad)
+        for h in (toward, side, -side, -toward):
+            seg = line_segment("lift", q_grasp, T_grasp, np.array([sin_t * h[0], sin_t * h[1], cos_t]),
+                               cfg.lift_distance_m, held, cfg, branch, q_wait)
+            if not isinstance(seg, Refusal):
+                return seg
+            first = first or seg
+        return first
     retreat = min(cfg.lift_retreat_m, cfg.lift_distance_m) if cfg.lift_mode == "retreat_vertical" else 0.0
     parts, q, T = [], q_grasp, T_grasp
     for d, dist in ((-a, retreat), (up, cfg.lift_distance_m - retreat)):
