@@ -169,7 +169,7 @@ class Broadphase:
         ci, cp = ui[mi], up[mi]
         if not len(ci):
             return ci, cp, ce
-        sc = np.einsum("mij,mkj->mki", T[ci, cp, :3, :], self.s_local[cp])  # (M, k, 3)
+        sc = self.s_local[cp] @ T[ci, cp, :3, :].transpose(0, 2, 1)  # (M, k, 3)
         d = np.maximum(self.lo[ce][:, None] - sc, 0) + np.maximum(sc - self.hi[ce][:, None], 0)
         keep = ((d * d).sum(-1) <= self.s_r[cp] ** 2).any(axis=1)
         for e, clo, chi in self.cells:  # a cloud candidate's cover must reach one of the cells near it
@@ -193,8 +193,8 @@ class Broadphase:
             si, sk = np.nonzero(np.linalg.norm(c[:, a] - c[:, b], axis=-1) <= self.radii[a] + self.radii[b])
             if len(si):
                 pa, pb = self.pairs[sk, 0], self.pairs[sk, 1]
-                ca = np.einsum("mij,mkj->mki", T[si, pa, :3, :], self.s_local[pa])
-                cb = np.einsum("mij,mkj->mki", T[si, pb, :3, :], self.s_local[pb])
+                ca = self.s_local[pa] @ T[si, pa, :3, :].transpose(0, 2, 1)
+                cb = self.s_local[pb] @ T[si, pb, :3, :].transpose(0, 2, 1)
                 dist = np.linalg.norm(ca[:, :, None] - cb[:, None], axis=-1)  # (M, k, k)
                 keep = (dist <= self.s_r[pa][:, :, None] + self.s_r[pb][:, None]).any(axis=(1, 2))
                 si, sk = si[keep], sk[keep]
