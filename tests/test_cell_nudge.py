@@ -11,7 +11,7 @@ from common.messages.base import Pose
 from common.messages.sim import BoxSpec, ExecuteRequest, GripperEvent, ObjectSpec, ResetRequest, ScanRequest, SceneSpec
 from common.robot import Q_WAIT
 from common.se3 import make_T
-from services.cell.nudge import nudge_move, plan_nudge, wall_gaps
+from services.cell.nudge import neighbour_gaps, nudge_move, plan_nudge, wall_gaps
 
 BIN = BoxSpec()  # inner 0.40 x 0.40 at (0.54, 0), walls 0.10 m
 CAT = load_catalogue()
@@ -113,3 +113,52 @@ def test_in_the_sim_a_pillar_against_a_wall_tips_over_away_from_it():
     T1 = w.object_poses()[0]
     assert wall_gaps(PIL, T1, BIN)["left"] > 0.03  # a quarter turn: one side width (40 mm) out
     assert abs(T1[2, 3] - 0.02) < 0.003  # lying on a face again
+
+
+def test_a_cylinder_hemmed_in_by_a_neighbour_is_rolled_away_from_it():
+    T = _lying(0.54, 0.0, 0.03)  # along x; a pillar beside it at +y, 4 mm off
+    beside = ("obj1", PIL, _lying(0.55, 0.03 + 0.004 + 0.02, 0.02))
+    g = neighbour_gaps(CYL, T, [beside])
+    assert g["obj1"][0] == pytest.approx(0.004, abs=1e-6) and np.allclose(g["obj1"][1], (0, 1, 0))
+    plan = plan_nudge(CYL, T, BIN, neighbours=[beside])
+    assert plan.kind == "roll" and plan.wall == "neighbour obj1" and np.allclose(plan.away_xy, (0.0, -1.0))
+    assert plan_nudge(CYL, T, BIN) is None  # no wall near
+    # not a blocker: resting on it, beyond its end, far off; hemmed in on both sides: nowhere to roll
+    assert plan_nudge(CYL, T, BIN, neighbours=[("on", PIL, _lying(0.54, 0.0, 0.08))]) is None
+    assert plan_nudge(CYL, T, BIN, neighbours=[("end", PIL, _lying(0.54 + 0.075 + 0.08, 0.054, 0.02))]) is None
+    assert plan_nudge(CYL, T, BIN, neighbours=[("far", PIL, _lying(0.54, 0.09, 0.02))]) is None
+    other_side = ("obj2", CYL, _lying(0.54, -0.064, 0.03))
+    assert plan_nudge(CYL, T, BIN, neighbours=[beside, other_side]) is None
+    assert plan_nudge(PIL, _lying(0.54, 0.0, 0.02), BIN, neighbours=[beside]) is None  # cylinders only
+    # the way it rolls is checked against the walls too
+    Tw = _lying(0.54, -0.20 + 0.03 + 0.01, 0.03)  # 10 mm off the right wall, a pillar at +y
+    wplan = plan_nudge(CYL, Tw, BIN, neighbours=[("obj1", PIL, _lying(0.55, Tw[1, 3] + 0.054, 0.02))])
+    move = nudge_move(wplan, CYL, Tw, [], np.zeros((0, 3)), BIN, Q_WAIT, Q_WAIT)
+    assert "not clear" in move.reason and "wall_-y" in move.reason
+
+
+def test_in_the_sim_a_cylinder_beside_a_pillar_rolls_away_from_it():
+    from sim.core import SimCore
+
+    scene = SceneSpec(name="hemmed_cylinder", bin=BIN, objects=(
+        ObjectSpec(name="cyl", model_id="cylinder_r30_l150", T_base_object=Pose.from_matrix(_lying(0.53, 0.0, 0.03))),
+        ObjectSpec(name="pil", model_id="pillar_s40_l150",
+                   T_base_object=Pose.from_matrix(_lying(0.53, 0.03 + 0.003 + 0.02, 0.02))),
+    ))
+    core = SimCore()
+    assert core.reset(ResetRequest(scene=scene)).ok
+    w = core.world
+    T0, P0 = (w.object_poses()[w.object_index(n)] for n in ("cyl", "pil"))
+    others = [("pil", PIL, P0)]
+    assert neighbour_gaps(CYL, T0, others)["pil"][0] < 0.012  # no room for a finger
+    plan = plan_nudge(CYL, T0, BIN, neighbours=others)
+    scan = core.scan(ScanRequest())
+    move = nudge_move(plan, CYL, T0, others, scan.points[scan.points[:, 2] > 0.012], BIN, w.robot.q, Q_WAIT)
+    assert not move.reason, move.reason
+    rep = core.execute(ExecuteRequest(times_s=tuple(float(t) for t in move.times_s), q_rad=move.q_rad,
+                                      gripper=(GripperEvent(time_s=0.0, command="close"),), target="cyl"))
+    assert rep.ok and rep.completed and not rep.contacts, rep.contacts
+    T1, P1 = (w.object_poses()[w.object_index(n)] for n in ("cyl", "pil"))
+    assert neighbour_gaps(CYL, T1, [("pil", PIL, P1)])["pil"][0] > 0.02  # room for the fingers
+    assert np.linalg.norm(P1[:3, 3] - P0[:3, 3]) < 0.003  # the neighbour stayed
+    assert abs(T1[2, 3] - 0.03) < 0.003  # still lying on the floor

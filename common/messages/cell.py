@@ -52,8 +52,8 @@ class PickRecord(Part):
     planner: str = ""
     times: PhaseTimes = Field(default_factory=PhaseTimes)
     result: Literal["picked", "no_grasp", "no_path", "not_held", "dropped", "execute_failed", "error", "nudged"] = \
-        Field(description="'nudged': no grasp because of a bin wall, so the closed hand rolled the object away "
-              "from it (not a pick attempt; its contacts count like any other)")
+        Field(description="'nudged': no grasp because of a bin wall (or a neighbour lying beside it), so the "
+              "closed hand rolled the object away from it (not a pick attempt; its contacts count like any other)")
     reason: str = ""
     held: str | None = Field(None, description="what the hardware reports as held (sim object name)")
     lifted_m: float = 0.0
@@ -91,7 +91,8 @@ class RunReply(Reply):
     picked: int = Field(0, ge=0, description="objects picked, verified held and lifted, and placed")
     attempts: int = Field(0, ge=0, description="pick attempts executed on the hardware")
     unplanned: int = Field(0, ge=0, description="targets the planners found no grasp or path for (nothing moved)")
-    nudges: int = Field(0, ge=0, description="objects nudged away from a bin wall (not pick attempts)")
+    nudges: int = Field(0, ge=0, description="objects nudged away from a bin wall or a neighbour (not pick "
+                        "attempts)")
     cycles: int = Field(0, ge=0)
     objects_in_scene: int = Field(0, ge=0, description="as the hardware reported at reset (evaluation only)")
     remaining_detected: int = Field(0, ge=0, description="detections at the last scan")

@@ -124,7 +124,7 @@ def render(f: dict) -> str:
         f"  objects cleared           {f['cleared_share']:.1%}  ({f['picked']}/{f['objects']}), piles cleared "
         f"{f['piles_cleared']}/{f['piles']}   goal >= 98 %",
         f"  contacts with non-targets {f['contacts_non_target']}   goal 0",
-        f"  nudges off a bin wall     {f.get('nudges', 0)}",
+        f"  nudges (wall, neighbour)  {f.get('nudges', 0)}",
         f"  retries                   {f['retries']}  {f['failures_by_result']}",
         f"  compute per pick          median {f['compute_per_pick_s']['median']:.2f} s, p90 "
         f"{f['compute_per_pick_s']['p90']:.2f} s   goal <= 1 s median",

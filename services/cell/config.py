@@ -25,7 +25,8 @@ class Timeouts(BaseModel):
 
 
 class NudgeConfig(BaseModel):
-    """The recovery for an object without a grasp because of a bin wall (``services.cell.nudge``)."""
+    """The recovery for an object without a grasp because of a bin wall or a neighbour beside it
+    (``services.cell.nudge``)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
@@ -35,6 +36,8 @@ class NudgeConfig(BaseModel):
     max_gap_m: float = Field(0.02, ge=0, description="nudge an object lying this close to a wall [m]")
     target_gap_m: float = Field(0.035, gt=0, description="the gap the move aims at (fingers are 12 mm) [m]")
     press_m: float = Field(0.004, ge=0, le=0.01, description="fingertips this far below the object's top [m]")
+    from_neighbours: bool = Field(True, description="also roll a lying cylinder away from a neighbour lying "
+                                  "beside it, when nothing in the cycle could be picked")
     per_object: int = Field(1, ge=0, le=3, description="nudges per object (by wall and place along it)")
     per_session: int = Field(6, ge=0, le=20, description="nudges per session")
 

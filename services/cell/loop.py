@@ -266,6 +266,7 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
     """Try targets in order until one is picked or one fails after execution (the pile changed: re-scan)."""
     # the planners check the table as a plane; its points (most of a scan) would only be noise to them
     cloud = scan.points[scan.points[:, 2] > s.cfg.table_z_m + s.cfg.table_band_m]
+    hemmed = []  # no grasp because of a neighbour: (oid, det, times, attempt)
     for idx in order:
         oid, det = objs[idx]
         key = _key(det)
@@ -283,6 +284,8 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
             s.emit("pick_result", ok=False, pick=s.picks[-1])
             if grasps.rejected.get("bin_wall", 0) and _nudge(s, oid, det, objs, cloud, bin_spec, times, attempt):
                 return False  # the object moved: measure again
+            if grasps.rejected.get("hand_object", 0):
+                hemmed.append((oid, det, times, attempt))
             continue
         try:
             plan, t_p = s.path(oid, objs, cloud, grasps, bin_spec)
@@ -331,32 +334,39 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
         s.picks.append(_record(s.cycle, attempt, oid, det, times, result, reason, grasps, plan, exe))
         s.emit("pick_result", ok=result == "picked", pick=s.picks[-1])
         return result == "picked"  # after any execution the pile may have moved: measure again
+    # nothing could be picked: roll a cylinder hemmed in by a neighbour away from it (then measure again)
+    for oid, det, times, attempt in hemmed:
+        if _nudge(s, oid, det, objs, cloud, bin_spec, times, attempt, from_neighbour=True):
+            break
     return False
 
 
 def _nudge(s: _Session, oid: str, det: Detection, objs, cloud: np.ndarray, bin_spec, times: PhaseTimes,
-           attempt: int) -> bool:
-    """No grasp because of a bin wall: roll the object away from the wall with the closed hand, if it is a kind
-    the config allows, the budget is not used up and the move is clear (``services.cell.nudge``). True if the
-    hardware moved (re-scan)."""
+           attempt: int, from_neighbour: bool = False) -> bool:
+    """No grasp because of a bin wall (``from_neighbour``: of a neighbour lying beside it): roll the object away
+    from it with the closed hand, if it is a kind the config allows, the budget is not used up and the move is
+    clear (``services.cell.nudge``). True if the hardware moved (re-scan)."""
     nc = s.cfg.nudge
     if not nc.enabled or bin_spec is None or sum(s.nudges.values()) >= nc.per_session:
         return False
+    if from_neighbour and not nc.from_neighbours:
+        return False
     model = s.catalogue.get(det.model_id)
     T = det.T_base_object.to_matrix()
+    others = [(i, s.catalogue.get(d.model_id), d.T_base_object.to_matrix()) for i, d in objs if i != oid]
     plan = plan_nudge(model, T, bin_spec, max_gap_m=nc.max_gap_m, target_gap_m=nc.target_gap_m,
-                      press_m=nc.press_m, table_z_m=s.cfg.table_z_m)
+                      press_m=nc.press_m, table_z_m=s.cfg.table_z_m, neighbours=others if from_neighbour else None)
     if plan is None or plan.kind not in nc.kinds:
         return False
     along = np.array([-plan.away_xy[1], plan.away_xy[0]]) @ T[:2, 3]
-    nkey = f"{det.model_id}@{plan.wall}:{round(along / 0.05)}"
+    nkey = f"{det.model_id}@{'neighbour' if from_neighbour else plan.wall}:{round(along / 0.05)}"
     if s.nudges.get(nkey, 0) >= nc.per_object:
         return False
-    others = [(i, s.catalogue.get(d.model_id), d.T_base_object.to_matrix()) for i, d in objs if i != oid]
     t0 = time.perf_counter()
     move = nudge_move(plan, model, T, others, cloud, bin_spec, np.asarray(s.q_now), Q_WAIT, s.cfg.table_z_m)
     t_plan = time.perf_counter() - t0
-    what = f"{oid} {det.model_id} {plan.gap_m * 1e3:.0f} mm from the {plan.wall} wall"
+    where = f"{plan.gap_m * 1e3:.0f} mm from " + (plan.wall if from_neighbour else f"the {plan.wall} wall")
+    what = f"{oid} {det.model_id} {where}"
     if move.reason:
         s.emit("nudge", ok=False, duration_s=t_plan, message=f"{what}: no nudge, {move.reason}")
         return False
@@ -371,7 +381,7 @@ def _nudge(s: _Session, oid: str, det: Detection, objs, cloud: np.ndarray, bin_s
     if not done and exe.duration_s > 0:  # a protective stop: the arm is where it stopped; back out upwards
         _back_out(s, np.asarray(exe.q_final_rad, dtype=float))
     rec = _record(s.cycle, attempt, oid, det, times.model_copy(update={"pick_s": t_exe}), "nudged",
-                  f"{plan.kind} {plan.gap_m * 1e3:.0f} mm from the {plan.wall} wall"
+                  f"{plan.kind} {where}"
                   + ("" if exe.ok and exe.completed else f": {exe.reason or 'not completed'}"), exe=[exe])
     s.picks.append(rec)
     s.emit("pick_result", ok=False, pick=rec)

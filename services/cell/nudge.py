@@ -5,9 +5,14 @@ travel); a lying square pillar, pressed harder at the middle of its top and drag
 edge (a quarter turn: its centre moves one side width). Either way the wall side gets the fingers' room (12 mm
 each).
 
-``wall_gaps`` measures the gap between an object (fitted model and pose) and each bin wall; ``plan_nudge``
-gives the TCP poses of the move (hand pointing down, X_E along the object's axis) or None when the object is
-not a lying one near a wall. Joint trajectories are built from these by the cell (``common.ik``).
+A lying cylinder on the floor hemmed in by a neighbour lying beside it (closer than the fingers need) is
+rolled the same way, away from the neighbour, across its own axis.
+
+``wall_gaps`` measures the gap between an object (fitted model and pose) and each bin wall,
+``neighbour_gaps`` the gap across a lying cylinder's axis to each neighbour beside it; ``plan_nudge`` gives
+the TCP poses of the move (hand pointing down, X_E along the object's axis) or None when the object is not a
+lying one near a wall (or, given ``neighbours``, near one of them). Joint trajectories are built from these by
+the cell (``common.ik``).
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from common.messages.sim import BoxSpec
 from common.objects import CylinderModel, ObjectModel
 from common.robot import TCP_DEPTH_M
 
-__all__ = ["NudgeMove", "NudgePlan", "nudge_move", "plan_nudge", "wall_gaps"]
+__all__ = ["NudgeMove", "NudgePlan", "neighbour_gaps", "nudge_move", "plan_nudge", "wall_gaps"]
 
 _WALL_NORMALS = {"far": (1.0, 0.0), "near": (-1.0, 0.0), "left": (0.0, 1.0), "right": (0.0, -1.0)}
 
@@ -47,10 +52,37 @@ def wall_gaps(model: ObjectModel, T_base_object: np.ndarray, bin_spec: BoxSpec) 
     return out
 
 
+def neighbour_gaps(model: ObjectModel, T_base_object: np.ndarray,
+                   neighbours: list[tuple[str, ObjectModel, np.ndarray]], min_overlap_m: float = 0.01,
+                   ) -> dict[str, tuple[float, np.ndarray]]:
+    """For a cylinder: neighbour id -> (gap [m], unit horizontal direction towards it across the cylinder's
+    axis) for each neighbour beside it: not above its axis (resting on it), not below its underside, and
+    overlapping it by ``min_overlap_m`` along the axis. Empty for other models or an upright cylinder."""
+    R, p = T_base_object[:3, :3], T_base_object[:3, 3]
+    axis = np.array([R[0, 2], R[1, 2], 0.0])
+    if not isinstance(model, CylinderModel) or np.linalg.norm(axis) < 1e-3:
+        return {}
+    axis /= np.linalg.norm(axis)
+    across = np.array([-axis[1], axis[0], 0.0])
+    up = np.array([0.0, 0.0, 1.0])
+    bottom = p[2] - _extent(model, R, up)
+    out = {}
+    for oid, m, T in neighbours:
+        Rn, pn = T[:3, :3], T[:3, 3]
+        if pn[2] - _extent(m, Rn, up) > p[2] or pn[2] + _extent(m, Rn, up) < bottom + min_overlap_m:
+            continue  # resting on it, or flat below it: not beside it
+        d = pn - p
+        if abs(float(d @ axis)) > _extent(model, R, axis) + _extent(m, Rn, axis) - min_overlap_m:
+            continue  # beyond its ends
+        side = across if float(d @ across) >= 0 else -across
+        out[oid] = (abs(float(d @ across)) - _extent(model, R, side) - _extent(m, Rn, side), side)
+    return out
+
+
 class NudgePlan(NamedTuple):
-    wall: str
+    wall: str  # the wall left ("far", ...) or "neighbour <id>"
     gap_m: float
-    away_xy: tuple[float, float]  # unit direction from the wall into the bin
+    away_xy: tuple[float, float]  # unit direction from the wall (neighbour) into the free side
     poses: tuple[np.ndarray, ...]  # T_base_tcp: above, on the top (pressing), dragged, risen
     kind: str  # "roll" (cylinder) or "tip" (pillar)
 
@@ -71,23 +103,37 @@ def plan_nudge(model: ObjectModel, T_base_object: np.ndarray, bin_spec: BoxSpec,
                target_gap_m: float = 0.035, press_m: float = 0.004, clear_m: float = 0.08,
                max_axis_z: float = 0.35, max_travel_m: float = 0.12, pillar_offset: float = 0.0,
                pillar_press_m: float = 0.008, pillar_extra_m: float = 0.03, table_z_m: float = 0.0,
-               max_raised_m: float = 0.01) -> NudgePlan | None:
+               max_raised_m: float = 0.01, neighbours: list[tuple[str, ObjectModel, np.ndarray]] | None = None,
+               ) -> NudgePlan | None:
     """The TCP poses of a nudge away from the nearest wall, if the object lies (|axis . z| <= ``max_axis_z``)
     within ``max_gap_m`` of it; the drag aims at a gap of ``target_gap_m`` (a rolling cylinder moves half
     the hand's travel; a tipping pillar one side width), capped at ``max_travel_m``. ``press_m`` /
     ``pillar_press_m``: fingertips this far below the top. Only an
-    object on the floor (its underside within ``max_raised_m`` of ``table_z_m``) is nudged."""
-    gaps = wall_gaps(model, T_base_object, bin_spec)
-    if not gaps:
-        return None
-    wall = min(gaps, key=gaps.get)
-    gap = gaps[wall]
+    object on the floor (its underside within ``max_raised_m`` of ``table_z_m``) is nudged.
+
+    Given ``neighbours`` ((id, model, T_base_object) of the other detections), a cylinder is rolled away from
+    the nearest neighbour beside it instead (``neighbour_gaps``), if the other side is not hemmed in too."""
     R, p = T_base_object[:3, :3], T_base_object[:3, 3]
+    if neighbours is None:
+        gaps = wall_gaps(model, T_base_object, bin_spec)
+        if not gaps:
+            return None
+        wall = min(gaps, key=gaps.get)
+        gap = gaps[wall]
+        n = np.array([*_WALL_NORMALS[wall], 0.0])
+    else:
+        near = {k: v for k, v in neighbour_gaps(model, T_base_object, neighbours).items() if v[0] <= max_gap_m}
+        if not near:
+            return None
+        oid = min(near, key=lambda k: near[k][0])
+        gap, n = near[oid]
+        if any(float(v[1] @ n) < 0 for v in near.values()):
+            return None  # hemmed in on both sides: nowhere to roll
+        wall = f"neighbour {oid}"
     if gap > max_gap_m or abs(float(R[2, 2])) > max_axis_z:
         return None
     if p[2] - _extent(model, R, np.array([0.0, 0.0, 1.0])) > table_z_m + max_raised_m:
         return None  # resting on other objects, not on the bin's floor: rolling it would be a gamble
-    n = np.array([*_WALL_NORMALS[wall], 0.0])
     away = -n
     top = p[2] + _extent(model, R, np.array([0.0, 0.0, 1.0]))
     shift = max(target_gap_m - gap, 0.01)
@@ -175,6 +221,9 @@ def nudge_move(plan: NudgePlan, model: ObjectModel, T_base_object: np.ndarray,
     walls = bin_walls((*bin_spec.center_xy_m, 0.0), bin_spec.inner_size_xy_m[0], bin_spec.inner_size_xy_m[1],
                       bin_spec.wall_height_m, bin_spec.wall_thickness_m, table_z_m)
     obstacles = [obstacle_from_model(m, T, oid, margin_m) for oid, m, T in others]
+    # the object's way is checked against the walls too, but the one it leaves
+    left = {"far": "wall_+x", "near": "wall_-x", "left": "wall_+y", "right": "wall_-y"}.get(plan.wall)
+    in_the_way = obstacles + [w for w in walls if w.name != left]
     # the corridor: the object at its start and shifted on to where it should stop, plus a margin
     away = np.array([*plan.away_xy, 0.0])
     travel = float(np.linalg.norm(plan.poses[2][:3, 3] - plan.poses[1][:3, 3]))
@@ -186,11 +235,11 @@ def nudge_move(plan: NudgePlan, model: ObjectModel, T_base_object: np.ndarray,
         T[:3, 3] += away * s
         n = int(points_in_primitive(rest, body.kind, body.size, T, margin_m).sum()) if len(rest) else 0
         if n > max_points:
-            return NudgeMove(*empty, f"the way is not clear: {n} points {s * 1e3:.0f} mm out from the wall")
+            return NudgeMove(*empty, f"the way is not clear: {n} points {s * 1e3:.0f} mm out")
         moved = body._replace(T_base_obstacle=T)
-        hit = [o.name for o in obstacles if _overlap(moved, o)]
+        hit = [o.name for o in in_the_way if _overlap(moved, o)]
         if hit:
-            return NudgeMove(*empty, f"the way is not clear: {hit[0]} {s * 1e3:.0f} mm out from the wall")
+            return NudgeMove(*empty, f"the way is not clear: {hit[0]} {s * 1e3:.0f} mm out")
     # the closed hand along the Cartesian part (above -> on the top -> dragged -> risen)
     hand = hand_model(0.0, include_lrf=True, margin_m=margin_m)
     cart = [plan.poses[0]]
