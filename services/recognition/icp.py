@@ -59,6 +59,9 @@ def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     return T
 
 
+_EYE6 = np.eye(6)
+
+
 def _median(x: np.ndarray) -> float:
     """np.median of a 1-D array, by partition (cheaper on the small arrays of the inner loop)."""
     n = len(x)
@@ -116,31 +119,31 @@ def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.nd
         pm = (points - t) @ R  # into the model frame
         om = (origins - t) @ R
         idx, d = model.index.knn(pm)  # (P, k); idx -1 rows have d = inf
-        nrm = model.normals[idx]
+        nrm = np.take(model.normals, idx, axis=0)
         # Eq. 2 for each point's own origin: (q - o) . n < 0, with q . n precomputed per model point
-        facing = model.offsets[idx] - np.einsum("pkj,pj->pk", nrm, om) < 0
+        facing = np.take(model.offsets, idx) - np.einsum("pkj,pj->pk", nrm, om) < 0
         d = np.where(facing, d, np.inf)
-        best = d.argmin(axis=1)
-        rows = np.arange(len(pm))
-        sel = d[rows, best] < gate
-        n_in = int(sel.sum())
+        best = d.argmin(axis=1)[:, None]
+        sel = np.take_along_axis(d, best, axis=1)[:, 0] < gate
+        n_in = int(np.count_nonzero(sel))
         if n_in < 6:
             return FitResult(T, n_in, float("inf"), it, False)
-        j = idx[rows, best][sel]
-        p, n = pm[sel], model.normals[j]
-        r = np.einsum("ij,ij->i", p, n) - model.offsets[j]
+        j = np.take_along_axis(idx, best, axis=1)[sel, 0]
+        p, n = pm[sel], np.take(model.normals, j, axis=0)
+        r = np.einsum("ij,ij->i", p, n) - np.take(model.offsets, j)
         scale = max(min_scale_m, 4.685 * 1.4826 * _median(np.abs(r - _median(r))))
-        w = np.clip(1 - (r / scale) ** 2, 0, None) ** 2
+        w = np.maximum(1 - (r / scale) ** 2, 0) ** 2
         J = np.empty((len(p), 6))
         J[:, 0] = p[:, 1] * n[:, 2] - p[:, 2] * n[:, 1]
         J[:, 1] = p[:, 2] * n[:, 0] - p[:, 0] * n[:, 2]
         J[:, 2] = p[:, 0] * n[:, 1] - p[:, 1] * n[:, 0]
         J[:, 3:] = n
-        H = (J * w[:, None]).T @ J
-        H += (1e-6 * np.trace(H) / 6 + 1e-12) * np.eye(6)
+        Jw = J * w[:, None]
+        H = Jw.T @ J
+        H += (1e-6 * np.trace(H) / 6 + 1e-12) * _EYE6
         if free_roll:
             H[2, :], H[:, 2], H[2, 2] = 0.0, 0.0, 1.0
-        g = (J * w[:, None]).T @ r
+        g = Jw.T @ r
         if free_roll:
             g[2] = 0.0
         x = np.linalg.solve(H, -g)

@@ -63,21 +63,27 @@ class GridIndex:
         self.dims = np.ceil((self.points.max(axis=0) + margin_m - self.lo) / self.cell).astype(np.int64) + 1
         g = np.stack(np.meshgrid(*[np.arange(n) for n in self.dims], indexing="ij"), axis=-1).reshape(-1, 3)
         idx, _ = Index(self.points).knn(self.lo + (g + 0.5) * self.cell, k)
-        self.table = idx.astype(np.int32)
-        self.k = self.table.shape[1]
+        self.k = idx.shape[1]
+        # one more row, of -1, for every query outside the grid (a lookup without a boolean gather)
+        self.table = np.vstack([idx, np.full((1, self.k), -1)]).astype(np.int32)
+        self._outside = len(idx)
+        self._dims_u = self.dims.astype(np.uint64)
 
     def knn(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Candidate indices (Q, k) and their exact distances (Q, k) [m]."""
         q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
         c = np.floor((q - self.lo) / self.cell).astype(np.int64)
-        inside = np.all((c >= 0) & (c < self.dims), axis=1)
+        u = c.view(np.uint64)  # a negative cell wraps to a huge one: one comparison per axis
+        inside = (u[:, 0] < self._dims_u[0]) & (u[:, 1] < self._dims_u[1]) & (u[:, 2] < self._dims_u[2])
         flat = (c[:, 0] * self.dims[1] + c[:, 1]) * self.dims[2] + c[:, 2]
-        idx = np.full((len(q), self.k), -1, np.int64)
-        idx[inside] = self.table[flat[inside]]
-        d = np.full((len(q), self.k), np.inf)
-        if inside.any():
-            diff = self.points[idx[inside]] - q[inside][:, None, :]
-            d[inside] = np.sqrt(np.einsum("pkj,pkj->pk", diff, diff))
+        all_inside = bool(inside.all())
+        if not all_inside:
+            flat[~inside] = self._outside
+        idx = np.take(self.table, flat, axis=0)
+        diff = np.take(self.points, idx, axis=0) - q[:, None, :]  # outside rows: the last point, overwritten
+        d = np.sqrt(np.einsum("pkj,pkj->pk", diff, diff))
+        if not all_inside:
+            d[~inside] = np.inf
         return idx, d
 
     def nearest(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
