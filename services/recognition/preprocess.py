@@ -81,10 +81,9 @@ def voxel_downsample(points: np.ndarray, origins: np.ndarray, voxel_m: float,
     span = keys.max(axis=0) + 1
     flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
     _, inv, counts = np.unique(flat, return_inverse=True, return_counts=True)
-    out_p = np.zeros((len(counts), 3))
-    out_o = np.zeros((len(counts), 3))
-    np.add.at(out_p, inv, points)
-    np.add.at(out_o, inv, origins)
+    n = len(counts)  # per-voxel sums in input order (as np.add.at would, much faster)
+    out_p = np.column_stack([np.bincount(inv, points[:, i], n) for i in range(3)])
+    out_o = np.column_stack([np.bincount(inv, origins[:, i], n) for i in range(3)])
     if return_inverse:
         return out_p / counts[:, None], out_o / counts[:, None], inv
     return out_p / counts[:, None], out_o / counts[:, None]
@@ -230,8 +229,11 @@ def preprocess(points: np.ndarray, origins: np.ndarray, cfg: PreprocessConfig,
     ds_p, ds_o, inv = voxel_downsample(pts, org, cfg.voxel_m, return_inverse=True)
     keep = np.ones(len(ds_p), bool)
     if cfg.outlier_min_neighbours > 0:  # isolated voxels: outliers
-        idx, _ = Index(ds_p).radius(ds_p, cfg.outlier_radius_m, cfg.outlier_min_neighbours + 1)
-        keep = (idx >= 0).sum(axis=1) > cfg.outlier_min_neighbours
+        # more than the minimum within the radius (the point itself counted): the (min + 1)-th nearest is
+        # within it (a k-nearest query is cheaper than a radius query capped at that many)
+        _, d = Index(ds_p).knn(ds_p, cfg.outlier_min_neighbours + 1)
+        keep = d[:, -1] < cfg.outlier_radius_m if d.shape[1] > cfg.outlier_min_neighbours else np.zeros(
+            len(ds_p), bool)
     full_keep = keep[inv]
     ds_p, ds_o = ds_p[keep], ds_o[keep]
     nrm = estimate_normals(ds_p, ds_o, cfg.normal_radius_m) if len(ds_p) >= 3 else np.zeros_like(ds_p)
