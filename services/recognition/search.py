@@ -13,6 +13,7 @@ from services.recognition.axial import axial_search
 from services.recognition.config import SearchConfig
 from services.recognition.hypotheses import AxisModelInfo, axis_seeds
 from services.recognition.icp import ModelCloud, refine
+from services.recognition.nn import Index
 from services.recognition.preprocess import Scene, estimate_normals, voxel_downsample
 from services.recognition.prior import near_prior, prior_starts, residue_mask
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained
@@ -40,6 +41,22 @@ def _local(points: np.ndarray, c: np.ndarray, r: float, cap: int, rng: np.random
     if len(idx) > cap:
         idx = np.sort(rng.choice(idx, cap, replace=False))
     return idx
+
+
+def _normals_at(points: np.ndarray, origins: np.ndarray, where: np.ndarray, radius_m: float,
+                max_nn: int) -> np.ndarray:
+    """``estimate_normals`` of the cloud at the points of the mask ``where`` (rows elsewhere: zero). Only the
+    points within ``radius_m`` of those take part (all their neighbourhoods), so the normals are the same as
+    over the whole cloud, at a fraction of the cost when the mask is small (a warm start's residue)."""
+    if where.all():
+        return estimate_normals(points, origins, radius_m, max_nn)
+    out = np.zeros_like(points)
+    if not where.any():
+        return out
+    _, d = Index(points[where]).nearest(points)
+    sub = d <= radius_m * (1 + 1e-9)
+    out[sub] = estimate_normals(points[sub], origins[sub], radius_m, max_nn)
+    return out
 
 
 def _eq1(mc: ModelCloud, T: np.ndarray, scene: Scene) -> float:
@@ -172,8 +189,8 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
         for info in infos.values():
             rad = float(np.clip(0.6 * info.r_in, 0.012, 0.03))
             if rad not in seed_normals:
-                seed_normals[rad] = scene.normals if rad <= normal_radius_m else estimate_normals(
-                    scene.points, scene.origins, rad, 60)
+                seed_normals[rad] = scene.normals if rad <= normal_radius_m else _normals_at(
+                    scene.points, scene.origins, residue, rad, 60)
         # round 1 seeds on every point; round 2, per model, on the points no candidate of that model explains
         # (objects half hidden under others, next to clutter that rounds their offset neighbourhoods, or
         # claimed by a look-alike of the other model), with a laxer shape test
