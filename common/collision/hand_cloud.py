@@ -26,7 +26,7 @@ from common.collision.hand_check import HandModel, count_hand_points, hand_model
 from common.objects import ObjectModel
 
 __all__ = ["HandCloudPolicy", "distance_to_primitive", "distances_to_primitives", "explained", "hand_at",
-           "hand_points", "remove_sparse", "swept_counts", "swept_hand"]
+           "hand_point_indices", "hand_points", "remove_sparse", "swept_counts", "swept_hand"]
 
 
 class HandCloudPolicy(BaseModel):
@@ -157,13 +157,26 @@ def hand_points(cloud: np.ndarray, target: tuple[ObjectModel, np.ndarray] | None
     ``target`` (model, T_base_object) or None; the other fitted objects and the bin walls as primitives
     (``kinds``, ``sizes``, ``T_base``), not grown."""
     p = np.asarray(cloud, dtype=float).reshape(-1, 3)
-    p = p[p[:, 2] >= table_z_m + policy.table_band_m]
-    if len(p) and target is not None:
-        p = p[~target_points(p, target[0], target[1], policy.target_margin_m)]
-    if len(p) and len(kinds):
-        p = p[~explained(p, kinds, sizes, np.asarray(T_base, dtype=float).reshape(-1, 4, 4),
-                         policy.explained_margin_m)]
-    return p[remove_sparse(p, policy.sparse_voxel_m, policy.sparse_min_points)]
+    return p[hand_point_indices(p, target, kinds, sizes, T_base, table_z_m, policy)]
+
+
+def hand_point_indices(cloud: np.ndarray, target: tuple[ObjectModel, np.ndarray] | None, kinds, sizes,
+                       T_base: np.ndarray, table_z_m: float, policy: HandCloudPolicy,
+                       target_distance: np.ndarray | None = None) -> np.ndarray:
+    """The indices (M,) into ``cloud`` of ``hand_points``; ``target_distance`` (N,): the cloud's signed
+    distances [m] to the target's model if already known (else computed here)."""
+    p = np.asarray(cloud, dtype=float).reshape(-1, 3)
+    idx = np.flatnonzero(p[:, 2] >= table_z_m + policy.table_band_m)
+    if len(idx) and target is not None:
+        if target_distance is None:
+            mine = target_points(p[idx], target[0], target[1], policy.target_margin_m)
+        else:
+            mine = np.asarray(target_distance)[idx] <= policy.target_margin_m
+        idx = idx[~mine]
+    if len(idx) and len(kinds):
+        idx = idx[~explained(p[idx], kinds, sizes, np.asarray(T_base, dtype=float).reshape(-1, 4, 4),
+                             policy.explained_margin_m)]
+    return idx[remove_sparse(p[idx], policy.sparse_voxel_m, policy.sparse_min_points)]
 
 
 def swept_counts(T_base_tcp: np.ndarray, points: np.ndarray, opening_m: float, approach_m: float,

@@ -26,14 +26,14 @@ from typing import NamedTuple
 import numpy as np
 
 from common.catalogue import Catalogue
-from common.collision.hand_check import target_points
-from common.collision.hand_cloud import hand_at, hand_points, swept_counts
+from common.collision.hand_cloud import hand_at, hand_point_indices, swept_counts
 from common.collision.octree import validate_cloud
 from common.collision.primitives import Obstacle, bin_walls, obstacle_from_model
 from common.messages.path import PathObject
 from common.messages.sim import BoxSpec
 from common.objects import ObjectModel
 from common.robot import GRIPPER, TABLE_Z_M
+from common.se3 import inv, transform_points
 from services.path.checker import SceneChecker
 from services.path.config import PathConfig
 from services.path.environment import EnvItem, LazyOctree, cloud_item, obstacle_items
@@ -81,12 +81,15 @@ def box_obstacles(box: BoxSpec | None, prefix: str) -> list[Obstacle]:
 def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, catalogue: Catalogue,
                 cfg: PathConfig, bin_box: BoxSpec | None = None) -> World:
     """Octree of the cloud without the floor and the target's points, and the exact primitives."""
-    pts = validate_cloud(cloud)
-    pts = pts[pts[:, 2] > TABLE_Z_M + cfg.floor_clearance_m]
+    cloud64 = validate_cloud(cloud)
     target = next(o for o in objects if o.object_id == target_id)
     model = catalogue.get(target.model_id)
     T_target = target.T_base_object.to_matrix()
-    mine = target_points(pts, model, T_target, cfg.target_margin_m) if len(pts) else np.zeros(0, bool)
+    # every point's signed distance to the target's model, once: the octree's, the hand's and the held
+    # object's cuts (``target_points`` at their margins) all threshold it
+    sd = model.signed_distance(transform_points(inv(T_target), cloud64)) if len(cloud64) else np.zeros(0)
+    above = cloud64[:, 2] > TABLE_Z_M + cfg.floor_clearance_m
+    pts, mine = cloud64[above], sd[above] <= cfg.target_margin_m
     rest = pts[~mine]
     item = cloud_item(LazyOctree(rest, cfg.octree_resolution_m), rest) if len(rest) else None
     obstacles = [obstacle_from_model(catalogue.get(o.model_id), o.T_base_object.to_matrix(), o.object_id,
@@ -95,9 +98,11 @@ def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, ca
     tgt = obstacle_items([obstacle_from_model(model, T_target, target_id, cfg.target_margin_m)])[0]
     others = obstacle_items(obstacles)
     prims = [ob for ob in obstacles if not ob.name.startswith("dropoff_")]
-    hand_pts = hand_points(cloud, (model, T_target), [o.kind for o in prims], [o.size for o in prims],
-                           np.array([o.T_base_obstacle for o in prims]).reshape(-1, 4, 4), TABLE_Z_M, cfg.hand_cloud)
-    held_pts = hand_pts[~target_points(hand_pts, model, T_target, cfg.target_margin_m)] if len(hand_pts) else hand_pts
+    hand_idx = hand_point_indices(cloud64, (model, T_target), [o.kind for o in prims], [o.size for o in prims],
+                                  np.array([o.T_base_obstacle for o in prims]).reshape(-1, 4, 4), TABLE_Z_M,
+                                  cfg.hand_cloud, target_distance=sd)
+    hand_pts = cloud64[hand_idx]
+    held_pts = hand_pts[~(sd[hand_idx] <= cfg.target_margin_m)]
     hand_item, held_item = (_named_cloud(p, cfg.hand_octree_m) for p in (hand_pts, held_pts))
     extra = [e for e in (hand_item,) if e is not None]  # the held points are a subset of the hand's
     grid = NearGrid(([item] if item is not None else []) + extra + [tgt] + others, floor_z_m=TABLE_Z_M)
