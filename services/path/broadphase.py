@@ -87,6 +87,17 @@ class _PartArrays(NamedTuple):
     lowest: _LowestZ
     links: np.ndarray
     T_lp: np.ndarray
+    W: np.ndarray
+
+
+def _pose_matrix(links: np.ndarray, T_lp: np.ndarray, n_links: int = 8) -> np.ndarray:
+    """(4 L, 4 P) block matrix that turns link poses into part poses in one product: row (link l, j),
+    column (part p, k) holds T_lp[p, j, k] where part p is on link l, zeros elsewhere (exact: a sum with
+    zeros is the four-term sum)."""
+    W = np.zeros((n_links, 4, len(links), 4))
+    for p, link in enumerate(links):
+        W[link, :, p, :] = T_lp[p]
+    return W.reshape(4 * n_links, 4 * len(links))
 
 
 _PART_CACHE: dict[tuple, _PartArrays] = {}
@@ -104,9 +115,10 @@ def part_arrays(parts: list[Part]) -> _PartArrays:
     got = _PART_CACHE.get(key)
     if got is None:
         cover = [_padded_cover(p.kind, p.size) for p in parts]
+        links = np.array([p.link for p in parts])
+        T_lp = np.stack([p.T_link_part for p in parts])
         got = _PartArrays(np.array([p.radius_m for p in parts]), np.stack([c for c, _ in cover]),
-                          np.stack([r for _, r in cover]), _LowestZ(parts), np.array([p.link for p in parts]),
-                          np.stack([p.T_link_part for p in parts]))
+                          np.stack([r for _, r in cover]), _LowestZ(parts), links, T_lp, _pose_matrix(links, T_lp))
         if len(_PART_CACHE) >= 64:  # bounded: held objects make new keys
             _PART_CACHE.clear()
         _PART_CACHE[key] = got
@@ -123,43 +135,47 @@ class Broadphase:
         self.grid = grid if grid is not None else NearGrid(env)
         self.table_parts, self.table_z = table_parts, table_z
         pa = part_arrays(parts)
-        self.radii, self.s_local, self.s_r, self.lowest, self.links, self.T_lp = pa
+        self.radii, self.s_local, self.s_r, self.lowest, self.links, self.T_lp, self._W = pa
         self.lo = np.array([e.lo for e in env]).reshape(-1, 3)
         self.hi = np.array([e.hi for e in env]).reshape(-1, 3)
         self.cells = [(i, e.cells_lo, e.cells_hi) for i, e in enumerate(env) if e.cells_lo is not None]
 
     def poses(self, Q: np.ndarray, links: np.ndarray | None = None) -> np.ndarray:
         """Part poses (N, P, 4, 4) for configurations ``Q`` (N, 6) [rad] (``links``: their link poses, if
-        known)."""
-        return (link_poses(Q) if links is None else links)[:, self.links] @ self.T_lp[None]
+        known): one matrix product of all link poses with the parts' block matrix (a view, part-major)."""
+        L = link_poses(Q) if links is None else links
+        n, P = len(L), len(self.links)
+        return (L.transpose(0, 2, 1, 3).reshape(4 * n, -1) @ self._W).reshape(n, 4, P, 4).transpose(0, 2, 1, 3)
 
     def table(self, T: np.ndarray) -> np.ndarray:
         return (self.lowest(T) < self.table_z) & self.table_parts
 
     def near(self, T: np.ndarray) -> np.ndarray:
         """Level 0: (N, P) whether each part's bounding sphere may touch any item (the coarse grid)."""
-        n, p = T.shape[:2]
-        return self.grid.near(T[..., :3, 3].reshape(-1, 3), np.tile(self.radii, n)).reshape(n, p)
+        return self.grid.near(T[..., :3, 3], self.radii)
 
     def candidates(self, T: np.ndarray, table: np.ndarray, near: np.ndarray | None = None,
                    cfgs: np.ndarray | None = None) -> Candidates:
         """The triples and pairs that need an exact test, for part poses ``T`` (``near``: level 0 if
         already known), of the configurations ``cfgs`` only if given (indices into ``T``)."""
-        if cfgs is not None:
-            got = self.candidates(T[cfgs], table[cfgs], None if near is None else near[cfgs])
-            return got._replace(T=T, table=table, cfg=cfgs[got.cfg])
+        if near is None:
+            near = self.near(T if cfgs is None else T[cfgs])
+        elif cfgs is not None:
+            near = near[cfgs]
         c = T[..., :3, 3]
-        ci, cp, ce = self._env_candidates(T, c, self.near(T) if near is None else near)
-        si, sk = self._pair_candidates(T, c)
+        ui, up = np.nonzero(near)  # in the order of ``cfgs`` (the callers' check order), then part
+        if cfgs is not None:
+            ui = cfgs[ui]
+        ci, cp, ce = self._env_candidates(T, c, ui, up)
+        si, sk = self._pair_candidates(T, c, cfgs)
         part = np.concatenate([cp, self.pairs[sk, 0] if len(sk) else sk])
         return Candidates(T, table, np.concatenate([ci, si]), part, np.concatenate([ce, self.n_env + sk]))
 
-    def _env_candidates(self, T: np.ndarray, c: np.ndarray,
-                        near: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(configuration, part, env item) triples: bounding spheres vs the coarse grid (``near``), then vs
+    def _env_candidates(self, T: np.ndarray, c: np.ndarray, ui: np.ndarray,
+                        up: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(configuration, part, env item) triples: bounding spheres vs the coarse grid (level 0), then vs
         the items' boxes, then the sphere covers vs the boxes and, for a cloud, vs its occupied cells that
-        the bounding sphere reaches."""
-        ui, up = np.nonzero(near)
+        the bounding sphere reaches; ``ui``, ``up``: the (configuration, part) pairs level 0 kept."""
         if not len(ui):
             return ui, up, up
         x = c[ui, up][:, None]
@@ -185,12 +201,17 @@ class Broadphase:
                 keep[cl] = ok
         return ci[keep], cp[keep], ce[keep]
 
-    def _pair_candidates(self, T: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(configuration, pair) of the part pairs whose sphere covers overlap."""
+    def _pair_candidates(self, T: np.ndarray, c: np.ndarray,
+                         cfgs: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(configuration, pair) of the part pairs whose sphere covers overlap (of ``cfgs`` only if given,
+        in their order)."""
         si = sk = np.zeros(0, dtype=int)
         if len(self.pairs):
             a, b = self.pairs[:, 0], self.pairs[:, 1]
-            si, sk = np.nonzero(np.linalg.norm(c[:, a] - c[:, b], axis=-1) <= self.radii[a] + self.radii[b])
+            cc = c if cfgs is None else c[cfgs]
+            si, sk = np.nonzero(np.linalg.norm(cc[:, a] - cc[:, b], axis=-1) <= self.radii[a] + self.radii[b])
+            if cfgs is not None:
+                si = cfgs[si]
             if len(si):
                 pa, pb = self.pairs[sk, 0], self.pairs[sk, 1]
                 ca = self.s_local[pa] @ T[si, pa, :3, :].transpose(0, 2, 1)

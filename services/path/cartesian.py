@@ -54,15 +54,15 @@ def _follow(q0: np.ndarray, qs: np.ndarray, valid: np.ndarray, step_m: float,
     out = [q0]
     prev = q0
     for k in range(len(qs)):
-        at = f"{(k + 1) * step_m:.3f} m along the line"
         if not valid[k].any():
-            return LinePath(np.array(out), False, f"no IK solution {at}")
+            return LinePath(np.array(out), False, f"no IK solution {(k + 1) * step_m:.3f} m along the line")
         d = qs[k][valid[k]] - prev
         d = (d + np.pi) % _TWO_PI - np.pi  # the nearest turn of each joint
         j = int(np.argmin(np.abs(d).max(axis=1)))
         jump = float(np.abs(d[j]).max())
         if jump > max_jump_rad:
-            return LinePath(np.array(out), False, f"IK jump of {jump:.2f} rad {at} (singularity)")
+            return LinePath(np.array(out), False, f"IK jump of {jump:.2f} rad {(k + 1) * step_m:.3f} m along the "
+                            "line (singularity)")
         prev = prev + d[j]
         out.append(prev)
     return LinePath(np.array(out), True)

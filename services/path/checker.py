@@ -177,15 +177,12 @@ class SceneChecker:
     def _run(self, Q: np.ndarray, passes: list[np.ndarray], links: np.ndarray | None = None) -> BatchCheck:
         """The first colliding configuration of ``Q`` (N, 6): ``passes`` (sample indices) one after the other,
         each in its own check order (``check_order``): the table, then the robot itself, then the exact
-        tests of the broad phase's candidates, coarse to fine. The poses, the table and self answers and the
-        coarse grid are computed for all samples at once."""
+        tests of the broad phase's candidates, coarse to fine. The poses, the table answers and the coarse
+        grid are computed for all samples at once, the robot's own answers a pass at a time."""
         n = len(Q)
         T = self._bp.poses(Q, links)
         table = self._bp.table(T)  # (N, P) exact
         t_any = table.any(axis=1)
-        selfhit = np.zeros(n, dtype=bool)
-        if self._robot_self is not None:
-            selfhit = self._robot_self.collides_batch(Q)
         near = self._bp.near(T)
         done = 0
         rank = np.empty(n, dtype=int)
@@ -198,7 +195,9 @@ class SceneChecker:
                 i = int(t_cfg[np.argmin(rank[t_cfg])])
                 hits = [Collision(self.parts[p].name, "table", "table") for p in np.flatnonzero(table[i])]
                 return BatchCheck(True, i, CheckResult.of(hits), done + int(rank[i]) + 1)
-            s_cfg = P[selfhit[P]]
+            s_cfg = P[:0]
+            if self._robot_self is not None:  # per pass: a leg blocked in its first pass skips the rest
+                s_cfg = P[self._robot_self.collides_batch(Q if m == n else Q[P])]
             if len(s_cfg):
                 i = int(s_cfg[np.argmin(rank[s_cfg])])
                 hits = [h._replace(kind="self") for h in self._robot_self.check(Q[i]).hits]

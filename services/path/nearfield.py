@@ -86,9 +86,10 @@ class NearGrid:
         self._clear, self._top = clear, self.shape + 1
 
     def near(self, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
-        """Mask (M,) of spheres (centres (M, 3), radii (M,) [m]) that may touch an item."""
+        """Mask (...) of spheres (centres (..., 3), radii broadcastable to (...) [m]) that may touch an
+        item."""
         if self.empty:
-            return np.zeros(len(centres), dtype=bool)
+            return np.zeros(np.broadcast_shapes(centres.shape[:-1], np.shape(radii)), dtype=bool)
         idx = np.floor((centres - self.origin) / self.cell).astype(int) + 1
         np.clip(idx, 0, self._top, out=idx)  # outside the grid: its border cells
-        return (self._clear[idx[:, 0], idx[:, 1], idx[:, 2]] <= radii) | (radii > self.reach)
+        return (self._clear[idx[..., 0], idx[..., 1], idx[..., 2]] <= radii) | (radii > self.reach)
