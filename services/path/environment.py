@@ -59,19 +59,31 @@ def _tf(T: np.ndarray):
 
 
 def obstacle_items(obstacles: list[Obstacle]) -> list[EnvItem]:
-    """Exact primitives (fitted objects, walls) with their world AABBs."""
-    items = []
-    for ob in obstacles:
-        T = np.asarray(ob.T_base_obstacle, dtype=float)
-        if ob.kind == "box":
-            ext = np.abs(T[:3, :3]) @ np.asarray(ob.size, dtype=float)
-        else:  # cylinder / capsule along local z
-            r, h = ob.size[0], ob.size[1] + (ob.size[0] if ob.kind == "capsule" else 0.0)
-            z = np.abs(T[:3, 2])
-            ext = z * h + r * np.sqrt(np.clip(1.0 - z * z, 0.0, 1.0))
-        items.append(EnvItem(ob.name, "obstacle", coal_geometry(ob.kind, ob.size), _tf(T),
-                             T[:3, 3] - ext, T[:3, 3] + ext))
-    return items
+    """Exact primitives (fitted objects, walls) with their world AABBs (cached by value: the bin and drop-off
+    walls repeat from request to request; the items are never modified)."""
+    return [_obstacle_item(ob.name, ob.kind, tuple(ob.size), np.asarray(ob.T_base_obstacle, dtype=float))
+            for ob in obstacles]
+
+
+_ITEMS: dict[tuple, EnvItem] = {}
+
+
+def _obstacle_item(name: str, kind: str, size: tuple, T: np.ndarray) -> EnvItem:
+    key = (name, kind, size, T.tobytes())
+    got = _ITEMS.get(key)
+    if got is not None:
+        return got
+    if kind == "box":
+        ext = np.abs(T[:3, :3]) @ np.asarray(size, dtype=float)
+    else:  # cylinder / capsule along local z
+        r, h = size[0], size[1] + (size[0] if kind == "capsule" else 0.0)
+        z = np.abs(T[:3, 2])
+        ext = z * h + r * np.sqrt(np.clip(1.0 - z * z, 0.0, 1.0))
+    got = EnvItem(name, "obstacle", coal_geometry(kind, size), _tf(T), T[:3, 3] - ext, T[:3, 3] + ext)
+    if len(_ITEMS) >= 256:  # bounded: fitted objects make new keys
+        _ITEMS.clear()
+    _ITEMS[key] = got
+    return got
 
 
 def cloud_item(octree: CloudOctree | LazyOctree, points: np.ndarray, cell_m: float = 0.08) -> EnvItem | None:

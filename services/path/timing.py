@@ -44,16 +44,21 @@ def _profile_times(u: np.ndarray, alpha: float) -> np.ndarray:
     return np.where(u >= U - u_acc, t_total - np.sqrt(2 * np.maximum(U - u, 0.0) / alpha), t)
 
 
-def limit_use(times: np.ndarray, q: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> LimitUse:
+def limit_use(times: np.ndarray, q: np.ndarray, vmax: np.ndarray, amax: np.ndarray,
+              dq: np.ndarray | None = None) -> LimitUse:
     """Finite-difference velocity / acceleration of waypoints ``q`` (M, 6) at ``times`` (M,), resting before
-    and after, as shares of ``vmax`` / ``amax`` (6,). Repeated waypoints (dwells) count as rest."""
+    and after, as shares of ``vmax`` / ``amax`` (6,). Repeated waypoints (dwells) count as rest. ``dq``:
+    ``np.diff(q, axis=0)`` if the caller has it."""
     t, q = np.asarray(times, dtype=float), np.asarray(q, dtype=float)
     if len(t) < 2:
         return LimitUse(0.0, 0.0)
     dt = np.diff(t)
-    v = np.diff(q, axis=0) / np.maximum(dt, 1e-12)[:, None]
-    v = np.vstack([np.zeros((1, 6)), v, np.zeros((1, 6))])
-    dtm = np.concatenate([[dt[0]], (dt[:-1] + dt[1:]) / 2, [dt[-1]]])
+    m = len(dt)
+    v = np.zeros((m + 2, 6))  # at rest before and after
+    np.divide(np.diff(q, axis=0) if dq is None else dq, np.maximum(dt, 1e-12)[:, None], out=v[1:-1])
+    dtm = np.empty(m + 1)
+    dtm[0], dtm[-1] = dt[0], dt[-1]
+    np.divide(dt[:-1] + dt[1:], 2, out=dtm[1:-1])
     a = np.diff(v, axis=0) / np.maximum(dtm, 1e-12)[:, None]
     return LimitUse(float((np.abs(v) / vmax).max()), float((np.abs(a) / amax).max()))
 
@@ -74,7 +79,7 @@ def time_polyline(Q: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> np.ndarr
     t = np.maximum.accumulate(t)
     t += np.arange(len(t)) * 1e-9  # strictly increasing even over still pieces
     for _ in range(4):
-        use = limit_use(t, Q, vmax, amax)
+        use = limit_use(t, Q, vmax, amax, dq)
         stretch = max(use.velocity, np.sqrt(use.acceleration))
         if stretch <= 1.0:
             break
