@@ -18,7 +18,7 @@ import numpy as np
 from common.ik import ik_tcp
 from common.robot import Q_LOWER, Q_UPPER
 
-__all__ = ["LinePath", "line_poses", "straight_line"]
+__all__ = ["LinePath", "line_poses", "static_line", "straight_line"]
 
 _TWO_PI = 2 * np.pi
 
@@ -91,3 +91,29 @@ def straight_line(q_start: np.ndarray, T_start: np.ndarray, direction: np.ndarra
     if len(bad):
         return LinePath(out[:bad[0]], False, f"joint limit {bad[0] * step_m:.3f} m along the line")
     return path
+
+
+def static_line(q_start: np.ndarray, T_start: np.ndarray, direction: np.ndarray, distance_m: float,
+                step_m: float, max_jump_rad: float, branch: int | None = None) -> tuple[LinePath, np.ndarray | None]:
+    """``straight_line`` of a line that repeats from request to request (the retreat from the place pose),
+    with the link poses of its samples (``robot_parts.link_poses``; None when not ok); cached by value,
+    the arrays read-only."""
+    return _static_line(tuple(np.asarray(q_start, dtype=float).tolist()),
+                        tuple(np.asarray(T_start, dtype=float).ravel().tolist()),
+                        tuple(np.asarray(direction, dtype=float).tolist()), float(distance_m), float(step_m),
+                        float(max_jump_rad), branch)
+
+
+@lru_cache(maxsize=32)
+def _static_line(q_start: tuple[float, ...], T_flat: tuple[float, ...], direction: tuple[float, ...],
+                 distance_m: float, step_m: float, max_jump_rad: float,
+                 branch: int | None) -> tuple[LinePath, np.ndarray | None]:
+    from services.path.robot_parts import link_poses
+
+    line = straight_line(np.array(q_start), np.array(T_flat).reshape(4, 4), np.array(direction), distance_m,
+                         step_m, max_jump_rad, branch)
+    line.q.setflags(write=False)
+    links = link_poses(line.q) if line.ok else None
+    if links is not None:
+        links.setflags(write=False)
+    return line, links

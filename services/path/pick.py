@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from services.path.cartesian import straight_line
+from services.path.cartesian import static_line, straight_line
 from services.path.checker import Checker, describe
 from services.path.config import PathConfig
 from services.path.fallback import rrt_connect
@@ -60,13 +60,21 @@ class Budget:
 
 def line_segment(name: str, q_start: np.ndarray, T_start: np.ndarray, direction: np.ndarray, distance_m: float,
                  checker: Checker, cfg: PathConfig, branch: int = -1,
-                 q_wait: np.ndarray | None = None) -> PlannedSegment | Refusal:
-    """A straight TCP line from ``q_start`` (at ``T_start``) along ``direction``, checked densely."""
-    line = straight_line(q_start, T_start, direction, distance_m, cfg.cartesian_step_m, cfg.max_ik_jump_rad,
-                         branch)
+                 q_wait: np.ndarray | None = None, static: bool = False) -> PlannedSegment | Refusal:
+    """A straight TCP line from ``q_start`` (at ``T_start``) along ``direction``, checked densely;
+    ``static``: the line repeats from request to request (the retreat from the place): its joint path
+    and link poses are cached (``cartesian.static_line``), its check never."""
+    links = None
+    if static:
+        line, links = static_line(q_start, T_start, direction, distance_m, cfg.cartesian_step_m,
+                                  cfg.max_ik_jump_rad, branch)
+    else:
+        line = straight_line(q_start, T_start, direction, distance_m, cfg.cartesian_step_m, cfg.max_ik_jump_rad,
+                             branch)
     if not line.ok:
         return Refusal(name, line.reason)
-    res = checker.check_many(line.q)
+    res = (checker.check_many(line.q, links=links) if links is not None and getattr(checker, "takes_links", False)
+           else checker.check_many(line.q))
     if res.collides:
         frac = res.index / max(1, len(line.q) - 1)
         return Refusal(name, f"blocked {frac * distance_m:.3f} m along: {describe(res.result)}", res.n_checked)
@@ -76,10 +84,13 @@ def line_segment(name: str, q_start: np.ndarray, T_start: np.ndarray, direction:
 
 def plan_route_segment(name: str, start: np.ndarray, goal: np.ndarray, checker: Checker, vias: list[Via],
                        cfg: PathConfig, budget: Budget, branch: int = -1,
-                       q_wait: np.ndarray | None = None) -> PlannedSegment | Refusal:
-    """Direct, else via sub-targets (each, pairs), else OMPL RRTConnect while the budget lasts."""
+                       q_wait: np.ndarray | None = None,
+                       static: tuple[bool, bool] = (False, False)) -> PlannedSegment | Refusal:
+    """Direct, else via sub-targets (each, pairs), else OMPL RRTConnect while the budget lasts; ``static``:
+    whether the start / goal repeat from request to request (``routes.search_route``)."""
     phi = float(np.abs(np.asarray(goal) - q_wait).sum()) if q_wait is not None else 0.0
-    found = search_route(start, goal, checker, vias, cfg.joint_step_rad, cfg.tcp_step_m, cfg.use_sub_target_pairs)
+    found = search_route(start, goal, checker, vias, cfg.joint_step_rad, cfg.tcp_step_m, cfg.use_sub_target_pairs,
+                         static=static)
     n = found.n_checked
     route = found.route
     reason = "; ".join(f"{label}: {why}" for label, why in found.blocked[:3])

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from services.path.checker import BatchCheck, Checker, describe
-from services.path.segments import dense_leg
+from services.path.segments import dense_leg, static_leg
 
 __all__ = ["Route", "RouteSearch", "Via", "search_route"]
 
@@ -54,8 +54,10 @@ def _label(via: tuple[str, ...]) -> str:
 
 def search_route(start: np.ndarray, goal: np.ndarray, checker: Checker, vias: list[Via],
                  joint_step_rad: float, tcp_step_m: float, use_pairs: bool = True,
-                 max_candidates: int = 64) -> RouteSearch:
-    """Least-cost free route start -> [via [, via]] -> goal (configurations (6,) [rad])."""
+                 max_candidates: int = 64, static: tuple[bool, bool] = (False, False)) -> RouteSearch:
+    """Least-cost free route start -> [via [, via]] -> goal (configurations (6,) [rad]); ``static``: whether
+    the start / the goal repeat from request to request (like the sub-targets): the samples of a leg
+    between such ends are cached (``segments.static_leg``), their checks never."""
     nodes = {"<start>": np.asarray(start, dtype=float), "<goal>": np.asarray(goal, dtype=float)}
     nodes.update({v.name: np.asarray(v.q, dtype=float) for v in vias})
     cands: list[tuple[str, ...]] = [()]
@@ -66,6 +68,7 @@ def search_route(start: np.ndarray, goal: np.ndarray, checker: Checker, vias: li
     Qn = np.stack([nodes[k] for k in names])
     leg = np.abs(Qn[:, None] - Qn[None]).sum(-1)  # (V, V) joint travel of every leg [rad]
     idx = {k: i for i, k in enumerate(names)}
+    fixed = {k: True for k in names} | {"<start>": static[0], "<goal>": static[1]}
     keyed = []
     for via in cands:
         keys = ["<start>", *via, "<goal>"]
@@ -80,7 +83,8 @@ def search_route(start: np.ndarray, goal: np.ndarray, checker: Checker, vias: li
         free = True
         for a, b in itertools.pairwise(keys):
             if (a, b) not in legs:
-                Q, L = dense_leg(nodes[a], nodes[b], joint_step_rad, tcp_step_m)
+                leg_of = static_leg if fixed[a] and fixed[b] else dense_leg
+                Q, L = leg_of(nodes[a], nodes[b], joint_step_rad, tcp_step_m)
                 res = checker.check_many(Q, links=L) if L is not None and takes_links else checker.check_many(Q)
                 n_checked += res.n_checked
                 legs[(a, b)] = (Q, res)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -17,7 +18,7 @@ from services.path.robot_parts import link_poses
 
 _T_FLANGE_TCP = np.asarray(T_FLANGE_TCP, dtype=float)
 
-__all__ = ["dense_leg", "densify", "leg_cost", "route_cost", "route_samples"]
+__all__ = ["dense_leg", "densify", "leg_cost", "route_cost", "route_samples", "static_leg"]
 
 
 def dense_leg(qa: np.ndarray, qb: np.ndarray, joint_step_rad: float,
@@ -36,6 +37,26 @@ def dense_leg(qa: np.ndarray, qb: np.ndarray, joint_step_rad: float,
         n = math.ceil(n * chord / tcp_step_m * 1.05)  # chords shrink about linearly with the step
         s = np.linspace(0.0, 1.0, n + 1)[:, None]
         return qa + s * (qb - qa), None
+    return Q, L
+
+
+def static_leg(qa: np.ndarray, qb: np.ndarray, joint_step_rad: float,
+               tcp_step_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """``dense_leg`` of a leg whose ends repeat from request to request (sub-targets, the waiting posture,
+    the place and its retreat, the current posture at the waiting one), with the link poses always
+    (read-only, cached by value: the same arrays the checker would compute)."""
+    return _static_leg(tuple(np.asarray(qa, dtype=float).tolist()), tuple(np.asarray(qb, dtype=float).tolist()),
+                       float(joint_step_rad), float(tcp_step_m))
+
+
+@lru_cache(maxsize=64)
+def _static_leg(qa: tuple[float, ...], qb: tuple[float, ...], joint_step_rad: float,
+                tcp_step_m: float) -> tuple[np.ndarray, np.ndarray]:
+    Q, L = dense_leg(np.array(qa), np.array(qb), joint_step_rad, tcp_step_m)
+    if L is None:
+        L = link_poses(Q)
+    Q.setflags(write=False)
+    L.setflags(write=False)
     return Q, L
 
 

@@ -56,17 +56,18 @@ def _place_tail(q_lift: np.ndarray, held, world: World, res: Resolved, cfg: Path
     free = free_checker(world, cfg)
     up = -res.T_place[:3, 2]  # back out along the hand's approach axis
     for pb, q_place in res.places:
-        seg = plan_route_segment("to_place", q_lift, q_place, held, res.vias, cfg, budget, pb, res.q_wait)
+        seg = plan_route_segment("to_place", q_lift, q_place, held, res.vias, cfg, budget, pb, res.q_wait,
+                                 static=(False, True))
         if isinstance(seg, Refusal):
             rejections.append(PathRejection(grasp_index=gi, branch=branch, stage=seg.stage,
                                             reason=f"place branch {pb}: {seg.reason}"))
             continue
-        retreat = line_segment("retreat", q_place, res.T_place, up, cfg.retreat_distance_m, free, cfg)
+        retreat = line_segment("retreat", q_place, res.T_place, up, cfg.retreat_distance_m, free, cfg, static=True)
         if isinstance(retreat, Refusal):
             rejections.append(PathRejection(grasp_index=gi, branch=branch, stage="retreat", reason=retreat.reason))
             continue
         back = plan_route_segment("to_wait", retreat.polylines[0][-1], res.q_wait, free, res.vias, cfg, budget,
-                                  -1, res.q_wait)
+                                  -1, res.q_wait, static=(True, True))
         if isinstance(back, Refusal):
             rejections.append(PathRejection(grasp_index=gi, branch=branch, stage="to_wait", reason=back.reason))
             continue
@@ -156,7 +157,7 @@ def plan_pick(gi: int, grasp: PathGrasp, world: World, res: Resolved, cfg: PathC
             reject(b, "lift", lift.reason)
             continue
         to_pre = plan_route_segment("to_pregrasp", res.q_current, q_pre, transit, res.vias, cfg, budget, b,
-                                    res.q_wait)
+                                    res.q_wait, static=(True, False))
         if isinstance(to_pre, Refusal):
             reject(b, "to_pregrasp", to_pre.reason)
             continue
