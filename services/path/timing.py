@@ -11,6 +11,7 @@ polyline still exceeds a limit. Times [s], angles [rad].
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -87,6 +88,23 @@ def time_polyline(Q: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> np.ndarr
     return t
 
 
+@lru_cache(maxsize=64)
+def _static_times(q: bytes, n: int, vmax: bytes, amax: bytes) -> np.ndarray:
+    t = time_polyline(np.frombuffer(q).reshape(n, 6), np.frombuffer(vmax), np.frombuffer(amax))
+    t.setflags(write=False)
+    return t
+
+
+def _times(Q: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> np.ndarray:
+    """``time_polyline``; a read-only polyline is a static cache's (``segments.static_leg``,
+    ``cartesian.static_line``: it repeats from request to request), so its times are cached by value too."""
+    Q = np.asarray(Q, dtype=float)
+    if Q.flags.writeable or Q.ndim != 2 or Q.shape[1] != 6:
+        return time_polyline(Q, vmax, amax)
+    v, a = np.asarray(vmax, dtype=float), np.asarray(amax, dtype=float)
+    return _static_times(np.ascontiguousarray(Q).tobytes(), len(Q), v.tobytes(), a.tobytes())
+
+
 class Timeline:
     """Appends timed polylines and dwells into one trajectory: ``times`` (T,) and ``q`` (T, 6)."""
 
@@ -99,7 +117,7 @@ class Timeline:
     def polyline(self, Q: np.ndarray) -> tuple[float, float]:
         """Move along ``Q`` (M, 6) (its first row is where the arm is); returns (start, end) [s]."""
         t0 = self.now
-        t = time_polyline(Q, self.vmax, self.amax)
+        t = _times(Q, self.vmax, self.amax)
         self._t.append(t0 + t[1:])
         self._q.append(np.asarray(Q, dtype=float)[1:])
         self.now = float(t0 + t[-1])
