@@ -84,6 +84,16 @@ def describe(result: CheckResult) -> str:
 _ROBOT_SHAPES = frozenset(s.name for s in (*ARM_SHAPES, *HAND_SHAPES))  # the robot checker's own parts
 
 
+@lru_cache(maxsize=64)
+def _static_self(q: bytes) -> np.ndarray:
+    """The robot's own answers (N,) for the samples of a static leg or line (read-only arrays from
+    ``segments.static_leg`` / ``cartesian.static_line``: they repeat from request to request, and these
+    answers depend on the configurations alone)."""
+    got = _robot_self_checker().collides_batch(np.frombuffer(q).reshape(-1, 6))
+    got.setflags(write=False)
+    return got
+
+
 @lru_cache(maxsize=1)
 def _robot_self_checker():
     from common.collision.robot_check import RobotChecker
@@ -184,6 +194,9 @@ class SceneChecker:
         table = self._bp.table(T)  # (N, P) exact
         t_any = table.any(axis=1)
         near = self._bp.near(T)
+        static_self = None
+        if self._robot_self is not None and not Q.flags.writeable:
+            static_self = _static_self(np.ascontiguousarray(Q).tobytes())
         done = 0
         rank = np.empty(n, dtype=int)
         for P in passes:
@@ -196,7 +209,9 @@ class SceneChecker:
                 hits = [Collision(self.parts[p].name, "table", "table") for p in np.flatnonzero(table[i])]
                 return BatchCheck(True, i, CheckResult.of(hits), done + int(rank[i]) + 1)
             s_cfg = P[:0]
-            if self._robot_self is not None:  # per pass: a leg blocked in its first pass skips the rest
+            if static_self is not None:
+                s_cfg = P[static_self[P]]
+            elif self._robot_self is not None:  # per pass: a leg blocked in its first pass skips the rest
                 s_cfg = P[self._robot_self.collides_batch(Q if m == n else Q[P])]
             if len(s_cfg):
                 i = int(s_cfg[np.argmin(rank[s_cfg])])
