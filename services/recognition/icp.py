@@ -122,13 +122,13 @@ def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.nd
         nrm = np.take(model.normals, idx, axis=0)
         # Eq. 2 for each point's own origin: (q - o) . n < 0, with q . n precomputed per model point
         facing = np.take(model.offsets, idx) - np.einsum("pkj,pj->pk", nrm, om) < 0
-        d = np.where(facing, d, np.inf)
-        best = d.argmin(axis=1)[:, None]
-        sel = np.take_along_axis(d, best, axis=1)[:, 0] < gate
+        d[~facing] = np.inf
+        best = d.argmin(axis=1) + np.arange(0, d.size, d.shape[1])  # flat index of each row's best
+        sel = np.take(d, best) < gate
         n_in = int(np.count_nonzero(sel))
         if n_in < 6:
             return FitResult(T, n_in, float("inf"), it, False)
-        j = np.take_along_axis(idx, best, axis=1)[sel, 0]
+        j = np.take(idx, best[sel])
         p, n = pm[sel], np.take(model.normals, j, axis=0)
         r = np.einsum("ij,ij->i", p, n) - np.take(model.offsets, j)
         scale = max(min_scale_m, 4.685 * 1.4826 * _median(np.abs(r - _median(r))))
@@ -151,8 +151,9 @@ def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.nd
         Dinv = np.eye(4)
         Dinv[:3, :3], Dinv[:3, 3] = D[:3, :3].T, -D[:3, :3].T @ D[:3, 3]
         T = T @ Dinv
-        rms = float(np.sqrt(np.sum(w * r * r) / max(w.sum(), 1e-12)))
         if np.linalg.norm(x[:3]) < 1e-3 and np.linalg.norm(x[3:]) < 1e-4 and it > iterations // 2:
             converged = True
             break
+    if it:  # the RMS of the last iteration's weighted residuals
+        rms = float(np.sqrt(np.sum(w * r * r) / max(w.sum(), 1e-12)))
     return FitResult(T, n_in, rms, it, converged)
