@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from services.recognition.icp import ModelCloud
-from services.recognition.verify import explained_mask
+from services.recognition.verify import deep_inside, deep_inside_along_z, explained_mask
 
 __all__ = ["axial_score", "axial_search"]
 
@@ -17,7 +17,7 @@ def axial_score(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normal
                 inlier_dist_m: float) -> float:
     """Sum of (1 - (d / inlier)^2) over explained points minus the points inside the solid."""
     ok, d = explained_mask(mc, T, points, normals, inlier_dist_m)
-    inside = model.signed_distance((points - T[:3, 3]) @ T[:3, :3]) < -inlier_dist_m
+    inside = deep_inside(model, (points - T[:3, 3]) @ T[:3, :3], inlier_dist_m)
     return float(np.sum(1.0 - (d[ok] / inlier_dist_m) ** 2) - inside.sum())
 
 
@@ -40,10 +40,11 @@ def axial_search(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, norma
         shifts = shifts[np.argsort(np.abs(shifts), kind="stable")]
         q = (pm[None, :, :] - shifts[:, None, None] * np.array([0.0, 0.0, 1.0])).reshape(-1, 3)
         idx, d = mc.index.nearest(q)
-        ok = (d < inlier_dist_m) & (np.einsum("ij,ij->i", np.tile(nm, (len(shifts), 1)), mc.normals[idx]) > cos)
-        inside = model.signed_distance(q) < -inlier_dist_m
+        ok = (d < inlier_dist_m) & (np.einsum("ij,ij->i", np.tile(nm, (len(shifts), 1)),
+                                               np.take(mc.normals, idx, axis=0)) > cos)
+        inside = deep_inside_along_z(model, pm, shifts, inlier_dist_m)
         gain = np.where(ok, 1.0 - (np.where(ok, d, 0.0) / inlier_dist_m) ** 2, 0.0).reshape(len(shifts), -1)
-        scores = gain.sum(axis=1) - inside.reshape(len(shifts), -1).sum(axis=1)
+        scores = gain.sum(axis=1) - inside.sum(axis=1)
         best, best_s = 0.0, -np.inf
         for s, sc in zip(shifts, scores, strict=True):
             if sc > best_s + 1e-9:

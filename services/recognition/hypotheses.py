@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.recognition.nn import Index
+from services.recognition.nn import Index, dist_to, row_norms
 
 __all__ = ["AxisModelInfo", "axis_seeds", "farthest_points", "frame_from_axis", "random_starts"]
 
@@ -42,13 +42,13 @@ def farthest_points(points: np.ndarray, n: int, rng: np.random.Generator, spacin
         return np.zeros(0, np.int64)
     n_max = min(max(n, n_max), len(points))
     out = [int(rng.integers(len(points)))]
-    d = np.linalg.norm(points - points[out[0]], axis=1)
+    d = dist_to(points, points[out[0]])
     while len(out) < n_max:
         i = int(d.argmax())
         if len(out) >= n and d[i] <= spacing_m:
             break
         out.append(i)
-        d = np.minimum(d, np.linalg.norm(points - points[i], axis=1))
+        d = np.minimum(d, dist_to(points, points[i]))
     return np.asarray(out, np.int64)
 
 
@@ -68,7 +68,7 @@ def _rolls(info: AxisModelInfo, R: np.ndarray, normals: np.ndarray) -> list[np.n
         return [R]
     z = R[:, 2]
     nn = normals - np.outer(normals @ z, z)
-    ok = np.linalg.norm(nn, axis=1) > 0.5
+    ok = row_norms(nn) > 0.5
     if info.roll_order == 1 or ok.sum() < 5:
         order = max(info.roll_order, 1)
         n_try = 8 if order == 1 else 2
@@ -116,7 +116,7 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
             # refit on the offset points near the line through this seed's own offset point
             rel = thin - A[s]
             t = rel @ d
-            near = (np.linalg.norm(rel - np.outer(t, d), axis=1) < tol) & (np.abs(t) < 2 * info.half_len)
+            near = (row_norms(rel - np.outer(t, d)) < tol) & (np.abs(t) < 2 * info.half_len)
             if near.sum() < 10:
                 continue
             c = thin[near].mean(axis=0)

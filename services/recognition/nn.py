@@ -5,7 +5,20 @@ from __future__ import annotations
 import numpy as np
 import open3d.core as o3c
 
-__all__ = ["Index"]
+__all__ = ["GridIndex", "Index", "dist_to", "row_norms"]
+
+
+def row_norms(v: np.ndarray) -> np.ndarray:
+    """Euclidean norm of each row of an (N, 3) array, bit for bit as ``np.linalg.norm(v, axis=1)`` (the same
+    products summed in the same order), column by column: several times faster on (N, 3)."""
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    return np.sqrt(x * x + y * y + z * z)
+
+
+def dist_to(points: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(points - c, axis=1)`` bit for bit, without the (N, 3) temporary."""
+    x, y, z = points[:, 0] - c[0], points[:, 1] - c[1], points[:, 2] - c[2]
+    return np.sqrt(x * x + y * y + z * z)
 
 
 class Index:

@@ -12,7 +12,7 @@ import numpy as np
 import open3d as o3d
 
 from services.recognition.config import PreprocessConfig
-from services.recognition.nn import Index
+from services.recognition.nn import Index, dist_to
 
 __all__ = ["Scene", "estimate_normals", "merge_scans", "preprocess", "voxel_downsample"]
 
@@ -58,7 +58,7 @@ class Scene:
         for plane, foot in self.environment:
             if -reach_m < centre @ plane[:3] + plane[3] < 0:
                 foot_c = centre - (centre @ plane[:3] + plane[3]) * plane[:3]
-                if np.min(np.linalg.norm(foot - foot_c, axis=1)) < reach_m:
+                if np.min(dist_to(foot, foot_c)) < reach_m:
                     return True
         return False
 

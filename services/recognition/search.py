@@ -37,7 +37,9 @@ class SearchOutcome:
 
 def _local(points: np.ndarray, c: np.ndarray, r: float, cap: int, rng: np.random.Generator) -> np.ndarray:
     """Indices of points within ``r`` [m] of ``c``, at most ``cap`` of them (a seeded random subset)."""
-    idx = np.flatnonzero(np.einsum("ij,ij->i", points - c, points - c) < r * r)
+    idx = np.flatnonzero(np.abs(points[:, 0] - c[0]) <= r)  # a necessary condition first: a cheap test
+    q = points[idx] - c
+    idx = idx[np.einsum("ij,ij->i", q, q) < r * r]
     if len(idx) > cap:
         idx = np.sort(rng.choice(idx, cap, replace=False))
     return idx

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from services.recognition.verify import deep_inside
+
 __all__ = ["Candidate", "greedy_select", "nms", "prune_explained", "same_object"]
 
 
@@ -92,5 +94,5 @@ def _penetration(c: Candidate, chosen: list[Candidate], models: dict, depth_m: f
     inside = np.zeros(len(q), bool)
     for k in chosen:
         m = models[k.model_id]
-        inside |= m.signed_distance((q - k.T[:3, 3]) @ k.T[:3, :3]) < -depth_m
+        inside |= deep_inside(m, (q - k.T[:3, 3]) @ k.T[:3, :3], depth_m)
     return float(inside.mean())

@@ -14,9 +14,10 @@ import numpy as np
 
 from common.objects import CylinderModel, SquarePillarModel
 from services.recognition.icp import ModelCloud
+from services.recognition.nn import dist_to, row_norms
 from services.recognition.visibility import visible_mask
 
-__all__ = ["Evidence", "evaluate", "explained_mask", "see_through_rays"]
+__all__ = ["Evidence", "deep_inside", "deep_inside_along_z", "evaluate", "explained_mask", "see_through_rays"]
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,45 @@ class Evidence:
     @property
     def n_explained(self) -> int:
         return len(self.explained)
+
+
+def _lateral_and_half_length(model) -> tuple[float | tuple[float, float], float] | None:
+    """(radius, half-length) of a cylinder, ((half x, half y), half-length) of a box-shaped pillar, else None."""
+    if type(model) is CylinderModel:
+        return model.radius_m, model.length_m / 2
+    if type(model) is SquarePillarModel:
+        hx, hy, hz = (float(h) for h in np.asarray(model.half_extents_m))
+        return (hx, hy), hz
+    return None
+
+
+def _lateral_inside(shape, p: np.ndarray, depth_m: float) -> np.ndarray:
+    lat = shape[0]
+    if isinstance(lat, tuple):
+        return (np.abs(p[:, 0]) - lat[0] < -depth_m) & (np.abs(p[:, 1]) - lat[1] < -depth_m)
+    return np.hypot(p[:, 0], p[:, 1]) - lat < -depth_m
+
+
+def deep_inside(model, p: np.ndarray, depth_m: float = 0.0) -> np.ndarray:
+    """``model.signed_distance(p) < -depth_m`` (model frame; depth >= 0), the same bit for bit without the
+    distance itself: for a cylinder or a box the signed distance is below -depth exactly when every one of
+    its per-axis terms is (any positive term makes it positive)."""
+    shape = _lateral_and_half_length(model)
+    if shape is None or depth_m < 0:
+        return model.signed_distance(p) < -depth_m
+    p = np.asarray(p, dtype=float).reshape(-1, 3)
+    return _lateral_inside(shape, p, depth_m) & (np.abs(p[:, 2]) - shape[1] < -depth_m)
+
+
+def deep_inside_along_z(model, p: np.ndarray, shifts: np.ndarray, depth_m: float = 0.0) -> np.ndarray:
+    """(S, P): ``deep_inside`` of the points ``p`` moved by ``-shift`` along z, for each shift (the lateral
+    terms are the same for every shift: computed once)."""
+    shape = _lateral_and_half_length(model)
+    if shape is None or depth_m < 0:
+        q = (p[None, :, :] - shifts[:, None, None] * np.array([0.0, 0.0, 1.0])).reshape(-1, 3)
+        return (model.signed_distance(q) < -depth_m).reshape(len(shifts), -1)
+    z = p[None, :, 2] - shifts[:, None] * 1.0
+    return _lateral_inside(shape, p, depth_m)[None, :] & (np.abs(z) - shape[1] < -depth_m)
 
 
 def explained_mask(mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray | None,
@@ -92,7 +132,7 @@ def see_through_rays(model, T: np.ndarray, points: np.ndarray, origins: np.ndarr
     (exactly for cylinders and boxes; other shapes by samples every ``step_m``)."""
     c, R = T[:3, 3], model.bounding_radius_m
     d = points - origins
-    L = np.linalg.norm(d, axis=1)
+    L = row_norms(d)
     u = d / np.maximum(L, 1e-12)[:, None]
     tc = np.einsum("ij,ij->i", c - origins, u)
     miss2 = np.einsum("ij,ij->i", c - origins, c - origins) - tc**2
@@ -124,10 +164,10 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
     count against the pose when inside the solid. With rays, every violating ray also costs the score
     one point."""
     c = T[:3, 3]
-    near = np.flatnonzero(np.linalg.norm(points - c, axis=1) < model.bounding_radius_m + inlier_dist_m)
+    near = np.flatnonzero(dist_to(points, c) < model.bounding_radius_m + inlier_dist_m)
     ok, d = explained_mask(mc, T, points[near], normals[near], inlier_dist_m)
     ex = near[ok]
-    n_inside = int((model.signed_distance((points[near] - c) @ T[:3, :3]) < -inlier_dist_m).sum())
+    n_inside = int(np.count_nonzero(deep_inside(model, (points[near] - c) @ T[:3, :3], inlier_dist_m)))
     score = float(np.sum(1.0 - (d[ok] / inlier_dist_m) ** 2)) - n_inside
     if rays is None:  # the cheap form, for coarse screening: no support, no free-space test
         return Evidence(ex, 0.0, 0.0, 0, score, n_inside)
@@ -143,7 +183,7 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
     n_thru = see_through_rays(model, T, rays[0], rays[1], inlier_dist_m)
     st = n_thru / max(1, n_thru + len(ex))
     if also_hidden is not None and len(also_hidden):
-        h = also_hidden[np.linalg.norm(also_hidden - c, axis=1) < model.bounding_radius_m]
-        n_h = int((model.signed_distance((h - c) @ T[:3, :3]) < -inlier_dist_m).sum())
+        h = also_hidden[dist_to(also_hidden, c) < model.bounding_radius_m]
+        n_h = int(np.count_nonzero(deep_inside(model, (h - c) @ T[:3, :3], inlier_dist_m)))
         n_inside, score = n_inside + n_h, score - n_h
     return Evidence(ex, support, st, n_vis, score - n_thru, n_inside)
