@@ -107,11 +107,16 @@ def _part_key(p: Part) -> tuple:
     return p.name, p.link, p.kind, p.size, p.radius_m, p.T_link_part.tobytes()
 
 
+def part_key(parts: list[Part]) -> tuple:
+    """The parts' values as a hashable key."""
+    return tuple(_part_key(p) for p in parts)
+
+
 def part_arrays(parts: list[Part]) -> _PartArrays:
     """The parts' bounding radii, padded sphere covers (homogeneous centres (P, K, 4), radii (P, K)), lowest-z
     evaluator, link indices and link-to-part frames, cached by the parts' values (a request builds four to
     six checkers of mostly the same parts)."""
-    key = tuple(_part_key(p) for p in parts)
+    key = part_key(parts)
     got = _PART_CACHE.get(key)
     if got is None:
         cover = [_padded_cover(p.kind, p.size) for p in parts]
@@ -134,6 +139,7 @@ class Broadphase:
         self.n_env, self.pairs, self.allowed = len(env), pairs, allowed
         self.grid = grid if grid is not None else NearGrid(env)
         self.table_parts, self.table_z = table_parts, table_z
+        self.key = part_key(parts)
         pa = part_arrays(parts)
         self.radii, self.s_local, self.s_r, self.lowest, self.links, self.T_lp, self._W = pa
         self.lo = np.array([e.lo for e in env]).reshape(-1, 3)

@@ -84,6 +84,9 @@ def describe(result: CheckResult) -> str:
 _ROBOT_SHAPES = frozenset(s.name for s in (*ARM_SHAPES, *HAND_SHAPES))  # the robot checker's own parts
 
 
+_STATIC_POSES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
 @lru_cache(maxsize=64)
 def _static_self(q: bytes) -> np.ndarray:
     """The robot's own answers (N,) for the samples of a static leg or line (read-only arrays from
@@ -184,19 +187,37 @@ class SceneChecker:
         self._collide(self.parts[p].geom, self._set(p, cand.T, i), g, tf, self._req, self._res)
         return Collision(self.parts[p].name, name, kind) if self._res.isCollision() else None
 
+    def _static_poses(self, qb: bytes, links: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """(part poses, table answers) of the static samples ``qb`` (their bytes), cached by value."""
+        key = (self._bp.key, self._bp.table_z, self._bp.table_parts.tobytes(), qb)
+        got = _STATIC_POSES.get(key)
+        if got is None:
+            T = self._bp.poses(np.frombuffer(qb).reshape(-1, 6), links)
+            got = (T, self._bp.table(T))
+            for a in got:
+                a.setflags(write=False)
+            if len(_STATIC_POSES) >= 32:  # bounded: held objects make new keys
+                _STATIC_POSES.clear()
+            _STATIC_POSES[key] = got
+        return got
+
     def _run(self, Q: np.ndarray, passes: list[np.ndarray], links: np.ndarray | None = None) -> BatchCheck:
         """The first colliding configuration of ``Q`` (N, 6): ``passes`` (sample indices) one after the other,
         each in its own check order (``check_order``): the table, then the robot itself, then the exact
         tests of the broad phase's candidates, coarse to fine. The poses, the table answers and the coarse
         grid are computed for all samples at once, the robot's own answers a pass at a time."""
         n = len(Q)
-        T = self._bp.poses(Q, links)
-        table = self._bp.table(T)  # (N, P) exact
+        static_self = None
+        if Q.flags.writeable:
+            T = self._bp.poses(Q, links)
+            table = self._bp.table(T)  # (N, P) exact
+        else:  # a static leg or line: its poses, table and own answers repeat from request to request
+            qb = np.ascontiguousarray(Q).tobytes()
+            T, table = self._static_poses(qb, links)
+            if self._robot_self is not None:
+                static_self = _static_self(qb)
         t_any = table.any(axis=1)
         near = self._bp.near(T)
-        static_self = None
-        if self._robot_self is not None and not Q.flags.writeable:
-            static_self = _static_self(np.ascontiguousarray(Q).tobytes())
         done = 0
         rank = np.empty(n, dtype=int)
         for P in passes:
