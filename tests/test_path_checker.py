@@ -164,6 +164,34 @@ def test_the_near_grid_never_misses_a_box_within_reach(floor_z):
     assert near.mean() < 0.9  # and it does cull
 
 
+@pytest.mark.parametrize("floor_z", [None, 0.0, -0.2])
+def test_the_near_grid_with_static_items_never_misses_a_box_within_reach(floor_z):
+    """Static items (cached grid, merged on one lattice) and the request's own: still conservative for all,
+    and the static grid is built once."""
+    from services.path import nearfield
+    from services.path.nearfield import NearGrid
+
+    rng = np.random.default_rng(8)
+    mine = [Obstacle(f"b{i}", "box", tuple(rng.uniform(0.01, 0.08, 3)), make_T(t=rng.uniform(-0.3, 0.3, 3)))
+            for i in range(5)] + [Obstacle("low", "box", (0.05, 0.05, 0.01), make_T(t=(0.1, 0.1, 0.01)))]
+    walls = [Obstacle(f"w{i}", "box", (0.01, 0.12, 0.04), make_T(t=(0.1 + 0.25 * i, -0.6, 0.04 + 0.1 * i)))
+             for i in range(2)]
+    items, static = obstacle_items(mine), obstacle_items(walls)
+    grid = NearGrid(items, floor_z_m=floor_z, static=static)
+    cached = nearfield._static_grid(static, grid.cell, grid.reach, floor_z)
+    assert NearGrid(items, floor_z_m=floor_z, static=static)._clear.shape == grid._clear.shape
+    assert nearfield._static_grid(static, grid.cell, grid.reach, floor_z) is cached
+    every = items + static
+    c = rng.uniform(-0.9, 0.9, (20000, 3))
+    r = rng.uniform(0.0, 0.35, 20000)
+    lo, hi = np.array([e.lo for e in every]), np.array([e.hi for e in every])
+    d = np.linalg.norm(np.maximum(lo[None] - c[:, None], 0) + np.maximum(c[:, None] - hi[None], 0), axis=-1)
+    touching = (d <= r[:, None]).any(axis=1)
+    near = grid.near(c, r)
+    assert touching.any() and not (touching & ~near).any()
+    assert near.mean() < 0.9
+
+
 def test_the_coarse_pass_never_hides_a_collision_between_its_samples():
     """A small cloud blob touched by the hand at one sample only, between the first chunk's samples: the
     leg is still found blocked, at the first colliding sample of the check order (as a sample-by-sample

@@ -105,7 +105,9 @@ def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, ca
     held_pts = hand_pts[~(sd[hand_idx] <= cfg.target_margin_m)]
     hand_item, held_item = (_named_cloud(p, cfg.hand_octree_m) for p in (hand_pts, held_pts))
     extra = [e for e in (hand_item,) if e is not None]  # the held points are a subset of the hand's
-    grid = NearGrid(([item] if item is not None else []) + extra + [tgt] + others, floor_z_m=TABLE_Z_M)
+    static = [e for e in others if e.name.startswith("dropoff_")]  # the same walls every request, apart
+    grid = NearGrid(([item] if item is not None else []) + extra + [tgt]
+                    + [e for e in others if not e.name.startswith("dropoff_")], floor_z_m=TABLE_Z_M, static=static)
     return World(item, tgt, others, model, T_target, int(mine.sum()), len(rest), grid, hand_pts, hand_item,
                  held_item)
 
