@@ -72,16 +72,12 @@ def _median(x: np.ndarray) -> float:
     return float(0.5 * (p[k - 1] + p[k]))
 
 
-def _twist(x: np.ndarray) -> np.ndarray:
-    """4x4 transform of a small twist (omega [rad], v [m]) via Rodrigues."""
-    w, v = x[:3], x[3:]
+def _rotation(w: np.ndarray) -> np.ndarray:
+    """3x3 rotation of a small rotation vector ``w`` [rad] via Rodrigues (a twist's translation is its v)."""
     th = np.linalg.norm(w)
     K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
-    R = np.eye(3) + K if th < 1e-12 else (np.eye(3) + np.sin(th) / th * K
-                                          + (1 - np.cos(th)) / th**2 * (K @ K))
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R, v
-    return T
+    return np.eye(3) + K if th < 1e-12 else (np.eye(3) + np.sin(th) / th * K
+                                             + (1 - np.cos(th)) / th**2 * (K @ K))
 
 
 def icp_paper(model: ModelCloud, scene: Index, T0: np.ndarray, viewpoints: np.ndarray,
@@ -147,9 +143,9 @@ def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.nd
         if free_roll:
             g[2] = 0.0
         x = np.linalg.solve(H, -g)
-        D = _twist(x)
+        Rt = _rotation(x[:3]).T  # the inverse of the twist's transform, directly
         Dinv = np.eye(4)
-        Dinv[:3, :3], Dinv[:3, 3] = D[:3, :3].T, -D[:3, :3].T @ D[:3, 3]
+        Dinv[:3, :3], Dinv[:3, 3] = Rt, -Rt @ x[3:]
         T = T @ Dinv
         if np.linalg.norm(x[:3]) < 1e-3 and np.linalg.norm(x[3:]) < 1e-4 and it > iterations // 2:
             converged = True

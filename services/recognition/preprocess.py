@@ -202,12 +202,15 @@ def _bounds_scene(points: np.ndarray, plane: np.ndarray, foot: np.ndarray, dist_
     Coplanar faces of objects in a pile have the pile on both sides."""
     s = points @ plane[:3] + plane[3]
     sides = []
+    index = None
     for sel in ((s > dist_m) & (s < depth_m), (s < -max(3 * dist_m, 0.02)) & (s > -depth_m)):
         q = points[sel]
         if len(q) == 0:
             sides.append(0)
             continue
-        _, d = Index(foot).nearest(q - np.outer(q @ plane[:3] + plane[3], plane[:3]))
+        if index is None:  # built once for both sides
+            index = Index(foot)
+        _, d = index.nearest(q - np.outer(q @ plane[:3] + plane[3], plane[:3]))
         sides.append(int((d < reach_m).sum()))
     front, behind = sides
     return behind <= 30 + 0.2 * front

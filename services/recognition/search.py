@@ -17,7 +17,7 @@ from services.recognition.nn import Index
 from services.recognition.preprocess import Scene, estimate_normals, voxel_downsample
 from services.recognition.prior import near_prior, prior_starts, residue_mask
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained
-from services.recognition.verify import evaluate
+from services.recognition.verify import evaluate, ray_set
 from services.recognition.visibility import eq1_error_mm, visible_mask
 
 __all__ = ["SearchOutcome", "joint_refine", "search_robust"]
@@ -131,7 +131,7 @@ def _swaps(cands: list[Candidate], infos: dict, scene: Scene) -> list[tuple[str,
 
 
 def _fine(cands: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg: SearchConfig,
-          rng: np.random.Generator, rays: tuple[np.ndarray, np.ndarray]) -> list[Candidate]:
+          rng: np.random.Generator, rays: tuple[np.ndarray, ...]) -> list[Candidate]:
     """Axial search and fine fit of each coarse candidate on the full cloud, then full verification."""
     fine: list[Candidate] = []
     for c in cands:
@@ -169,7 +169,7 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
         scene.points, scene.origins)
     env_p, env_o = voxel_downsample(scene.env_points, scene.env_origins, cfg.coarse_voxel_m) if len(
         scene.env_points) else (scene.env_points, scene.env_origins)
-    rays = (np.vstack([sp, env_p]), np.vstack([so, env_o]))  # the removed table and walls were seen too
+    rays = ray_set(np.vstack([sp, env_p]), np.vstack([so, env_o]))  # the removed table and walls were seen too
     t_fine, known = 0.0, []
     residue = np.ones(len(scene.points), bool)
     if prior:  # warm start: the priors first, then the search only on what they leave unexplained

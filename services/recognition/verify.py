@@ -17,7 +17,8 @@ from services.recognition.icp import ModelCloud
 from services.recognition.nn import dist_to, row_norms
 from services.recognition.visibility import visible_mask
 
-__all__ = ["Evidence", "deep_inside", "deep_inside_along_z", "evaluate", "explained_mask", "see_through_rays"]
+__all__ = ["Evidence", "deep_inside", "deep_inside_along_z", "evaluate", "explained_mask", "ray_set",
+           "see_through_rays"]
 
 
 @dataclass(frozen=True)
@@ -126,14 +127,23 @@ def _chord_interval(model, O: np.ndarray, U: np.ndarray, margin_m: float):
     return t0, t1
 
 
-def see_through_rays(model, T: np.ndarray, points: np.ndarray, origins: np.ndarray, margin_m: float,
-                     step_m: float = 0.004) -> int:
-    """Number of rays (origin -> point) that cross the solid deeper than ``margin_m`` before their end
-    (exactly for cylinders and boxes; other shapes by samples every ``step_m``)."""
-    c, R = T[:3, 3], model.bounding_radius_m
+def ray_set(points: np.ndarray, origins: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(points, origins, unit directions, lengths [m]) of the rays origin -> point: the free-space evidence
+    of ``evaluate``, with what every pose's test needs computed once."""
     d = points - origins
     L = row_norms(d)
-    u = d / np.maximum(L, 1e-12)[:, None]
+    return points, origins, d / np.maximum(L, 1e-12)[:, None], L
+
+
+def see_through_rays(model, T: np.ndarray, points: np.ndarray, origins: np.ndarray, margin_m: float,
+                     step_m: float = 0.004, unit: tuple[np.ndarray, np.ndarray] | None = None) -> int:
+    """Number of rays (origin -> point) that cross the solid deeper than ``margin_m`` before their end
+    (exactly for cylinders and boxes; other shapes by samples every ``step_m``). ``unit``: the rays' unit
+    directions and lengths, when known (``ray_set``)."""
+    c, R = T[:3, 3], model.bounding_radius_m
+    if unit is None:
+        unit = ray_set(points, origins)[2:]
+    u, L = unit
     tc = np.einsum("ij,ij->i", c - origins, u)
     miss2 = np.einsum("ij,ij->i", c - origins, c - origins) - tc**2
     hit = miss2 < R * R
@@ -156,13 +166,13 @@ def see_through_rays(model, T: np.ndarray, points: np.ndarray, origins: np.ndarr
 
 def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray,
              origins: np.ndarray, viewpoints: np.ndarray, inlier_dist_m: float,
-             rays: tuple[np.ndarray, np.ndarray] | None = None,
+             rays: tuple[np.ndarray, ...] | None = None,
              also_hidden: np.ndarray | None = None) -> Evidence:
     """All the evidence for one pose against the search cloud (points, normals, origins) [m]. ``rays``:
-    (points, origins) to test free space with; None gives the cheap form (explained points and score
-    only; support and see_through 0). ``also_hidden``: more measured points (e.g. the removed table) that
-    count against the pose when inside the solid. With rays, every violating ray also costs the score
-    one point."""
+    (points, origins), or a ``ray_set``, to test free space with; None gives the cheap form (explained
+    points and score only; support and see_through 0). ``also_hidden``: more measured points (e.g. the
+    removed table) that count against the pose when inside the solid. With rays, every violating ray also
+    costs the score one point."""
     c = T[:3, 3]
     near = np.flatnonzero(dist_to(points, c) < model.bounding_radius_m + inlier_dist_m)
     ok, d = explained_mask(mc, T, points[near], normals[near], inlier_dist_m)
@@ -180,7 +190,7 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
 
         _, d = Index(points[ex]).nearest(q[vis])
         support = float((d < inlier_dist_m).mean())
-    n_thru = see_through_rays(model, T, rays[0], rays[1], inlier_dist_m)
+    n_thru = see_through_rays(model, T, rays[0], rays[1], inlier_dist_m, unit=tuple(rays[2:4]) or None)
     st = n_thru / max(1, n_thru + len(ex))
     if also_hidden is not None and len(also_hidden):
         h = also_hidden[dist_to(also_hidden, c) < model.bounding_radius_m]
