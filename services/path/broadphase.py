@@ -112,11 +112,11 @@ def part_key(parts: list[Part]) -> tuple:
     return tuple(_part_key(p) for p in parts)
 
 
-def part_arrays(parts: list[Part]) -> _PartArrays:
+def part_arrays(parts: list[Part], key: tuple | None = None) -> _PartArrays:
     """The parts' bounding radii, padded sphere covers (homogeneous centres (P, K, 4), radii (P, K)), lowest-z
     evaluator, link indices and link-to-part frames, cached by the parts' values (a request builds four to
     six checkers of mostly the same parts)."""
-    key = part_key(parts)
+    key = part_key(parts) if key is None else key
     got = _PART_CACHE.get(key)
     if got is None:
         cover = [_padded_cover(p.kind, p.size) for p in parts]
@@ -140,7 +140,7 @@ class Broadphase:
         self.grid = grid if grid is not None else NearGrid(env)
         self.table_parts, self.table_z = table_parts, table_z
         self.key = part_key(parts)
-        pa = part_arrays(parts)
+        pa = part_arrays(parts, self.key)
         self.radii, self.s_local, self.s_r, self.lowest, self.links, self.T_lp, self._W = pa
         self.lo = np.array([e.lo for e in env]).reshape(-1, 3)
         self.hi = np.array([e.hi for e in env]).reshape(-1, 3)

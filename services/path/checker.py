@@ -81,6 +81,16 @@ def describe(result: CheckResult) -> str:
     return "; ".join(f"{h.part} hits {h.other}" for h in result.hits)
 
 
+@lru_cache(maxsize=256)
+def _allowed(parts: tuple[str, ...], env: tuple[str, ...], skip: tuple[tuple[str, str], ...]) -> np.ndarray:
+    """(P, E) whether part i is checked against env item j (the pair not in ``skip``); read-only, cached
+    by names (a request's checkers repeat them)."""
+    skipped = set(skip)
+    out = np.array([[(p, e) not in skipped for e in env] for p in parts], dtype=bool).reshape(len(parts), len(env))
+    out.setflags(write=False)
+    return out
+
+
 _ROBOT_SHAPES = frozenset(s.name for s in (*ARM_SHAPES, *HAND_SHAPES))  # the robot checker's own parts
 
 
@@ -119,9 +129,7 @@ class SceneChecker:
         import coal
 
         self.parts, self.env = parts, env
-        skipped = set(skip)
-        allowed = np.array([[(p.name, e.name) not in skipped for e in env] for p in parts],
-                           dtype=bool).reshape(len(parts), len(env))
+        allowed = _allowed(tuple(p.name for p in parts), tuple(e.name for e in env), tuple(skip))
         self._robot_self = _robot_self_checker() if self_collision else None
         known = _ROBOT_SHAPES
         own = [i for i, p in enumerate(parts) if p.name not in known]  # held objects: paired here
@@ -134,7 +142,7 @@ class SceneChecker:
                           {p.name for p in parts if p.name not in known})
         self._predicate = None
         self._req, self._res = coal.CollisionRequest(), coal.CollisionResult()
-        self._tfs = [coal.Transform3s() for _ in parts]
+        self._tfs = None  # one coal transform a part, made on the first exact test
         self._collide = coal.collide
 
     def predicate(self):
@@ -169,6 +177,10 @@ class SceneChecker:
         return self._run(Q, [first, np.flatnonzero(rest)], links)
 
     def _set(self, p: int, T: np.ndarray, i: int):
+        if self._tfs is None:
+            import coal
+
+            self._tfs = [coal.Transform3s() for _ in self.parts]
         tf = self._tfs[p]
         tf.setRotation(T[i, p, :3, :3])
         tf.setTranslation(T[i, p, :3, 3])
