@@ -95,10 +95,9 @@ def cloud_item(octree: CloudOctree | LazyOctree, points: np.ndarray, cell_m: flo
     cell = np.floor(points / cell_m).astype(np.int64)
     cell -= cell.min(axis=0)
     key = (cell[:, 0] * (cell[:, 1].max() + 1) + cell[:, 1]) * (cell[:, 2].max() + 1) + cell[:, 2]
-    order = np.argsort(key, kind="stable")
+    order = np.argsort(key)  # any order within a cell: its min and max are the same
     k, p = key[order], points[order]
     starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])  # one group per occupied cell
     lo, hi = np.minimum.reduceat(p, starts, axis=0), np.maximum.reduceat(p, starts, axis=0)
     geom = octree if isinstance(octree, LazyOctree) else octree.tree
-    return EnvItem("cloud", "cloud", geom, _tf(np.eye(4)), points.min(axis=0) - r, points.max(axis=0) + r,
-                   lo - r, hi + r)
+    return EnvItem("cloud", "cloud", geom, _tf(np.eye(4)), lo.min(axis=0) - r, hi.max(axis=0) + r, lo - r, hi + r)
