@@ -6,10 +6,10 @@ from common.objects import CylinderModel, SquarePillarModel
 from services.recognition.axial import axial_search
 from services.recognition.config import PreprocessConfig
 from services.recognition.icp import ModelCloud
-from services.recognition.nn import GridIndex, Index
+from services.recognition.nn import GridIndex, Index, dist_to, row_norms
 from services.recognition.preprocess import preprocess
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained
-from services.recognition.verify import see_through_rays
+from services.recognition.verify import deep_inside, deep_inside_along_z, see_through_rays
 
 
 def test_grid_index_matches_exact_nearest():
@@ -21,6 +21,43 @@ def test_grid_index_matches_exact_nearest():
     assert inside.mean() > 0.9
     assert np.abs(d_g[inside] - d_e[inside]).max() < 1e-3  # [m]; exact in most cells
     assert np.isinf(GridIndex(p, 0.002, 0.01).nearest(np.array([[1.0, 0, 0]]))[1][0])
+
+
+def test_grid_index_outside_queries_get_minus_one_and_inf():
+    p, _ = CylinderModel(0.03, 0.15).sample_surface(0.004, 0)
+    g = GridIndex(p, 0.002, 0.01)
+    q = np.array([[0.0, 0.0, 0.05], [1.0, 0, 0], [-1.0, 0, 0], [0.0, 0.0, -0.05]])
+    idx, d = g.knn(q)
+    assert (idx[[1, 2]] == -1).all() and np.isinf(d[[1, 2]]).all()
+    assert (idx[[0, 3]] >= 0).all() and np.isfinite(d[[0, 3]]).all()
+    _, d_e = Index(p).nearest(q[[0, 3]])
+    assert np.allclose(g.nearest(q[[0, 3]])[1], d_e, atol=1e-3)
+
+
+def test_row_norms_and_deep_inside_match_numpy_and_signed_distance_bit_for_bit():
+    rng = np.random.default_rng(1)
+    p = rng.normal(0, 0.05, (4000, 3))
+    c = rng.normal(0, 0.05, 3)
+    assert np.array_equal(row_norms(p), np.linalg.norm(p, axis=1))
+    assert np.array_equal(dist_to(p, c), np.linalg.norm(p - c, axis=1))
+    shifts = np.arange(-0.045, 0.045 + 1e-12, 0.006)
+    for m in (CylinderModel(0.03, 0.15), SquarePillarModel(0.04, 0.15)):
+        for depth in (0.0, 0.006):
+            assert np.array_equal(deep_inside(m, p, depth), m.signed_distance(p) < -depth)
+            q = (p[None] - shifts[:, None, None] * np.array([0.0, 0.0, 1.0])).reshape(-1, 3)
+            assert np.array_equal(deep_inside_along_z(m, p, shifts, depth),
+                                  (m.signed_distance(q) < -depth).reshape(len(shifts), -1))
+
+
+def test_index_builds_lazily_and_answers_as_before():
+    p = np.random.default_rng(2).uniform(-0.1, 0.1, (300, 3))
+    ix = Index(p)
+    assert ix._nns is None  # nothing built until asked
+    i, d = ix.nearest(p[:5])
+    assert (i == np.arange(5)).all() and np.allclose(d, 0)
+    nb, _ = Index(p).radius(p[:5], 0.05, 8)
+    assert (nb[:, 0] >= 0).all()
+    assert Index(np.zeros((0, 3))).nearest(p[:2])[0].tolist() == [-1, -1]
 
 
 def _pillar_scene(T):
