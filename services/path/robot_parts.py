@@ -26,6 +26,7 @@ __all__ = ["LINK_INDEX", "Part", "held_part", "link_poses", "part_poses", "robot
 
 LINK_INDEX = {"base_link": 0, **{name: i + 1 for i, name in enumerate(LINK_NAMES)}, "flange": 7}
 _DH_FIXED = np.stack([dh_fixed(i) for i in range(6)])
+_D_BEFORE = np.stack([np.asarray(T_BASE_DH0, dtype=float), *_DH_FIXED[:5]])  # the fixed part before each joint
 
 
 class Part(NamedTuple):
@@ -75,22 +76,23 @@ def held_part(model: ObjectModel, T_flange_object: np.ndarray, shrink_m: float, 
 
 
 def link_poses(Q: np.ndarray) -> np.ndarray:
-    """T_base_link (N, 8, 4, 4) for configurations ``Q`` (N, 6) [rad]: base_link, the 6 links, flange."""
+    """T_base_link (N, 8, 4, 4) for configurations ``Q`` (N, 6) [rad]: base_link, the 6 links, flange. Each
+    joint's fixed part and its Rz(q) are one matrix per sample (built column-wise: only the first two
+    columns turn), so the chain is one product a link."""
     Q = np.asarray(Q, dtype=float).reshape(-1, 6)
     n = len(Q)
-    Rz = np.zeros((6, n, 4, 4))  # every joint's Rz(q) in one allocation
-    c, s = np.cos(Q.T), np.sin(Q.T)
-    Rz[:, :, 0, 0], Rz[:, :, 0, 1], Rz[:, :, 1, 0], Rz[:, :, 1, 1] = c, -s, s, c
-    Rz[:, :, 2, 2] = Rz[:, :, 3, 3] = 1.0
+    c, s = np.cos(Q.T)[:, :, None], np.sin(Q.T)[:, :, None]  # (6, N, 1)
+    M = np.empty((6, n, 4, 4))  # D_{i-1} @ Rz(q_i), D_{-1} = T_BASE_DH0
+    d0, d1 = _D_BEFORE[:, None, :, 0], _D_BEFORE[:, None, :, 1]
+    M[..., 0] = c * d0 + s * d1
+    M[..., 1] = c * d1 - s * d0
+    M[..., 2:] = _D_BEFORE[:, None, :, 2:]
     out = np.empty((n, 8, 4, 4))
     out[:, 0] = np.eye(4)
-    T = T_BASE_DH0 @ Rz[0]
-    for i in range(6):
-        if i:
-            T = T @ Rz[i]
-        out[:, i + 1] = T
-        T = T @ _DH_FIXED[i]
-    out[:, 7] = T
+    out[:, 1] = M[0]
+    for i in range(1, 6):
+        np.matmul(out[:, i], M[i], out=out[:, i + 1])
+    np.matmul(out[:, 6], _DH_FIXED[5], out=out[:, 7])
     return out
 
 
