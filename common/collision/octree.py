@@ -32,9 +32,8 @@ def validate_cloud(points: np.ndarray, name: str = "cloud") -> np.ndarray:
         return p.reshape(0, 3)
     if p.ndim != 2 or p.shape[1] != 3:
         raise GeometryError(f"{name} must be (N, 3) points [m], got shape {p.shape}")
-    finite = np.isfinite(p).all(axis=1)
-    if not finite.all():
-        i = int(np.flatnonzero(~finite)[0])
+    if not np.isfinite(p).all():  # one pass; the row only when something is wrong
+        i = int(np.flatnonzero(~np.isfinite(p).all(axis=1))[0])
         raise GeometryError(f"{name}[{i}] is not finite: {p[i].tolist()}")
     return p
 

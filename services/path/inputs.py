@@ -73,6 +73,23 @@ def _ik_branches(T_flat: tuple[float, ...], q_wait: tuple[float, ...]) -> tuple[
 
 
 def _via(st: SubTarget, q_wait: np.ndarray) -> Via:
+    """The sub-target as a joint configuration (cached by value: the configured sub-targets repeat from
+    request to request)."""
+    pose = None if st.T_base_tcp is None else (st.T_base_tcp.position_m, st.T_base_tcp.quat_wxyz)
+    key = (st.name, st.q_rad, pose, tuple(np.asarray(q_wait, dtype=float).tolist()))
+    got = _VIAS.get(key)
+    if got is None:  # a problem raises before anything is cached
+        got = _solve_via(st, np.asarray(q_wait, dtype=float))
+        if len(_VIAS) >= 64:
+            _VIAS.clear()
+        _VIAS[key] = got
+    return Via(got.name, got.q.copy())
+
+
+_VIAS: dict[tuple, Via] = {}
+
+
+def _solve_via(st: SubTarget, q_wait: np.ndarray) -> Via:
     if st.q_rad is not None:
         q = np.asarray(st.q_rad, dtype=float)
         why = limits_problem(q, f"sub-target '{st.name}' q_rad")
@@ -95,9 +112,8 @@ def resolve(req: PathRequest, sub_targets: tuple[SubTarget, ...] | list[SubTarge
         if why:
             raise InputProblem(why)
     cloud = np.asarray(req.cloud)
-    finite = np.isfinite(cloud).all(axis=1)
-    if not finite.all():
-        i = int(np.flatnonzero(~finite)[0])
+    if not np.isfinite(cloud).all():  # one pass; the row only when something is wrong
+        i = int(np.flatnonzero(~np.isfinite(cloud).all(axis=1))[0])
         raise InputProblem(f"cloud[{i}] is not finite: {cloud[i].tolist()}")
     ids = [o.object_id for o in req.objects]
     dup = sorted({i for i in ids if ids.count(i) > 1})
