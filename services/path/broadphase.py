@@ -144,7 +144,13 @@ class Broadphase:
         self.radii, self.s_local, self.s_r, self.lowest, self.links, self.T_lp, self._W = pa
         self.lo = np.array([e.lo for e in env]).reshape(-1, 3)
         self.hi = np.array([e.hi for e in env]).reshape(-1, 3)
-        self.cells = [(i, e.cells_lo, e.cells_hi) for i, e in enumerate(env) if e.cells_lo is not None]
+        # axis-first copies (3, E, 1): the box tests run over (3, E, M) arrays, candidates innermost
+        self._loT, self._hiT = self.lo.T[:, :, None].copy(), self.hi.T[:, :, None].copy()
+        self._allowedT = np.ascontiguousarray(allowed.T)
+        self._r2, self._sr2 = self.radii ** 2, self.s_r ** 2
+        self._s_localT = np.ascontiguousarray(self.s_local.transpose(0, 2, 1))  # (P, 4, K)
+        self.cells = [(i, e.cells_lo, e.cells_hi, e.cells_lo.T[:, None, :].copy(), e.cells_hi.T[:, None, :].copy())
+                      for i, e in enumerate(env) if e.cells_lo is not None]
 
     def poses(self, Q: np.ndarray, links: np.ndarray | None = None) -> np.ndarray:
         """Part poses (N, P, 4, 4) for configurations ``Q`` (N, 6) [rad] (``links``: their link poses, if
@@ -184,26 +190,26 @@ class Broadphase:
         the bounding sphere reaches; ``ui``, ``up``: the (configuration, part) pairs level 0 kept."""
         if not len(ui):
             return ui, up, up
-        x = c[ui, up][:, None]
-        d = np.minimum(np.maximum(x, self.lo[None]), self.hi[None]) - x  # (M, E, 3)
-        near = (np.einsum("mei,mei->me", d, d) <= (self.radii[up] ** 2)[:, None]) & self.allowed[up]
-        mi, ce = np.nonzero(near)
+        x = c[ui, up].T[:, None, :]  # (3, 1, M)
+        d = np.minimum(np.maximum(x, self._loT), self._hiT) - x  # (3, E, M)
+        near = ((d * d).sum(axis=0) <= self._r2[up]) & self._allowedT[:, up]  # (E, M)
+        mi, ce = np.nonzero(near.T)  # candidate-major, as the callers' order needs
         ci, cp = ui[mi], up[mi]
         if not len(ci):
             return ci, cp, ce
-        sc = self.s_local[cp] @ T[ci, cp, :3, :].transpose(0, 2, 1)  # (M, k, 3)
-        d = np.maximum(self.lo[ce][:, None] - sc, 0) + np.maximum(sc - self.hi[ce][:, None], 0)
-        keep = ((d * d).sum(-1) <= self.s_r[cp] ** 2).any(axis=1)
-        for e, clo, chi in self.cells:  # a cloud candidate's cover must reach one of the cells near it
+        sc = T[ci, cp, :3, :] @ self._s_localT[cp]  # (M, 3, k): the covers' centres
+        d = np.maximum(self.lo[ce][:, :, None] - sc, 0) + np.maximum(sc - self.hi[ce][:, :, None], 0)
+        keep = ((d * d).sum(axis=1) <= self._sr2[cp]).any(axis=1)
+        for e, clo, chi, cloT, chiT in self.cells:  # a cloud candidate's cover must reach one of the cells near it
             cl = np.flatnonzero(keep & (ce == e))
             if len(cl):
-                x = c[ci[cl], cp[cl]][:, None]
-                d = np.minimum(np.maximum(x, clo[None]), chi[None]) - x  # (M, C, 3)
-                m, cc = np.nonzero(np.einsum("mci,mci->mc", d, d) <= (self.radii[cp[cl]] ** 2)[:, None])
-                s = sc[cl[m]]  # (P, k, 3): the covers of the (candidate, nearby cell) pairs
-                d = np.maximum(clo[cc][:, None] - s, 0) + np.maximum(s - chi[cc][:, None], 0)
+                x = c[ci[cl], cp[cl]].T[:, :, None]  # (3, M, 1)
+                d = np.minimum(np.maximum(x, cloT), chiT) - x  # (3, M, C)
+                m, cc = np.nonzero((d * d).sum(axis=0) <= self._r2[cp[cl]][:, None])
+                s = sc[cl[m]]  # (P, 3, k): the covers of the (candidate, nearby cell) pairs
+                d = np.maximum(clo[cc][:, :, None] - s, 0) + np.maximum(s - chi[cc][:, :, None], 0)
                 ok = np.zeros(len(cl), dtype=bool)
-                ok[m[((d * d).sum(-1) <= self.s_r[cp[cl[m]]] ** 2).any(axis=1)]] = True
+                ok[m[((d * d).sum(axis=1) <= self._sr2[cp[cl[m]]]).any(axis=1)]] = True
                 keep[cl] = ok
         return ci[keep], cp[keep], ce[keep]
 
