@@ -226,9 +226,10 @@ class Broadphase:
                 si = cfgs[si]
             if len(si):
                 pa, pb = self.pairs[sk, 0], self.pairs[sk, 1]
-                ca = self.s_local[pa] @ T[si, pa, :3, :].transpose(0, 2, 1)
-                cb = self.s_local[pb] @ T[si, pb, :3, :].transpose(0, 2, 1)
-                dist = np.linalg.norm(ca[:, :, None] - cb[:, None], axis=-1)  # (M, k, k)
+                ca = T[si, pa, :3, :] @ self._s_localT[pa]  # (M, 3, k)
+                cb = T[si, pb, :3, :] @ self._s_localT[pb]
+                d = ca[:, :, :, None] - cb[:, :, None]  # (M, 3, k, k)
+                dist = np.sqrt((d * d).sum(axis=1))
                 keep = (dist <= self.s_r[pa][:, :, None] + self.s_r[pb][:, None]).any(axis=(1, 2))
                 si, sk = si[keep], sk[keep]
         return si, sk
