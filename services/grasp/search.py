@@ -15,7 +15,6 @@ obstacles), built once.
 from __future__ import annotations
 
 import time
-from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -30,7 +29,8 @@ from services.grasp.checks import hand_at, part_corners, swept_hand, table_clear
 from services.grasp.cloud import CloudChecker, crop
 from services.grasp.config import GraspConfig
 from services.grasp.frames import axis_frame
-from services.grasp.obstacles import FIRST_HIT_NONE, ObstacleSet, build_obstacles, first_hits, hand_shapes
+from services.grasp.hand_obstacles import PASSES, hand_obstacle_hits
+from services.grasp.obstacles import FIRST_HIT_NONE, ObstacleSet, build_obstacles
 from services.grasp.patterns import Candidates, generate
 from services.grasp.rank import distance_bins, distances
 from services.grasp.select import Accepted, ArmContext, ik_and_arm
@@ -263,36 +263,21 @@ def _cloud_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, checker: Cl
     return ch[keep]
 
 
-@lru_cache(maxsize=256)
-def _hand_shapes(opening_m: float, include_lrf: bool, swept_m: float, with_between: bool):
-    """The fcl shapes of the hand at an opening, swept ``swept_m`` along its approach (built once)."""
-    return hand_shapes(swept_hand(hand_at(opening_m, include_lrf, 0.0), swept_m), with_between=with_between)
-
-
 def _obstacle_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, obstacles, target, include_lrf: bool,
                     pre_m: float, rejects: list[Reject]) -> np.ndarray:
     """The hand vs the other fitted objects and the bin walls (with the region between the fingers: another
     object there would be grasped too) and vs the target itself (its parts only: the target belongs between
-    the fingers), at the grasp, then along the swept approach; the survivors."""
-    keep = np.ones(len(ch), dtype=bool)
-    passes = ((False, obstacles, True), (False, target, False), (True, obstacles, False), (True, target, False))
-    for op in np.unique(opening[ch]):
-        for swept, obs, with_between in passes:
-            sel = np.flatnonzero((opening[ch] == op) & keep)
-            shapes, centres = _hand_shapes(float(op), include_lrf, pre_m if swept else 0.0, with_between)
-            Tc = T[ch[sel]]
-            Ts = np.repeat(Tc[:, None], len(centres), axis=1)
-            Ts[:, :, :3, 3] += np.einsum("nij,kj->nki", Tc[:, :3, :3], centres)
-            ob, sh = first_hits(Ts, shapes, obs)
-            for j, m, k in zip(sel.tolist(), ob.tolist(), sh.tolist(), strict=True):
-                if m == FIRST_HIT_NONE:
-                    continue
-                name = obs.names[m]
-                if swept:
-                    reason = "approach"
-                else:
-                    reason = "hand_target" if obs is target else "bin_wall" if obs.is_wall[m] else "hand_object"
-                rejects.append(Reject(int(ch[j]), reason, f"{'swept ' if swept else ''}{shapes.names[k]} hits "
-                                      f"{name}", 0, name))
-                keep[j] = False
-    return ch[keep]
+    the fingers), at the grasp, then along the swept approach (``hand_obstacles``); the survivors."""
+    hits = hand_obstacle_hits(T[ch], opening[ch], obstacles, target, include_lrf, pre_m)
+    bad = np.flatnonzero(hits.check != FIRST_HIT_NONE)
+    for j, c, m in zip(bad.tolist(), hits.check[bad].tolist(), hits.obstacle[bad].tolist(), strict=True):
+        swept, tgt, _ = PASSES[c]
+        obs = target if tgt else obstacles
+        name = obs.names[m]
+        if swept:
+            reason = "approach"
+        else:
+            reason = "hand_target" if tgt else "bin_wall" if obs.is_wall[m] else "hand_object"
+        rejects.append(Reject(int(ch[j]), reason, f"{'swept ' if swept else ''}{hits.shape[j]} hits {name}", 0,
+                              name))
+    return ch[hits.check == FIRST_HIT_NONE]
