@@ -159,10 +159,15 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     h, rcfg = cfg.hand, cfg.reach
     clock = {"candidates_s": 0.0, "hand_s": 0.0, "obstacles_s": 0.0}
     t0 = time.perf_counter()
-    frame = axis_frame(tg.model, tg.T_base_object, np.asarray(cfg.reference_point_m))
+    made = cache.get("candidates") if cache is not None else None
+    if made is None:  # the frame and the candidates depend on neither the depth nor the clearance
+        frame = axis_frame(tg.model, tg.T_base_object, np.asarray(cfg.reference_point_m))
+        made = frame, generate(frame, cfg.patterns, patterns)
+        if cache is not None:
+            cache["candidates"] = made
+    frame = made[0]
     shallow_m = h.shallow_backoff_m if isinstance(tg.model, CylinderModel) else h.shallow_backoff_flat_m
-    cands, backoff, shallow, rank_p = _back_off(generate(frame, cfg.patterns, patterns), tg.table_z_m, h,
-                                                shallow_m, depth)
+    cands, backoff, shallow, rank_p = _back_off(made[1], tg.table_z_m, h, shallow_m, depth)
     grip = grip_geometry(tg.model, tg.T_base_object, cands.T, h)
     T = cands.T
     rejects: list[Reject] = []
