@@ -87,8 +87,10 @@ def reply_from_search(req: GraspRequest, res: SearchResult, pre_m: float, max_re
         T = c.T[i]
         T_pre = T.copy()
         T_pre[:3, 3] -= pre_m * T[:3, 2]
+        pose = Pose.from_matrix(T)  # the pre-grasp: the same rotation (the same quaternion), finite shift
+        pre = pose.model_copy(update={"position_m": tuple(float(x) for x in T_pre[:3, 3])})
         grasps.append(Grasp(
-            T_base_hand=Pose.from_matrix(T), T_base_pregrasp=Pose.from_matrix(T_pre),
+            T_base_hand=pose, T_base_pregrasp=pre,
             approach_dir=tuple(float(x) for x in T[:3, 2]), pre_grasp_distance_m=pre_m,
             opening_m=float(res.opening[i]), object_width_m=float(res.width[i]),
             pattern=PATTERN_NAMES[int(c.pattern[i])], candidate=i, axis_s_m=float(c.s[i]),
