@@ -58,7 +58,7 @@ class _Packed(NamedTuple):
     geoms: tuple
     check: np.ndarray
     names: tuple[str, ...]
-    target: np.ndarray
+    target: tuple[int, ...]
     groups: tuple[np.ndarray, ...]
 
 
@@ -87,7 +87,7 @@ def _packed(openings: tuple[float, ...], include_lrf: bool, pre_m: float) -> _Pa
     if not np.array_equal(back, off):
         raise ValueError("hand_obstacles: a shape's cover spheres are not on one of its axes")
     return _Packed(np.array(cen), axis, along, np.array(rad), np.array(inner),
-                   tuple(geoms), check, names, np.array([PASSES[c][1] for c in check], dtype=int),
+                   tuple(geoms), check, names, tuple(int(PASSES[c][1]) for c in check),
                    tuple(g for g in columns if len(g)))
 
 
@@ -122,7 +122,7 @@ def hand_obstacle_hits(T: np.ndarray, opening: np.ndarray, obstacles: ObstacleSe
         S = q.shape[2]
         d = np.full((na, len(cols), M), np.inf)
         for si, obs in enumerate(sets):
-            sub = np.flatnonzero(pk.target[cols] == si)
+            sub = np.flatnonzero(np.asarray(pk.target)[cols] == si)
             if not obs.names or len(sub) == 0:
                 continue
             dd = distances_to_primitives(obs.kinds, obs.sizes, obs.T_base, q[:, sub].reshape(-1, 3))
@@ -136,17 +136,23 @@ def hand_obstacle_hits(T: np.ndarray, opening: np.ndarray, obstacles: ObstacleSe
         np.minimum.at(cut, ii[pos], pos)
         todo = np.flatnonzero(~sure & (np.arange(len(ii)) < cut[ii]))
         got = np.zeros(na, dtype=bool)
+        done, placed = set(), None
+        wl, cl = w.tolist(), cols.tolist()
         for i, k, m in zip(ii[todo].tolist(), kk[todo].tolist(), mm[todo].tolist(), strict=True):
-            if got[i]:
+            if i in done:
                 continue
-            key = (int(w[i]), int(cols[k]))
-            mv = movers.get(key)
-            if mv is None:
-                mv = movers[key] = fcl.CollisionObject(pk.geoms[key[0]][key[1]], fcl.Transform())
-            mv.setTransform(fcl.Transform(R[i], p[i, k]))
-            if fcl.collide(mv, sets[int(pk.target[key[1]])].objects[m], req, fcl.CollisionResult()):
-                got[i] = True
-                hit_ob[alive[i]], hit_k[alive[i]] = m, key[1]
+            if placed != (i, k):  # the shape's mover, at this candidate (pairs of one shape come in a row)
+                key = (wl[i], cl[k])
+                mv = movers.get(key)
+                if mv is None:
+                    mv = movers[key] = fcl.CollisionObject(pk.geoms[key[0]][key[1]], fcl.Transform())
+                mv.setTransform(fcl.Transform(R[i], p[i, k]))
+                objects = sets[pk.target[key[1]]].objects
+                placed = (i, k)
+            if fcl.collide(mv, objects[m], req, fcl.CollisionResult()):
+                done.add(i)
+                hit_ob[alive[i]], hit_k[alive[i]] = m, cl[k]
+        got[list(done)] = True
         rest = np.flatnonzero(~got & (cut < len(ii)))
         hit_ob[alive[rest]], hit_k[alive[rest]] = mm[cut[rest]], cols[kk[cut[rest]]]
         got[rest] = True
