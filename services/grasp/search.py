@@ -15,6 +15,7 @@ obstacles), built once.
 from __future__ import annotations
 
 import time
+from itertools import repeat
 from typing import NamedTuple
 
 import numpy as np
@@ -79,7 +80,8 @@ def _near_axis(cloud: np.ndarray, origin: np.ndarray, d: np.ndarray, half: float
     from any TCP on the axis."""
     rel = cloud - origin
     s = np.clip(rel @ d, -half, half)
-    return cloud[((rel - s[:, None] * d) ** 2).sum(axis=1) <= radius * radius]
+    e0, e1, e2 = (rel[:, j] - s * d[j] for j in range(3))  # column-wise: the row sum's bits, ~2x faster
+    return cloud[(e0 * e0 + e1 * e1) + e2 * e2 <= radius * radius]
 
 
 def _back_off(cands: Candidates, table_z_m: float, h, shallow_m: float, depth: str) -> tuple[
@@ -137,6 +139,11 @@ def _prepare(tg: Target, cfg: GraspConfig, frame, pre_m: float, check_arm: bool)
                   ArmContext(tg, obstacles, cfg, check_arm))
 
 
+def _rejects(ids: list[int], reason: str, details: list[str]) -> list[Reject]:
+    """Rejections of candidates ``ids`` for one reason, a detail each (built in C: thousands per request)."""
+    return list(map(Reject._make, zip(ids, repeat(reason), details, repeat(0), repeat(""), strict=False)))
+
+
 def _chunks(order: np.ndarray, bins: np.ndarray, size: int) -> list[np.ndarray]:
     """Consecutive slices of ``order`` of at least ``size``, each ending on a bin boundary."""
     out, a = [], 0
@@ -172,8 +179,9 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     T = cands.T
     rejects: list[Reject] = []
     tw = np.flatnonzero(grip.too_wide)
-    rejects += [Reject(int(i), "too_wide", f"width {grip.width[i] * 1e3:.0f} mm: under "
-                       f"{h.min_clearance_m * 1e3:.0f} mm each side of the fingers, or too oblique") for i in tw]
+    under = f"{h.min_clearance_m * 1e3:.0f} mm each side of the fingers, or too oblique"
+    rejects += _rejects(tw.tolist(), "too_wide", [f"width {w * 1e3:.0f} mm: under {under}"
+                                                  for w in grip.width[tw].tolist()])
     alive = ~grip.too_wide
     for op in np.unique(grip.opening[alive]):
         grp = np.flatnonzero(alive & (grip.opening == op))
@@ -181,8 +189,9 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
         zmin, part = table_clearance(T[grp], swept_hand(hand, pre_m))
         low = zmin < tg.table_z_m + h.table_margin_m
         z_mm = np.round((zmin[low] - tg.table_z_m) * 1e3).astype(int).tolist()
-        rejects += [Reject(i, "table", f"{hand.names[p]} comes to {z} mm above the table (grasp or approach)")
-                    for i, z, p in zip(grp[low].tolist(), z_mm, part[low].tolist(), strict=True)]
+        rejects += _rejects(grp[low].tolist(), "table", [
+            f"{hand.names[p]} comes to {z} mm above the table (grasp or approach)"
+            for z, p in zip(z_mm, part[low].tolist(), strict=True)])
         alive[grp[low]] = False
     t1 = time.perf_counter()
     clock["candidates_s"] = t1 - t0
