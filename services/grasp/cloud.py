@@ -67,13 +67,20 @@ def all_pairs_counts(T: np.ndarray, points: np.ndarray, hand: HandModel, chunk: 
     counts = np.zeros((P, K), dtype=np.int64)
     if P == 0 or len(points) == 0:
         return counts
+    # the parts' union box, grown a hair: the pairs outside it are in no part (the exact tests on the rest)
+    lo = (hand.centres - hand.halves).min(axis=0) - 1e-9
+    hi = (hand.centres + hand.halves).max(axis=0) + 1e-9
     for a in range(0, P, chunk):
         Tc = T[a:a + chunk]
         L = np.einsum("pji,pnj->pni", Tc[:, :3, :3], points[None] - Tc[:, None, :3, 3])  # (p, N, 3)
-        gap = (np.abs(L - hand.between_centre) <= hand.between_half).all(axis=2)
+        pi, ni = np.nonzero(((L >= lo) & (L <= hi)).all(axis=2))
+        if len(pi) == 0:
+            continue
+        Ln = L[pi, ni]  # (t, 3)
+        gap = (np.abs(Ln - hand.between_centre) <= hand.between_half).all(axis=1)
         for k in range(K):
-            inside = (np.abs(L - hand.centres[k]) <= hand.halves[k]).all(axis=2) & ~gap
-            counts[a:a + chunk, k] = inside.sum(axis=1)
+            inside = (np.abs(Ln - hand.centres[k]) <= hand.halves[k]).all(axis=1) & ~gap
+            counts[a:a + chunk, k] = np.bincount(pi[inside], minlength=len(Tc))
     return counts
 
 
