@@ -249,6 +249,8 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
 def _cloud_stage(ch: np.ndarray, T: np.ndarray, opening: np.ndarray, checker: CloudChecker, h, pre_m: float,
                  reason: str, rejects: list[Reject], budget: list[int]) -> np.ndarray:
     """The hand (``pre_m`` > 0: its swept approach) vs the cloud for candidates ``ch``; the survivors."""
+    if checker.exact and len(checker.points) == 0:
+        return ch  # nothing left to the cloud checks (often: the fitted objects explain the scene)
     keep = np.ones(len(ch), dtype=bool)
     for op in np.unique(opening[ch]):
         sel = np.flatnonzero(opening[ch] == op)
