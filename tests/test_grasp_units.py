@@ -195,3 +195,18 @@ def test_all_pairs_counts_match_the_shared_exact_count():
     assert np.array_equal(counts, count_hand_points(T, pts, hand).counts) and counts.sum() > 0
     ch = CloudChecker(pts, 0.002)
     assert ch.exact and np.array_equal(ch.hits(T, hand).bad, counts.sum(axis=1) > 0)
+
+
+@pytest.mark.parametrize("model_id", ["cylinder", "square_pillar"])
+def test_target_distance_keeps_target_points(model_id):
+    # the points it leaves at +inf are beyond the margin; the rest have target_points' distances
+    from common.collision.hand_check import target_points
+    from services.grasp.cloud import target_distance
+
+    model = CAT.get(model_id)
+    T = lying(0.54, 0.02, 0.03)
+    rng = np.random.default_rng(3)
+    pts = T[:3, 3] + rng.uniform(-0.15, 0.15, (5000, 3))
+    d = target_distance(pts, model, T, 0.005)
+    assert np.array_equal(d <= 0.005, target_points(pts, model, T, 0.005))
+    assert np.isinf(d).any() and np.isfinite(d).sum() > 100

@@ -22,8 +22,11 @@ import numpy as np
 from common.collision.hand_check import HandModel, count_hand_points
 from common.collision.hand_cloud import remove_sparse
 from common.collision.octree import CloudOctree, build_octree
+from common.objects import CylinderModel, ObjectModel, SquarePillarModel
+from common.se3 import inv, transform_points
 
-__all__ = ["CloudChecker", "OctreeHits", "all_pairs_counts", "crop", "remove_sparse", "voxel_octree"]
+__all__ = ["CloudChecker", "OctreeHits", "all_pairs_counts", "crop", "remove_sparse", "target_distance",
+           "voxel_octree"]
 
 
 def crop(cloud: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -33,6 +36,26 @@ def crop(cloud: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     x, y, z = c[:, 0], c[:, 1], c[:, 2]
     m = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
     return c[m].astype(float)
+
+
+def target_distance(points: np.ndarray, model: ObjectModel, T_base_object: np.ndarray,
+                    margin_m: float) -> np.ndarray:
+    """Signed distances (N,) [m] of ``points`` (N, 3) to the fitted target as
+    ``common.collision.hand_check.target_points`` computes them, for the points that can lie within
+    ``margin_m`` of it; +inf for the others (beyond its bounding sphere by more than the margin: only for
+    the models whose signed distance is exact, a cylinder or a square pillar; else all are computed)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    out = np.full(len(p), np.inf)
+    T = np.asarray(T_base_object, dtype=float)
+    if isinstance(model, CylinderModel | SquarePillarModel):
+        reach = model.bounding_radius_m + margin_m + 1e-6
+        rel = p - T[:3, 3]
+        idx = np.flatnonzero((rel[:, 0] ** 2 + rel[:, 1] ** 2) + rel[:, 2] ** 2 <= reach * reach)
+    else:
+        idx = np.arange(len(p))
+    if len(idx):
+        out[idx] = model.signed_distance(transform_points(inv(T), p[idx]))
+    return out
 
 
 def voxel_octree(points: np.ndarray, resolution_m: float) -> CloudOctree:

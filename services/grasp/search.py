@@ -20,14 +20,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from common.collision.hand_cloud import hand_points
+from common.collision.hand_cloud import hand_point_indices
 from common.messages.grasp import PATTERN_NAMES
 from common.messages.sim import BoxSpec
 from common.objects import CylinderModel, ObjectModel
 from common.robot import GRIPPER
 from services.grasp.candidates import grip_geometry
 from services.grasp.checks import hand_at, part_corners, swept_hand, table_clearance
-from services.grasp.cloud import CloudChecker, crop
+from services.grasp.cloud import CloudChecker, crop, target_distance
 from services.grasp.config import GraspConfig
 from services.grasp.frames import axis_frame
 from services.grasp.hand_obstacles import PASSES, hand_obstacle_hits
@@ -133,8 +133,10 @@ def _prepare(tg: Target, cfg: GraspConfig, frame, pre_m: float, check_arm: bool)
     # what the fitted target and obstacles explain is left to their own (exact) checks: the policy the
     # path planner applies to the approach too (common.collision.hand_cloud)
     bare = build_obstacles(tg.others, tg.bin, tg.table_z_m, 0.0)
-    near = hand_points(near, (tg.model, tg.T_base_object), bare.kinds, bare.sizes, bare.T_base, tg.table_z_m,
-                       h.cloud_policy())
+    pol = h.cloud_policy()
+    near = near[hand_point_indices(near, (tg.model, tg.T_base_object), bare.kinds, bare.sizes, bare.T_base,
+                                   tg.table_z_m, pol, target_distance(near, tg.model, tg.T_base_object,
+                                                                      pol.target_margin_m))]
     return _Scene(len(near), CloudChecker(near, h.cloud_octree_m), obstacles, target_obs,
                   ArmContext(tg, obstacles, cfg, check_arm))
 
