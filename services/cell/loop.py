@@ -8,7 +8,6 @@ session with a reason. The ground truth is never read here, only what the hardwa
 
 from __future__ import annotations
 
-import itertools
 import logging
 import time
 from collections.abc import Callable
@@ -23,19 +22,17 @@ from common.messages.path import PathGrasp, PathObject, PathReply, PathRequest
 from common.messages.recognition import Detection, RecognizeReply, RecognizeRequest, Scan
 from common.messages.sim import (
     ExecuteReply,
-    ExecuteRequest,
-    GripperEvent,
     ResetReply,
     ResetRequest,
     ScanReply,
     ScanRequest,
 )
 from common.robot import Q_WAIT
-from common.se3 import rpy_deg_from_matrix
 from services.cell.calls import ResilientCaller, ServiceLost
 from services.cell.choose import order_targets
 from services.cell.config import CellConfig
-from services.cell.nudge import nudge_move, plan_nudge
+from services.cell.records import record
+from services.cell.recover import nudge_target
 from services.cell.trajectory import split_pick_place, with_target
 
 __all__ = ["eligible", "run_session"]
@@ -141,24 +138,6 @@ class _Session:
         if out.ok:
             self.q_now = tuple(out.q_final_rad)
         return out, dt
-
-
-def _record(cycle: int, attempt: int, oid: str, det: Detection, times: PhaseTimes, result: str, reason: str = "",
-            grasps: GraspReply | None = None, plan: PathReply | None = None, exe: list[ExecuteReply] = (),
-            ) -> PickRecord:
-    T = det.T_base_object.to_matrix()
-    g = grasps.grasps[plan.grasp_index] if grasps and plan and plan.ok and plan.grasp_index >= 0 else None
-    last = exe[0] if exe else None
-    # the hardware names what the hand touched, less the target it matched from the detected pose; touching the
-    # object it ends up holding is the grasp itself
-    mine = {x for e in exe for x in (e.held, e.target) if x is not None}
-    contacts = tuple(f"{c.robot_part}~{c.other}" for e in exe for c in e.contacts if c.other not in mine)
-    return PickRecord(
-        cycle=cycle, attempt=attempt, object_id=oid, model_id=det.model_id, T_base_object=det.T_base_object,
-        xyz_mm=tuple(float(x) for x in T[:3, 3] * 1e3), rpy_deg=tuple(float(a) for a in rpy_deg_from_matrix(T[:3, :3])),
-        e_mm=det.e_mm, pattern=g.pattern if g else "", phi_s_rad=plan.phi_s_rad if plan and plan.ok else 0.0,
-        planner=plan.planner if plan and plan.ok else "", times=times, result=result, reason=reason,
-        held=last.held if last else None, lifted_m=last.lifted_m if last else 0.0, contacts=contacts)
 
 
 def run_session(bus: Any, cfg: CellConfig, req: RunRequest, emit: Callable[[CellEvent], None],
@@ -280,9 +259,9 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
             grasps, t_g = GraspReply(ok=False, reason=f"grasp service error: {exc}"), 0.0
         times = times.model_copy(update={"grasp_s": t_g})
         if not grasps.ok or not grasps.grasps:
-            s.picks.append(_record(s.cycle, attempt, oid, det, times, "no_grasp", grasps.reason))
+            s.picks.append(record(s.cycle, attempt, oid, det, times, "no_grasp", grasps.reason))
             s.emit("pick_result", ok=False, pick=s.picks[-1])
-            if grasps.rejected.get("bin_wall", 0) and _nudge(s, oid, det, objs, cloud, bin_spec, times, attempt):
+            if grasps.rejected.get("bin_wall", 0) and nudge_target(s, oid, det, objs, cloud, bin_spec, times, attempt):
                 return False  # the object moved: measure again
             if grasps.rejected.get("hand_object", 0):
                 hemmed.append((oid, det, times, attempt))
@@ -293,7 +272,7 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
             plan, t_p = PathReply(ok=False, reason=f"path service error: {exc}"), 0.0
         times = times.model_copy(update={"path_s": t_p})
         if not plan.ok:
-            s.picks.append(_record(s.cycle, attempt, oid, det, times, "no_path", plan.reason, grasps, plan))
+            s.picks.append(record(s.cycle, attempt, oid, det, times, "no_path", plan.reason, grasps, plan))
             s.emit("pick_result", ok=False, pick=s.picks[-1])
             continue
         parts = split_pick_place(plan, det.T_base_object)
@@ -331,75 +310,11 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
         failures[key] = 0 if result == "picked" else attempt
         if result == "picked":
             s.prior = [d for d in s.prior if d is not det]
-        s.picks.append(_record(s.cycle, attempt, oid, det, times, result, reason, grasps, plan, exe))
+        s.picks.append(record(s.cycle, attempt, oid, det, times, result, reason, grasps, plan, exe))
         s.emit("pick_result", ok=result == "picked", pick=s.picks[-1])
         return result == "picked"  # after any execution the pile may have moved: measure again
     # nothing could be picked: roll a cylinder hemmed in by a neighbour away from it (then measure again)
     for oid, det, times, attempt in hemmed:
-        if _nudge(s, oid, det, objs, cloud, bin_spec, times, attempt, from_neighbour=True):
+        if nudge_target(s, oid, det, objs, cloud, bin_spec, times, attempt, from_neighbour=True):
             break
     return False
-
-
-def _nudge(s: _Session, oid: str, det: Detection, objs, cloud: np.ndarray, bin_spec, times: PhaseTimes,
-           attempt: int, from_neighbour: bool = False) -> bool:
-    """No grasp because of a bin wall (``from_neighbour``: of a neighbour lying beside it): roll the object away
-    from it with the closed hand, if it is a kind the config allows, the budget is not used up and the move is
-    clear (``services.cell.nudge``). True if the hardware moved (re-scan)."""
-    nc = s.cfg.nudge
-    if not nc.enabled or bin_spec is None or sum(s.nudges.values()) >= nc.per_session:
-        return False
-    if from_neighbour and not nc.from_neighbours:
-        return False
-    model = s.catalogue.get(det.model_id)
-    T = det.T_base_object.to_matrix()
-    others = [(i, s.catalogue.get(d.model_id), d.T_base_object.to_matrix()) for i, d in objs if i != oid]
-    plan = plan_nudge(model, T, bin_spec, max_gap_m=nc.max_gap_m, target_gap_m=nc.target_gap_m,
-                      press_m=nc.press_m, table_z_m=s.cfg.table_z_m, neighbours=others if from_neighbour else None)
-    if plan is None or plan.kind not in nc.kinds:
-        return False
-    along = np.array([-plan.away_xy[1], plan.away_xy[0]]) @ T[:2, 3]
-    nkey = f"{det.model_id}@{'neighbour' if from_neighbour else plan.wall}:{round(along / 0.05)}"
-    if s.nudges.get(nkey, 0) >= nc.per_object:
-        return False
-    t0 = time.perf_counter()
-    move = nudge_move(plan, model, T, others, cloud, bin_spec, np.asarray(s.q_now), Q_WAIT, s.cfg.table_z_m)
-    t_plan = time.perf_counter() - t0
-    where = f"{plan.gap_m * 1e3:.0f} mm from " + (plan.wall if from_neighbour else f"the {plan.wall} wall")
-    what = f"{oid} {det.model_id} {where}"
-    if move.reason:
-        s.emit("nudge", ok=False, duration_s=t_plan, message=f"{what}: no nudge, {move.reason}")
-        return False
-    s.nudges[nkey] = s.nudges.get(nkey, 0) + 1
-    req = ExecuteRequest(times_s=tuple(float(x) for x in move.times_s), q_rad=move.q_rad.astype(np.float32),
-                         gripper=(GripperEvent(time_s=0.0, command="close"),), target_pose=det.T_base_object)
-    exe, t_exe = s.execute("nudge", req)
-    done = exe.ok and exe.completed
-    s.emit("nudge", ok=done, duration_s=t_plan + t_exe,
-           message=f"{what}: {plan.kind} away from it along {np.round(plan.away_xy, 2).tolist()}, "
-           f"{'done' if done else exe.reason or 'not completed'}")
-    if not done and exe.duration_s > 0:  # a protective stop: the arm is where it stopped; back out upwards
-        _back_out(s, np.asarray(exe.q_final_rad, dtype=float))
-    rec = _record(s.cycle, attempt, oid, det, times.model_copy(update={"pick_s": t_exe}), "nudged",
-                  f"{plan.kind} {where}"
-                  + ("" if exe.ok and exe.completed else f": {exe.reason or 'not completed'}"), exe=[exe])
-    s.picks.append(rec)
-    s.emit("pick_result", ok=False, pick=rec)
-    return True
-
-
-def _back_out(s: _Session, q: np.ndarray) -> None:
-    """From a stop near the pile: the TCP straight up 80 mm, then to the waiting posture (unchecked: the way
-    the hand came in)."""
-    from common.kinematics import tcp_pose
-    from services.cell.nudge import ik_near
-
-    s.q_now = tuple(float(x) for x in q)
-    T = tcp_pose(q)
-    T[2, 3] += 0.08
-    q_up = ik_near(T, q)
-    qs = [q] + ([q_up] if q_up is not None else []) + [np.asarray(Q_WAIT, dtype=float)]
-    dt = [max(1.0, float(np.abs(b - a).max()) / 0.5) for a, b in itertools.pairwise(qs)]
-    req = ExecuteRequest(times_s=tuple(float(x) for x in np.concatenate([[0.0], np.cumsum(dt)])),
-                         q_rad=np.array(qs, dtype=np.float32), gripper=(GripperEvent(time_s=0.0, command="open"),))
-    s.execute("nudge", req)
