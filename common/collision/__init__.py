@@ -12,6 +12,7 @@ from common.collision.hand_check import (
 )
 from common.collision.octree import DEFAULT_RESOLUTION_M, CloudOctree, build_octree
 from common.collision.primitives import (
+    WALL_NAMES,
     Obstacle,
     bin_walls,
     obstacle_from_model,
@@ -24,6 +25,7 @@ from common.collision.swept_robot import robot_shape_poses, robot_vs_obstacles, 
 
 __all__ = [
     "DEFAULT_RESOLUTION_M",
+    "WALL_NAMES",
     "CheckResult",
     "CloudOctree",
     "Collision",

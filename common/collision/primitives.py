@@ -15,8 +15,8 @@ from common.objects import CylinderModel, DegenerateSizeError, ObjectModel, Squa
 from common.robot import Shape
 from common.se3 import make_T, quat_wxyz_to_matrix, validate_transform
 
-__all__ = ["Obstacle", "bin_walls", "coal_geometry", "fcl_geometry", "obstacle_from_model", "points_in_primitive",
-           "shape_T"]
+__all__ = ["WALL_NAMES", "Obstacle", "bin_walls", "coal_geometry", "fcl_geometry", "obstacle_from_model",
+           "points_in_primitive", "shape_T"]
 
 
 class Obstacle(NamedTuple):
@@ -85,6 +85,10 @@ def obstacle_from_model(model: ObjectModel, T_base_object: np.ndarray, object_id
         return Obstacle(object_id, "box", tuple(h + margin_m for h in model.half_extents_m), T)
     # A mesh model: its bounding box, conservative.
     return Obstacle(object_id, "box", tuple(h + margin_m for h in model.half_extents_m), T)
+
+
+# a BoxSpec's wall sides (near = -x, far = +x, left = +y, right = -y) -> the names ``bin_walls`` gives them
+WALL_NAMES = {"near": "wall_-x", "far": "wall_+x", "left": "wall_+y", "right": "wall_-y"}
 
 
 def bin_walls(centre_m: tuple[float, float, float], inner_x_m: float, inner_y_m: float, height_m: float,

@@ -17,7 +17,7 @@ import numpy as np
 from common.collision.hand_check import HandModel
 from common.collision.hand_cloud import distances_to_primitives
 from common.collision.hand_cloud import explained as explained_points
-from common.collision.primitives import bin_walls, fcl_geometry, obstacle_from_model
+from common.collision.primitives import WALL_NAMES, bin_walls, fcl_geometry, obstacle_from_model
 from common.messages.sim import BoxSpec
 from common.objects import ObjectModel
 
@@ -25,7 +25,6 @@ __all__ = ["FIRST_HIT_NONE", "ObstacleSet", "RobotShapes", "build_obstacles", "e
            "hand_shapes"]
 
 FIRST_HIT_NONE = -1
-_WALL_NAMES = {"near": "wall_-x", "far": "wall_+x", "left": "wall_+y", "right": "wall_-y"}
 
 
 class ObstacleSet(NamedTuple):
@@ -85,7 +84,7 @@ def build_obstacles(others: list[tuple[str, ObjectModel, np.ndarray]], box: BoxS
     if box is not None:
         walls = bin_walls((box.center_xy_m[0], box.center_xy_m[1], 0.0), box.inner_size_xy_m[0],
                           box.inner_size_xy_m[1], box.wall_height_m, box.wall_thickness_m, floor_z_m)
-        keep = {_WALL_NAMES[w] for w in box.walls}
+        keep = {WALL_NAMES[w] for w in box.walls}
         for w in walls:
             if w.name in keep:
                 grown = tuple(s + margin_m for s in w.size)

@@ -28,7 +28,7 @@ import numpy as np
 from common.catalogue import Catalogue
 from common.collision.hand_cloud import hand_at, hand_point_indices, swept_counts
 from common.collision.octree import validate_cloud
-from common.collision.primitives import Obstacle, bin_walls, obstacle_from_model
+from common.collision.primitives import WALL_NAMES, Obstacle, bin_walls, obstacle_from_model
 from common.messages.path import PathObject
 from common.messages.sim import BoxSpec
 from common.objects import ObjectModel
@@ -64,9 +64,6 @@ class World(NamedTuple):
     held_cloud: EnvItem | None
 
 
-_WALL_SIDE = {"far": "wall_+x", "near": "wall_-x", "left": "wall_+y", "right": "wall_-y"}
-
-
 def box_obstacles(box: BoxSpec | None, prefix: str) -> list[Obstacle]:
     """The walls of an open box on the table (``BoxSpec``: near = -x, far = +x, left = +y, right = -y),
     named ``<prefix>_<side>`` as in the sim (``bin_near``, ``dropoff_left``, ...)."""
@@ -75,7 +72,7 @@ def box_obstacles(box: BoxSpec | None, prefix: str) -> list[Obstacle]:
     walls = {w.name: w for w in bin_walls((box.center_xy_m[0], box.center_xy_m[1], 0.0), box.inner_size_xy_m[0],
                                           box.inner_size_xy_m[1], box.wall_height_m, box.wall_thickness_m,
                                           TABLE_Z_M)}
-    return [walls[_WALL_SIDE[side]]._replace(name=f"{prefix}_{side}") for side in box.walls]
+    return [walls[WALL_NAMES[side]]._replace(name=f"{prefix}_{side}") for side in box.walls]
 
 
 def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, catalogue: Catalogue,
