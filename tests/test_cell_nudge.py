@@ -135,6 +135,8 @@ def test_a_cylinder_hemmed_in_by_a_neighbour_is_rolled_away_from_it():
     wplan = plan_nudge(CYL, Tw, BIN, neighbours=[("obj1", PIL, _lying(0.55, Tw[1, 3] + 0.054, 0.02))])
     move = nudge_move(wplan, CYL, Tw, [], np.zeros((0, 3)), BIN, Q_WAIT, Q_WAIT)
     assert "not clear" in move.reason and "wall_-y" in move.reason
+    open_right = BIN.model_copy(update={"walls": ("near", "far", "left")})  # a bin without that wall
+    assert not nudge_move(wplan, CYL, Tw, [], np.zeros((0, 3)), open_right, Q_WAIT, Q_WAIT).reason
 
 
 def test_in_the_sim_a_cylinder_beside_a_pillar_rolls_away_from_it():

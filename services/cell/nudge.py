@@ -203,6 +203,7 @@ def nudge_move(plan: NudgePlan, model: ObjectModel, T_base_object: np.ndarray,
     corridor the object rolls or slides into against the cloud and the other objects. ``others``:
     (id, model, T_base_object) of the other detections."""
     from common.collision import (
+        WALL_NAMES,
         RobotChecker,
         bin_walls,
         count_hand_points,
@@ -220,10 +221,10 @@ def nudge_move(plan: NudgePlan, model: ObjectModel, T_base_object: np.ndarray,
     rest = cloud[~mine]
     walls = bin_walls((*bin_spec.center_xy_m, 0.0), bin_spec.inner_size_xy_m[0], bin_spec.inner_size_xy_m[1],
                       bin_spec.wall_height_m, bin_spec.wall_thickness_m, table_z_m)
+    walls = [w for w in walls if w.name in {WALL_NAMES[side] for side in bin_spec.walls}]  # the bin's own
     obstacles = [obstacle_from_model(m, T, oid, margin_m) for oid, m, T in others]
     # the object's way is checked against the walls too, but the one it leaves
-    left = {"far": "wall_+x", "near": "wall_-x", "left": "wall_+y", "right": "wall_-y"}.get(plan.wall)
-    in_the_way = obstacles + [w for w in walls if w.name != left]
+    in_the_way = obstacles + [w for w in walls if w.name != WALL_NAMES.get(plan.wall)]
     # the corridor: the object at its start and shifted on to where it should stop, plus a margin
     away = np.array([*plan.away_xy, 0.0])
     travel = float(np.linalg.norm(plan.poses[2][:3, 3] - plan.poses[1][:3, 3]))
