@@ -20,7 +20,7 @@ import numpy as np
 
 from common.collision.hand_cloud import distances_to_primitives
 from services.grasp.checks import hand_at, swept_hand
-from services.grasp.obstacles import FIRST_HIT_NONE, ObstacleSet, hand_shapes
+from services.grasp.obstacles import FIRST_HIT_NONE, ObstacleSet, cull_pairs, hand_shapes
 
 __all__ = ["PASSES", "HandHits", "hand_obstacle_hits"]
 
@@ -127,14 +127,9 @@ def hand_obstacle_hits(T: np.ndarray, opening: np.ndarray, obstacles: ObstacleSe
                 continue
             dd = distances_to_primitives(obs.kinds, obs.sizes, obs.T_base, q[:, sub].reshape(-1, 3))
             d[:, sub, :len(obs.names)] = dd.reshape(len(obs.names), na, len(sub), S).min(axis=3).transpose(1, 2, 0)
-        ii, kk, mm = np.nonzero(d <= pk.radii[w][:, cols, None])  # sorted by candidate, column, obstacle
+        ii, kk, mm, cut, todo = cull_pairs(d, pk.radii[w][:, cols], pk.inner[w][:, cols])
         if len(ii) == 0:
             continue
-        sure = d[ii, kk, mm] < pk.inner[w[ii], cols[kk]]
-        cut = np.full(na, len(ii))
-        pos = np.flatnonzero(sure)
-        np.minimum.at(cut, ii[pos], pos)
-        todo = np.flatnonzero(~sure & (np.arange(len(ii)) < cut[ii]))
         got = np.zeros(na, dtype=bool)
         done, placed = set(), None
         wl, cl = w.tolist(), cols.tolist()

@@ -21,7 +21,7 @@ from common.collision.primitives import WALL_NAMES, bin_walls, fcl_geometry, obs
 from common.messages.sim import BoxSpec
 from common.objects import ObjectModel
 
-__all__ = ["FIRST_HIT_NONE", "ObstacleSet", "RobotShapes", "build_obstacles", "explained", "first_hits",
+__all__ = ["FIRST_HIT_NONE", "ObstacleSet", "RobotShapes", "build_obstacles", "cull_pairs", "explained", "first_hits",
            "hand_shapes"]
 
 FIRST_HIT_NONE = -1
@@ -112,6 +112,22 @@ def hand_shapes(hand: HandModel, with_between: bool) -> tuple[RobotShapes, np.nd
     return RobotShapes(tuple(names), geoms, radii, offsets, sub_r, inner), np.array(centres)
 
 
+def cull_pairs(d: np.ndarray, rad: np.ndarray, inner: np.ndarray) -> tuple[np.ndarray, ...]:
+    """From the distances ``d`` (N, K, M) [m] of each candidate's shapes' cover spheres (radii ``rad``, and
+    ``inner`` of the balls the shapes contain, (N, K) each) to each obstacle: the pairs the covers reach,
+    ``ii, kk, mm`` sorted by candidate, shape, obstacle; each candidate's first certain hit, ``cut`` (N,), a
+    position in them (their count if none); and ``todo``, the positions of the uncertain pairs before it (the
+    ones fcl must answer)."""
+    ii, kk, mm = np.nonzero(d <= rad[..., None])
+    cut = np.full(len(d), len(ii))
+    if len(ii) == 0:
+        return ii, kk, mm, cut, ii
+    sure = d[ii, kk, mm] < inner[ii, kk]
+    pos = np.flatnonzero(sure)
+    np.minimum.at(cut, ii[pos], pos)
+    return ii, kk, mm, cut, np.flatnonzero(~sure & (np.arange(len(ii)) < cut[ii]))
+
+
 def first_hits(T_shapes: np.ndarray, shapes: RobotShapes, obstacles: ObstacleSet) -> tuple[np.ndarray, np.ndarray]:
     """For candidates whose shapes sit at ``T_shapes`` (N, K, 4, 4) in base: the first obstacle hit and the
     shape that hit it, (N,) each, ``FIRST_HIT_NONE`` where free. "First" is in (shape, obstacle) order.
@@ -135,16 +151,10 @@ def first_hits(T_shapes: np.ndarray, shapes: RobotShapes, obstacles: ObstacleSet
     else:
         S, q, rad, inner = 1, p[:, :, None, :], shapes.radii, np.zeros(len(shapes.radii))
     d = distances_to_primitives(obstacles.kinds, obstacles.sizes, obstacles.T_base, q.reshape(-1, 3))
-    d = d.reshape(len(obstacles.names), n, -1, S).min(axis=3)  # (M, N, K)
-    ii, kk, mm = np.nonzero(d.transpose(1, 2, 0) <= rad[None, :, None])  # sorted by candidate, shape, obstacle
+    d = d.reshape(len(obstacles.names), n, -1, S).min(axis=3).transpose(1, 2, 0)  # (N, K, M)
+    ii, kk, mm, cut, todo = cull_pairs(d, np.broadcast_to(rad, d.shape[:2]), np.broadcast_to(inner, d.shape[:2]))
     if len(ii) == 0:
         return hit_ob, hit_sh
-    sure = d[mm, ii, kk] < inner[kk]
-    # each candidate's first certain pair; the uncertain pairs before it still need fcl
-    cut = np.full(n, len(ii))
-    pos = np.flatnonzero(sure)
-    np.minimum.at(cut, ii[pos], pos)
-    todo = np.flatnonzero(~sure & (np.arange(len(ii)) < cut[ii]))
     movers = [fcl.CollisionObject(g, fcl.Transform()) for g in shapes.geoms]
     req = fcl.CollisionRequest()
     for i, k, m in zip(ii[todo].tolist(), kk[todo].tolist(), mm[todo].tolist(), strict=True):
