@@ -42,10 +42,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     from common.cli.demo import add_demo_parser
     from common.cli.replay import add_replay_parser
+    from common.cli.scanset import add_scanset_parser
     from common.cli.scene import add_scene_parser
     from common.cli.view import add_view_parser
     add_demo_parser(sub)
     add_scene_parser(sub)
+    add_scanset_parser(sub)
     add_replay_parser(sub)
     add_view_parser(sub)
     add_bench_parsers(sub)
