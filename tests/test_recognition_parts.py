@@ -1,6 +1,7 @@
 """Building blocks of the recognition core: lookup grid, axial search, free space, selection, planes."""
 
 import numpy as np
+import pytest
 
 from common.objects import CylinderModel, SquarePillarModel
 from services.recognition.axial import axial_search
@@ -9,7 +10,12 @@ from services.recognition.icp import ModelCloud
 from services.recognition.nn import GridIndex, Index, dist_to, row_norms
 from services.recognition.preprocess import preprocess
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained
-from services.recognition.verify import deep_inside, deep_inside_along_z, see_through_rays
+from services.recognition.verify import (
+    deep_inside,
+    deep_inside_along_z,
+    see_through_rays,
+    surface_distance_normal,
+)
 
 
 def test_grid_index_matches_exact_nearest():
@@ -76,6 +82,39 @@ def test_axial_search_undoes_a_shift_along_the_axis():
     T0[:3, 3] += 0.014 * T[:3, 2]
     T1 = axial_search(m, mc, T0, pts, nrm, 0.006)
     assert abs((T1[:3, 3] - T[:3, 3]) @ T[:3, 2]) < 0.0025
+
+
+@pytest.mark.parametrize("model", [CylinderModel(0.03, 0.15), SquarePillarModel(0.04, 0.15)])
+def test_exact_surface_distance_and_normal(model):
+    q = np.random.default_rng(3).uniform(-0.06, 0.06, (4000, 3)) * [1, 1, 2]
+    d, n = surface_distance_normal(model, q)
+    assert np.allclose(d, np.abs(model.signed_distance(q)), atol=1e-12)
+    assert np.allclose(np.linalg.norm(n, axis=1), 1.0)
+    # the normal is the gradient of the signed distance (checked away from the inner medial surfaces)
+    h = 1e-6
+    g = np.column_stack([(model.signed_distance(q + h * e) - model.signed_distance(q - h * e)) / (2 * h)
+                         for e in np.eye(3)])
+    smooth = np.linalg.norm(g, axis=1) > 0.999
+    assert smooth.mean() > 0.9
+    assert np.allclose(n[smooth], g[smooth], atol=1e-4)
+
+
+def test_axial_search_is_not_fooled_by_the_model_samples_at_edges():
+    """Side points only (no cap points seen), the fit off by a fraction of the model's sample spacing: the
+    exact surface's normals find the ends from the side points' extent, whatever the samples' lattice, and
+    the middle of the plateau of equal scores is taken."""
+    m = SquarePillarModel(0.04, 0.15)
+    p, n = m.sample_surface(0.005, 1)
+    keep = (np.abs(n[:, 2]) < 0.5) & (n[:, 1] > 0.5)  # one side face
+    assert keep.sum() <= 800  # all of them scored
+    T = np.eye(4)
+    T[:3, 3] = [0.1, -0.15, 0.02]
+    mc = ModelCloud.sample(m, 0.005)
+    for off in (-0.0031, 0.0027, 0.0043):
+        T0 = T.copy()
+        T0[:3, 3] += off * T[:3, 2]
+        T1 = axial_search(m, mc, T0, p[keep] + T[:3, 3], n[keep], 0.006, step_m=0.001)
+        assert abs((T1[:3, 3] - T[:3, 3]) @ T[:3, 2]) <= 0.0011
 
 
 def test_see_through_counts_rays_crossing_the_solid():

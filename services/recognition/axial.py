@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from services.recognition.icp import ModelCloud
-from services.recognition.verify import deep_inside, deep_inside_along_z, explained_mask
+from services.recognition.verify import deep_inside, deep_inside_along_z, explained_mask, surface_distance_normal
 
 __all__ = ["axial_score", "axial_search"]
 
@@ -25,8 +25,11 @@ def axial_search(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, norma
                  inlier_dist_m: float, span_m: float = 0.045, step_m: float = 0.002,
                  max_points: int = 800) -> np.ndarray:
     """``T`` moved along its z axis by the shift in [-span, span] [m] that scores best: a coarse pass at
-    3 ``step_m``, then ``step_m`` around its best; ties go to the smaller shift. At most ``max_points``
-    points (every k-th) are scored."""
+    3 ``step_m``, then ``step_m`` around its best; on a plateau of equal scores, its middle (a tie of two
+    apart: the smaller shift first). At most ``max_points``
+    points (every k-th) are scored. For a cylinder or a square pillar the distances and normals are the
+    exact surface's: a sampled model's nearest-sample normal flips at edges as the samples slide past the
+    points, and that noise (a few points per shift) can outweigh what the ends say."""
     if len(points) > max_points:
         k = -(-len(points) // max_points)
         points, normals = points[::k], normals[::k]
@@ -39,9 +42,13 @@ def axial_search(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, norma
     def best_of(shifts: np.ndarray) -> tuple[float, float]:
         shifts = shifts[np.argsort(np.abs(shifts), kind="stable")]
         q = (pm[None, :, :] - shifts[:, None, None] * np.array([0.0, 0.0, 1.0])).reshape(-1, 3)
-        idx, d = mc.index.nearest(q)
-        ok = (d < inlier_dist_m) & (np.einsum("ij,ij->i", np.tile(nm, (len(shifts), 1)),
-                                               np.take(mc.normals, idx, axis=0)) > cos)
+        exact = surface_distance_normal(model, q)
+        if exact is None:
+            idx, d = mc.index.nearest(q)
+            mn = np.take(mc.normals, idx, axis=0)
+        else:
+            d, mn = exact
+        ok = (d < inlier_dist_m) & (np.einsum("ij,ij->i", np.tile(nm, (len(shifts), 1)), mn) > cos)
         inside = deep_inside_along_z(model, pm, shifts, inlier_dist_m)
         gain = np.where(ok, 1.0 - (np.where(ok, d, 0.0) / inlier_dist_m) ** 2, 0.0).reshape(len(shifts), -1)
         scores = gain.sum(axis=1) - inside.sum(axis=1)
@@ -49,10 +56,19 @@ def axial_search(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, norma
         for s, sc in zip(shifts, scores, strict=True):
             if sc > best_s + 1e-9:
                 best, best_s = float(s), float(sc)
-        return best, best_s
+        # on a plateau (rows of points a few mm apart leave a range of shifts scoring the same), its middle
+        order = np.argsort(shifts)
+        s_sorted, top = shifts[order], scores[order] >= best_s - 1e-9
+        i = int(np.flatnonzero(s_sorted == best)[0])
+        lo, hi = i, i
+        while lo > 0 and top[lo - 1]:
+            lo -= 1
+        while hi < len(top) - 1 and top[hi + 1]:
+            hi += 1
+        return float(0.5 * (s_sorted[lo] + s_sorted[hi])), best_s
 
     s0, _ = best_of(np.arange(-span_m, span_m + 1e-12, 3 * step_m))
-    s1, _ = best_of(s0 + np.array([-2, -1, 0, 1, 2]) * step_m)
+    s1, _ = best_of(s0 + np.arange(-3, 4) * step_m)
     out = T.copy()
     out[:3, 3] = T[:3, 3] + s1 * T[:3, 2]
     return out

@@ -18,7 +18,7 @@ from services.recognition.nn import dist_to, row_norms
 from services.recognition.visibility import visible_mask
 
 __all__ = ["Evidence", "deep_inside", "deep_inside_along_z", "evaluate", "explained_mask", "ray_set",
-           "see_through_rays"]
+           "see_through_rays", "surface_distance_normal"]
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,43 @@ def _lateral_inside(shape, p: np.ndarray, depth_m: float) -> np.ndarray:
     if isinstance(lat, tuple):
         return (np.abs(p[:, 0]) - lat[0] < -depth_m) & (np.abs(p[:, 1]) - lat[1] < -depth_m)
     return np.hypot(p[:, 0], p[:, 1]) - lat < -depth_m
+
+
+def surface_distance_normal(model, p: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Exact distance (P,) [m] from each point ``p`` (model frame) to a cylinder's or a box-shaped pillar's
+    surface, and the outward unit normal (P, 3) of the surface there (outside an edge or a rim: the
+    direction from the nearest surface point; inside: the nearest face's); None for other shapes. Unlike
+    the normal of the nearest sample of a model cloud, it does not jump as the samples slide past a point."""
+    shape = _lateral_and_half_length(model)
+    if shape is None:
+        return None
+    p = np.asarray(p, dtype=float).reshape(-1, 3)
+    lat, half = shape
+    sz = np.where(p[:, 2] < 0, -1.0, 1.0)
+    dz = np.abs(p[:, 2]) - half
+    if isinstance(lat, tuple):  # box: per-axis excess
+        sgn = np.where(p < 0, -1.0, 1.0)
+        d = np.abs(p) - np.array([lat[0], lat[1], half])
+        out = np.maximum(d, 0.0) * sgn
+        k = d.argmax(axis=1)
+        inside_n = np.zeros_like(p)
+        inside_n[np.arange(len(p)), k] = sgn[np.arange(len(p)), k]
+        dmax = d[np.arange(len(p)), k]
+    else:  # cylinder: radial and axial excess
+        r = np.hypot(p[:, 0], p[:, 1])
+        safe = np.where(r > 1e-12, r, 1.0)
+        u = np.where((r > 1e-12)[:, None], p[:, :2] / safe[:, None], np.array([1.0, 0.0]))
+        dr = r - lat
+        out = np.column_stack([np.maximum(dr, 0.0)[:, None] * u, np.maximum(dz, 0.0) * sz])
+        radial = dr > dz
+        inside_n = np.where(radial[:, None], np.column_stack([u, np.zeros(len(p))]),
+                            np.column_stack([np.zeros((len(p), 2)), sz]))
+        dmax = np.maximum(dr, dz)
+    n_out = row_norms(out)
+    outside = dmax > 0
+    dist = np.where(outside, n_out, -dmax)
+    normal = np.where(outside[:, None], out / np.where(n_out > 0, n_out, 1.0)[:, None], inside_n)
+    return dist, normal
 
 
 def deep_inside(model, p: np.ndarray, depth_m: float = 0.0) -> np.ndarray:
