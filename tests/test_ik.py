@@ -96,3 +96,22 @@ def test_min_phi_s_is_the_brute_force_minimum(reachable):
         if sel.ok[i]:
             assert phi_s(sel.q[i]) == pytest.approx(best, abs=1e-9)
             assert np.abs(tcp_poses(sel.q[i]) - T[i]).max() < 1e-9
+
+
+def test_pose_error_is_the_fk_error_of_the_returned_angles(reachable):
+    q, T = (a.copy() for a in reachable)
+    rng = np.random.default_rng(5)
+    T[:300, :3, 3] *= rng.uniform(0.5, 1.5, (300, 1))  # some branches absent, some far off
+    T[300:310, 3, :3] = 1e-7  # a last row that is not exactly (0, 0, 0, 1) counts too
+    q[::7, 4] = 0.0  # wrist singular: q6 is free
+    T[::7] = tcp_poses(q[::7])
+    sol = ik_tcp(T, q6_free=0.3)
+    fk = np.abs(tcp_poses(sol.q) - T[:, None]).max(axis=(2, 3))
+    present = np.isfinite(sol.pose_error)
+    assert present.any() and not present.all()
+    assert np.abs(sol.pose_error[present] - fk[present]).max() < 1e-12
+    assert (sol.valid == (present & (fk <= 1e-6))).all()
+    assert ((sol.q >= -np.pi) & (sol.q < np.pi)).all()
+    assert sol.q.flags.c_contiguous and sol.valid.flags.c_contiguous and sol.pose_error.flags.c_contiguous
+    singular = sol.valid[::7] & (np.abs(np.sin(sol.q[::7, :, 4])) < 1e-10)
+    assert singular.any() and (sol.q[::7, :, 5][singular] == pytest.approx(0.3))
