@@ -7,7 +7,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from common.kinematics import InvalidJointsError, dh_flange_poses, pin_model, tcp_pose, tcp_poses
+from common.kinematics import (
+    InvalidJointsError,
+    dh_flange_poses,
+    lrf_poses,
+    pin_model,
+    tcp_pose,
+    tcp_poses,
+)
 from common.robot import (
     GRIPPER,
     JOINT_NAMES,
@@ -15,6 +22,7 @@ from common.robot import (
     Q_UPPER,
     Q_WAIT,
     T_FLANGE_LRF,
+    T_FLANGE_TCP,
     TCP_DEPTH_M,
     lrf_ray_directions,
 )
@@ -46,6 +54,15 @@ def test_urdf_mjcf_dh_agree_on_tcp(configs):
         worst_mj = max(worst_mj, float(np.abs(T_mj - T).max()))
     assert worst_pin < 1e-9
     assert worst_mj < 1e-9
+
+
+def test_tcp_and_lrf_poses_are_the_flange_pose_times_the_mount(configs):
+    q = configs.reshape(10, 100, 6)
+    F = dh_flange_poses(q)
+    assert F.shape == (10, 100, 4, 4)
+    assert np.abs(tcp_poses(q) - F @ T_FLANGE_TCP).max() < 1e-15
+    assert np.abs(lrf_poses(q) - F @ T_FLANGE_LRF).max() < 1e-15
+    assert tcp_poses(Q_WAIT).shape == (4, 4) and (tcp_poses(Q_WAIT)[3] == [0, 0, 0, 1]).all()
 
 
 def test_lrf_site_matches_description():
