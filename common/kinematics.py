@@ -6,6 +6,7 @@ All poses are 4x4 transforms in the robot ``base`` frame (see ``common.robot``),
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -38,7 +39,12 @@ def validate_q(q: np.ndarray, name: str = "q") -> np.ndarray:
     if q.shape[-1:] != (6,):
         order = ", ".join(JOINT_NAMES)
         raise InvalidJointsError(f"{name} must have 6 joint values ({order}), got shape {q.shape}")
-    if not np.all(np.isfinite(q)):
+    if q.ndim == 1:  # one configuration (a collision check's): plain floats, no array temporaries
+        if math.isfinite(sum(q.tolist())):  # a finite sum has only finite terms
+            return q
+    elif np.isfinite(q).all():
+        return q
+    if not np.isfinite(q).all():
         bad = np.argwhere(~np.isfinite(q))[0]
         idx = tuple(int(b) for b in bad)
         raise InvalidJointsError(f"{name} has a non-finite value {q[idx]} at index {idx}")

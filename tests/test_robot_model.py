@@ -14,6 +14,7 @@ from common.kinematics import (
     pin_model,
     tcp_pose,
     tcp_poses,
+    validate_q,
 )
 from common.robot import (
     GRIPPER,
@@ -123,3 +124,9 @@ def test_bad_joint_vector_named():
         tcp_pose([0, 0, float("nan"), 0, 0, 0])
     with pytest.raises(InvalidJointsError, match="6 joint values"):
         tcp_pose([0, 0, 0])
+    with pytest.raises(InvalidJointsError, match=r"inf at index \(5,\)"):
+        validate_q([0, 0, 0, 0, 0, float("inf")])
+    with pytest.raises(InvalidJointsError, match=r"inf at index \(1, 4\)"):
+        validate_q([[0] * 6, [0, 0, 0, 0, float("-inf"), 0]])
+    big = np.full(6, 1e308)  # the sum overflows, the values are finite
+    assert validate_q(big) is big
