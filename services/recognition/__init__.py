@@ -11,8 +11,10 @@ Two modes (``RecognitionConfig.mode`` or ``RecognizeRequest.mode``):
   iteration), e by Eq. 1, results under the 10 mm threshold kept; counts tried / converged / under.
 - ``robust`` (default, ``search.py``):
   1. preprocessing (``preprocess.py``): merge, crop, downsample, isolated voxels out, normals toward each
-     point's own sensor origin, environment planes out (larger than any model, bounding the scene, in a
-     table-and-walls layout) — their points stay as free-space evidence;
+     point's own sensor origin, environment planes out (``planes.py``: larger than any model, bounding the
+     scene, in a table-and-walls layout, with or without the floor among the points; a thin wall seen from
+     both sides goes with both faces, its inner one the environment) — their points stay as free-space
+     evidence;
   2. hypotheses (``hypotheses.py``): measured points offset inward by the model's inradius gather on its
      axis; local PCA (and the measured normals) give axis lines, their support the centre, normals the
      roll; two rounds (the second on what the first left unexplained), plus model swaps;

@@ -1,5 +1,6 @@
 """Preprocessing (phase 1b): merge views, crop, downsample, remove outliers (isolated voxels) and
-environment planes (table, bin walls: planes larger than any model), normals toward each point's sensor.
+environment planes (table, bin walls: planes larger than any model, ``planes.py``), normals toward each
+point's sensor.
 
 All lengths in metres, base frame.
 """
@@ -13,6 +14,7 @@ import open3d as o3d
 
 from services.recognition.config import PreprocessConfig
 from services.recognition.nn import Index, dist_to
+from services.recognition.planes import environment_planes
 
 __all__ = ["Scene", "estimate_normals", "merge_scans", "preprocess", "voxel_downsample"]
 
@@ -107,115 +109,6 @@ def _viewpoints(origins: np.ndarray) -> np.ndarray:
     return vp
 
 
-def _ransac_plane(points: np.ndarray, normals: np.ndarray, dist_m: float, rng: np.random.Generator,
-                  n_hyp: int = 200, n_score: int = 1500) -> np.ndarray:
-    """The plane (a, b, c, d), unit normal, with the most points within ``dist_m`` [m]. Hypotheses are the
-    tangent planes of random points (their estimated normals), so a wall holding a sixth of the points is
-    hit dozens of times where random triplets would rarely be all on it; scored on a subset, refit by
-    least squares on the inliers."""
-    pick = rng.integers(0, len(points), size=n_hyp)
-    n, d = normals[pick], -np.einsum("ij,ij->i", normals[pick], points[pick])
-    sub = points[rng.choice(len(points), min(n_score, len(points)), replace=False)]
-    best = int((np.abs(sub @ n.T + d) < dist_m).sum(axis=0).argmax())
-    plane = np.append(n[best], d[best])
-    for _ in range(2):
-        inl = points[np.abs(points @ plane[:3] + plane[3]) < dist_m]
-        if len(inl) < 3:
-            break
-        c = inl.mean(axis=0)
-        normal = np.linalg.eigh((inl - c).T @ (inl - c))[1][:, 0]
-        plane = np.append(normal, -normal @ c)
-    return plane
-
-
-def _environment_planes(points: np.ndarray, normals: np.ndarray, cfg: PreprocessConfig,
-                        model_extents: tuple[float, float], seed: int,
-                        toward: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Planes (a, b, c, d), normal toward the side the sensors saw, whose largest connected piece of
-    normal-consistent inliers extends past every model and which bound the scene (tables, walls), with
-    that piece as footprint. ``toward``: the mean sensor position (which of two parallel planes is the
-    farther)."""
-    planes: list[tuple[np.ndarray, np.ndarray]] = []
-    keep = np.ones(len(points), bool)
-    alive = np.ones(len(points), bool)  # not in an accepted plane's (wide) band
-    rng = np.random.default_rng(seed)
-    rejected = 0
-    for _ in range(cfg.plane_max_count + 10):
-        idx = np.flatnonzero(keep)
-        if len(idx) < cfg.plane_min_points or len(planes) >= cfg.plane_max_count or rejected >= 8:
-            break
-        rejected += 1  # reset when the plane is taken
-        plane = _ransac_plane(points[idx], normals[idx], cfg.plane_dist_m, rng)
-        raw = idx[np.abs(points[idx] @ plane[:3] + plane[3]) < cfg.plane_dist_m]
-        if len(raw) < cfg.plane_min_points:
-            break  # RANSAC's best plane is small: no table or wall is left
-        inl = raw[np.abs(normals[raw] @ plane[:3]) > 0.85]  # not the objects' surfaces crossing the band
-        keep[inl] = False  # not searched again (the crossing surfaces stay: they may belong to a wall)
-        if len(inl) < cfg.plane_min_points // 2:
-            continue  # mostly surfaces crossing the band: no table or wall
-        # connectivity and extent on a thinned copy (at most ~4000 points, spread evenly)
-        thin_m = cfg.voxel_m * max(1.0, float(np.sqrt(len(inl) / 4000)))
-        key = np.floor(points[inl] / thin_m).astype(np.int64)
-        key -= key.min(axis=0)
-        _, first = np.unique((key[:, 0] * (key[:, 1].max() + 1) + key[:, 1]) * (key[:, 2].max() + 1) + key[:, 2],
-                             return_index=True)
-        inl = inl[np.sort(first)]
-        # only one connected piece counts: coplanar faces of separate objects must not add up to a table
-        labels = np.asarray(o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[inl]))
-                            .cluster_dbscan(eps=3.0 * thin_m, min_points=3))
-        if labels.max() < 0:
-            continue
-        inl = inl[labels == np.bincount(labels[labels >= 0]).argmax()]
-        q = points[inl] - points[inl].mean(axis=0)
-        _, _, vt = np.linalg.svd(q, full_matrices=False)
-        ext = np.percentile(q @ vt[:2].T, 97, axis=0) - np.percentile(q @ vt[:2].T, 3, axis=0)
-        if ext[0] > cfg.plane_extent_factor * model_extents[0] and ext[1] > cfg.plane_width_factor * model_extents[1]:
-            plane = plane if normals[inl].sum(axis=0) @ plane[:3] >= 0 else -plane  # the seen side
-            if _fits_layout(plane, planes, toward) and _bounds_scene(points[alive], plane, points[inl],
-                                                                     cfg.plane_dist_m):
-                rejected = 0
-                planes.append((plane, points[inl]))
-                dist = np.abs(points @ plane[:3] + plane[3])
-                keep[dist < cfg.plane_dist_m] = False
-                alive[dist < 3 * cfg.plane_dist_m] = False  # its noisy fringe does not count in later tests
-    return planes
-
-
-def _fits_layout(plane: np.ndarray, accepted: list[tuple[np.ndarray, np.ndarray]], toward: np.ndarray,
-                 tol_deg: float = 12.0) -> bool:
-    """A cell is a table (or bin floor) and walls standing on it: after the first environment plane, only
-    planes perpendicular to it (walls) or parallel to it and farther from the sensors (the table under a
-    bin) are environment; a plane across the tops of a pile is neither, or lies nearer."""
-    if not accepted:
-        return True
-    base = accepted[0][0]
-    c = abs(float(plane[:3] @ base[:3]))
-    if c < np.sin(np.radians(tol_deg)):
-        return True
-    return c > np.cos(np.radians(tol_deg)) and toward @ plane[:3] + plane[3] > toward @ base[:3] + base[3]
-
-
-def _bounds_scene(points: np.ndarray, plane: np.ndarray, foot: np.ndarray, dist_m: float,
-                  depth_m: float = 0.15, reach_m: float = 0.03) -> bool:
-    """Is the plane (normal toward the sensors) a boundary of the scene where it lies: hardly any points
-    behind it (past a wall's thickness, within ``depth_m``) over its footprint, compared with in front?
-    Coplanar faces of objects in a pile have the pile on both sides."""
-    s = points @ plane[:3] + plane[3]
-    sides = []
-    index = None
-    for sel in ((s > dist_m) & (s < depth_m), (s < -max(3 * dist_m, 0.02)) & (s > -depth_m)):
-        q = points[sel]
-        if len(q) == 0:
-            sides.append(0)
-            continue
-        if index is None:  # built once for both sides
-            index = Index(foot)
-        _, d = index.nearest(q - np.outer(q @ plane[:3] + plane[3], plane[:3]))
-        sides.append(int((d < reach_m).sum()))
-    front, behind = sides
-    return behind <= 30 + 0.2 * front
-
-
 def preprocess(points: np.ndarray, origins: np.ndarray, cfg: PreprocessConfig,
                model_extents: tuple[float, float], seed: int = 0) -> Scene:
     """Run the whole preprocessing chain. ``model_extents``: the two largest full extents of the largest model
@@ -240,10 +133,10 @@ def preprocess(points: np.ndarray, origins: np.ndarray, cfg: PreprocessConfig,
     full_keep = keep[inv]
     ds_p, ds_o = ds_p[keep], ds_o[keep]
     nrm = estimate_normals(ds_p, ds_o, cfg.normal_radius_m) if len(ds_p) >= 3 else np.zeros_like(ds_p)
-    planes = _environment_planes(ds_p, nrm, cfg, model_extents, seed, _viewpoints(org).mean(axis=0))
-    env = list(planes)
+    env, backs = environment_planes(ds_p, nrm, cfg, model_extents, seed, _viewpoints(org).mean(axis=0))
+    planes = [pl for pl, _ in env] + backs
     keep = np.ones(len(ds_p), bool)
-    for pl, _ in planes:
+    for pl in planes:
         keep &= np.abs(ds_p @ pl[:3] + pl[3]) >= cfg.plane_dist_m
         full_keep &= np.abs(pts @ pl[:3] + pl[3]) >= cfg.plane_dist_m
     pts, org = pts[full_keep], org[full_keep]
