@@ -11,7 +11,7 @@ from common.bus_memory import MemoryBus
 from common.errors import RemoteError
 from common.messages.recognition import RecognizeReply, RecognizeRequest, Scan
 from conftest import wait_until
-from services.recognition.config import RecognitionConfig
+from services.recognition.config import PreprocessConfig, RecognitionConfig
 from services.recognition.service import KEY, register
 
 SCENE = Path(__file__).resolve().parents[2] / "shared" / "bench" / "recognition" / "paper_s2mm_90000.npz"
@@ -68,3 +68,45 @@ def _raw(client, payload: bytes):
 
     ok, body = client.call_raw(KEY, payload, timeout_s=30)
     return decode_reply(full_key(KEY), ok, body, RecognizeReply)
+
+
+@pytest.mark.parametrize("transport", ["zenoh", "memory"])
+def test_bad_clouds_get_reasons_and_the_service_keeps_serving(transport, request):
+    """Over the bus: an empty cloud, NaN and infinite points, an unknown model id and a cloud over the size
+    limit each get ok=false naming the problem; a valid request after them is served."""
+    if transport == "memory":
+        hub: dict = {}
+        server, client = MemoryBus(hub, "recognition"), MemoryBus(hub, "client")
+    else:
+        make_bus = request.getfixturevalue("make_bus")
+        server, client = make_bus("recognition"), make_bus("client")
+    register(server, RecognitionConfig(preprocess=PreprocessConfig(max_points=2000)))
+    server.announce("recognition")
+    client.wait_alive(["recognition"], timeout_s=10)
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-0.1, 0.1, (1500, 3)).astype(np.float32)
+    org = np.tile(np.float32([0, 0, 0.6]), (1500, 1))
+
+    def ask(p, o, ids=("cylinder_r30_l150",)):
+        return client.call(KEY, RecognizeRequest(scans=[Scan(points=p, origins=o)], model_ids=list(ids)),
+                           RecognizeReply, timeout_s=60)
+
+    nan, inf = pts.copy(), org.copy()
+    nan[5, 2], inf[9, 0] = np.nan, np.inf
+    big = rng.uniform(-0.1, 0.1, (2500, 3)).astype(np.float32)
+    cases = {"empty": ask(pts[:0], org[:0]), "NaN": ask(nan, org), "infinite": ask(pts, inf),
+             "no_such_model": ask(pts, org, ["no_such_model"]),
+             "limit": ask(big, np.tile(np.float32([0, 0, 0.6]), (2500, 1)))}
+    for word, rep in cases.items():
+        assert not rep.ok and word in rep.reason, (word, rep.reason)
+    # a lying cylinder's seen surface: served, and found
+    from common.objects import CylinderModel
+
+    q, n = CylinderModel(0.03, 0.15).sample_surface(0.003, 0)
+    R = np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]])  # axis along base x
+    q, n = q @ R.T + [0.5, 0.0, 0.03], n @ R.T
+    seen = np.einsum("ij,ij->i", n, [0.5, 0.0, 0.6] - q) > 0
+    q = (q[seen] + rng.normal(0, 0.001, (seen.sum(), 3))).astype(np.float32)
+    ok = ask(q, np.tile(np.float32([0.5, 0, 0.6]), (len(q), 1)))
+    assert ok.ok and len(ok.detections) == 1, ok.reason
+    assert np.linalg.norm(ok.detections[0].T_base_object.position_m - np.array([0.5, 0, 0.03])) < 0.005
