@@ -22,7 +22,9 @@ Two modes (``RecognitionConfig.mode`` or ``RecognizeRequest.mode``):
      to model points facing its own origin (Eq. 2 per point), Tukey weights (``icp.py``);
   4. verification (``verify.py``): explained points (tight fits score more), Eq. 2 support, free space —
      rays that pass through the solid, measured points it would hide, no sinking into the table or sitting
-     just behind a wall; an axial search (``axial.py``) places long objects along their axis;
+     just behind a wall; an axial search (``axial.py``) places long objects along their axis (scored on a
+     cylinder's or pillar's exact surface and normals, the middle of a plateau of equal scores: with no end
+     cap seen, only the side points' extent says where the object ends);
   5. NMS of symmetric duplicates, greedy selection by explained points, joint refinement with exclusive
      point ownership (``select.py``, ``search.py``).
   Warm start (``RecognizeRequest.prior``, ``prior.py``): the previous scan's detections are fitted and
