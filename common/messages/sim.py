@@ -161,8 +161,8 @@ class SceneSpec(Part):
     pile: PileSpec | None = None
     table: TableSpec = TableSpec()
     bin: BoxSpec | None = None
-    dropoff: BoxSpec | None = BoxSpec(center_xy_m=(0.10, -0.45), inner_size_xy_m=(0.25, 0.25),
-                                      wall_height_m=0.08)
+    dropoff: BoxSpec | None = BoxSpec(center_xy_m=(0.10, -0.45), inner_size_xy_m=(0.30, 0.30),
+                                      wall_height_m=0.15)
     lrf: LRFSpec = LRFSpec()
     settle_max_s: float = Field(4.0, ge=0.0, le=60.0, description="physics time allowed to settle [s]")
 

@@ -6,9 +6,9 @@ Defaults
   high over the pile, over its left and right, and over the drop-off box. A JSON config may give joint
   configurations (``{"name", "q_rad"}``) or TCP poses (``{"name", "T_base_tcp": {"position_m", "quat_wxyz"}}``).
 - The place pose: the TCP 0.40 m above the table over the sim's drop-off box (``SceneSpec.dropoff``, centre
-  (0.10, -0.45), 0.25 m square, 0.08 m walls), hand pointing down. The box walls are checked too; what lies
-  in the box is not (no scan sees it): after 7-9 objects the heap reaches 0.22-0.25 m, where at 0.30 m the
-  fingers arriving touched it (4 of 182 places on 20 bench piles).
+  (0.10, -0.45), 0.30 m square, 0.15 m walls: the same box here), hand pointing down. The box walls are
+  checked too; what lies in the box is not (no scan sees it): after 7-9 objects the heap reaches 0.22-0.25 m,
+  where at 0.30 m the fingers arriving touched it (4 of 182 places on 20 bench piles).
 - The bin: none by default (the paper's scene has none); give ``bin`` to check its walls exactly.
 """
 
@@ -56,8 +56,8 @@ class PathConfig(BaseModel):
     sub_targets: tuple[SubTarget, ...] = _DEFAULT_SUB_TARGETS
     use_sub_target_pairs: bool = Field(True, description="also route via ordered pairs of sub-targets")
     T_base_place: Pose = down_pose(0.10, -0.45, 0.40)
-    dropoff: BoxSpec | None = BoxSpec(center_xy_m=(0.10, -0.45), inner_size_xy_m=(0.25, 0.25),
-                                      wall_height_m=0.08)
+    dropoff: BoxSpec | None = BoxSpec(center_xy_m=(0.10, -0.45), inner_size_xy_m=(0.30, 0.30),
+                                      wall_height_m=0.15)
     bin: BoxSpec | None = Field(None, description="the bin (sim's BoxSpec); a request's ``bin`` replaces it")
     catalogue_file: str | None = Field(None, description="object catalogue JSON; None: common/catalogue.json")
     # -- dense checking ---------------------------------------------------------------------------------
