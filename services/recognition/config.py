@@ -22,6 +22,10 @@ class PreprocessConfig(BaseModel):
     max_points: int = Field(200_000, gt=0, description="clouds with more points are refused")
     outlier_radius_m: float = Field(0.010, gt=0, description="radius of the neighbour count [m]")
     outlier_min_neighbours: int = Field(4, ge=0, description="fewer neighbours within the radius: outlier")
+    outlier_spacing_factor: float = Field(
+        2.0, ge=0, description="the radius grows to this factor x the cloud's median distance to the "
+        "(min + 1)-th nearest voxel when that is larger (a sparser scan: 10 mm is ~2 x that median at "
+        "the 4 mm voxel, so dense clouds keep 10 mm); 0: the radius alone")
     voxel_m: float = Field(0.004, gt=0, description="downsampling voxel for the search cloud [m]")
     normal_radius_m: float = Field(0.012, gt=0, description="normal estimation radius [m]")
     plane_dist_m: float = Field(0.006, gt=0, description="plane inlier distance for table/wall removal [m]")
@@ -55,6 +59,11 @@ class SearchConfig(BaseModel):
     inlier_dist_m: float = Field(0.006, gt=0, description="a scene point within this of the model is explained")
     min_inliers: int = Field(60, gt=0, description="fewer explained points (search cloud): rejected")
     min_support: float = Field(0.45, ge=0, le=1, description="least share of expected model points seen")
+    support_spacing_factor: float = Field(
+        1.5, ge=0, description="a model point counts as seen when a measured point lies within max(inlier "
+        "distance, this factor x the local point spacing around the pose, verify.coverage_radius): the "
+        "inlier distance is 1.5 spacings of the search cloud at its 4 mm voxel, the same ratio at any "
+        "density (dense scans: 6-6.6 mm); 0: the inlier distance alone")
     max_see_through: float = Field(0.12, ge=0, le=1, description="most share of rays through the solid "
                                    "among the evidence (through + explained)")
     penetration_depth_m: float = Field(0.008, gt=0, description="surface points deeper than this in a "

@@ -126,10 +126,14 @@ def preprocess(points: np.ndarray, origins: np.ndarray, cfg: PreprocessConfig,
     keep = np.ones(len(ds_p), bool)
     if cfg.outlier_min_neighbours > 0:  # isolated voxels: outliers
         # more than the minimum within the radius (the point itself counted): the (min + 1)-th nearest is
-        # within it (a k-nearest query is cheaper than a radius query capped at that many)
+        # within it (a k-nearest query is cheaper than a radius query capped at that many); the radius scales
+        # with the cloud's typical spacing (the median of those distances) when the scan is sparser
         _, d = Index(ds_p).knn(ds_p, cfg.outlier_min_neighbours + 1)
-        keep = d[:, -1] < cfg.outlier_radius_m if d.shape[1] > cfg.outlier_min_neighbours else np.zeros(
-            len(ds_p), bool)
+        if d.shape[1] > cfg.outlier_min_neighbours:
+            radius = max(cfg.outlier_radius_m, cfg.outlier_spacing_factor * float(np.median(d[:, -1])))
+            keep = d[:, -1] < radius
+        else:
+            keep = np.zeros(len(ds_p), bool)
     full_keep = keep[inv]
     ds_p, ds_o = ds_p[keep], ds_o[keep]
     nrm = estimate_normals(ds_p, ds_o, cfg.normal_radius_m) if len(ds_p) >= 3 else np.zeros_like(ds_p)

@@ -144,7 +144,7 @@ def _fine(cands: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg:
         fit = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations,
                      0.015, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
         ev = evaluate(m, mc, fit.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                      cfg.inlier_dist_m, rays, scene.env_points)
+                      cfg.inlier_dist_m, rays, scene.env_points, cfg.support_spacing_factor, scene.index)
         if (ev.n_explained >= cfg.min_inliers and ev.support >= cfg.min_support
                 and ev.see_through <= cfg.max_see_through
                 and not scene.behind_environment(fit.T[:3, 3], 0.5 * m.bounding_radius_m)

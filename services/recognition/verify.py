@@ -17,14 +17,15 @@ from services.recognition.icp import ModelCloud
 from services.recognition.nn import dist_to, row_norms
 from services.recognition.visibility import visible_mask
 
-__all__ = ["Evidence", "deep_inside", "deep_inside_along_z", "evaluate", "explained_mask", "ray_set",
+__all__ = ["Evidence", "coverage_radius", "deep_inside", "deep_inside_along_z", "evaluate", "explained_mask", "ray_set",
            "see_through_rays", "surface_distance_normal"]
 
 
 @dataclass(frozen=True)
 class Evidence:
     """``explained``: indices of the search points explained; ``support``: share of Eq. 2 model points with
-    a measured point within the inlier distance; ``see_through``: violating rays / (violating + explained);
+    a measured point within ``cover_m`` (the inlier distance, or more where the measured points are sparser,
+    ``coverage_radius``); ``see_through``: violating rays / (violating + explained);
     ``score``: sum over explained points of (1 - (d / inlier_dist)^2), so tighter fits of the same points win,
     minus the number of measured points the solid would hide (inside it deeper than the inlier distance:
     the sensor cannot have seen them); ``n_inside``: that number."""
@@ -35,6 +36,7 @@ class Evidence:
     n_visible: int
     score: float = 0.0
     n_inside: int = 0
+    cover_m: float = 0.0
 
     @property
     def n_explained(self) -> int:
@@ -201,15 +203,32 @@ def see_through_rays(model, T: np.ndarray, points: np.ndarray, origins: np.ndarr
     return int(((sd < -margin_m).any(axis=1) & valid).sum())
 
 
+def coverage_radius(points: np.ndarray, around, inlier_dist_m: float, factor: float) -> float:
+    """The radius [m] within which a measured point must lie for a model point to count as seen: the inlier
+    distance, or ``factor`` times the local point spacing when that is larger. The spacing is the median
+    distance from the ``points`` (those a pose explains) to their third-nearest neighbour among the measured
+    points (``around``: an ``nn.Index`` of them, the points themselves included): a disc of that radius holds
+    three other points on average, ~1 / sqrt(points per unit area). On a surface fully seen at spacing s a
+    model point is within ~s of a measured one; a fixed radius would make a sparsely scanned object look
+    partly unseen. (The search cloud's 4 mm voxels measure 4.2-4.4 mm; the walls-kept 12,000-point clutter
+    scenes' sparse objects 6-10 mm.)"""
+    if factor <= 0 or len(points) < 4 or len(around) < 4:
+        return inlier_dist_m
+    _, d = around.knn(points[:: -(-len(points) // 256)], 4)  # the median of at most 256 of them
+    return max(inlier_dist_m, factor * float(np.median(d[:, 3])))
+
+
 def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray,
              origins: np.ndarray, viewpoints: np.ndarray, inlier_dist_m: float,
              rays: tuple[np.ndarray, ...] | None = None,
-             also_hidden: np.ndarray | None = None) -> Evidence:
+             also_hidden: np.ndarray | None = None, cover_factor: float = 0.0, index=None) -> Evidence:
     """All the evidence for one pose against the search cloud (points, normals, origins) [m]. ``rays``:
     (points, origins), or a ``ray_set``, to test free space with; None gives the cheap form (explained
     points and score only; support and see_through 0). ``also_hidden``: more measured points (e.g. the
     removed table) that count against the pose when inside the solid. With rays, every violating ray also
-    costs the score one point."""
+    costs the score one point. ``cover_factor``: support counts a model point as seen within
+    ``coverage_radius`` (0: within the inlier distance), the spacing measured with ``index`` (an
+    ``nn.Index`` of ``points``; None: built here)."""
     c = T[:3, 3]
     near = np.flatnonzero(dist_to(points, c) < model.bounding_radius_m + inlier_dist_m)
     ok, d = explained_mask(mc, T, points[near], normals[near], inlier_dist_m)
@@ -221,16 +240,19 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
     q = mc.points @ T[:3, :3].T + c
     vis = visible_mask(q, mc.normals @ T[:3, :3].T, viewpoints)
     n_vis = int(vis.sum())
-    support = 0.0
+    support, cover = 0.0, inlier_dist_m
     if n_vis and len(ex):
         from services.recognition.nn import Index
 
+        if cover_factor > 0:
+            cover = coverage_radius(points[ex], index if index is not None else Index(points), inlier_dist_m,
+                                    cover_factor)
         _, d = Index(points[ex]).nearest(q[vis])
-        support = float((d < inlier_dist_m).mean())
+        support = float((d < cover).mean())
     n_thru = see_through_rays(model, T, rays[0], rays[1], inlier_dist_m, unit=tuple(rays[2:4]) or None)
     st = n_thru / max(1, n_thru + len(ex))
     if also_hidden is not None and len(also_hidden):
         h = also_hidden[dist_to(also_hidden, c) < model.bounding_radius_m]
         n_h = int(np.count_nonzero(deep_inside(model, (h - c) @ T[:3, :3], inlier_dist_m)))
         n_inside, score = n_inside + n_h, score - n_h
-    return Evidence(ex, support, st, n_vis, score - n_thru, n_inside)
+    return Evidence(ex, support, st, n_vis, score - n_thru, n_inside, cover)
