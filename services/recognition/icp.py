@@ -9,7 +9,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,6 +28,11 @@ class ModelCloud:
     normals: np.ndarray
     index: GridIndex
     offsets: np.ndarray  # q . n of every point [m]: its tangent plane is {x : x . n = offset}
+    normal_columns: tuple = field(init=False, repr=False, compare=False)  # normals' x, y, z, contiguous
+
+    def __post_init__(self):
+        object.__setattr__(self, "normal_columns",
+                           tuple(np.ascontiguousarray(self.normals[:, i]) for i in range(3)))
 
     @classmethod
     def sample(cls, model, spacing_m: float, seed: int = 0, margin_m: float = 0.025) -> ModelCloud:
@@ -115,9 +120,11 @@ def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.nd
         pm = (points - t) @ R  # into the model frame
         om = (origins - t) @ R
         idx, d = model.index.knn(pm)  # (P, k); idx -1 rows have d = inf
-        nrm = np.take(model.normals, idx, axis=0)
-        # Eq. 2 for each point's own origin: (q - o) . n < 0, with q . n precomputed per model point
-        facing = np.take(model.offsets, idx) - np.einsum("pkj,pj->pk", nrm, om) < 0
+        # Eq. 2 for each point's own origin: (q - o) . n < 0, with q . n precomputed per model point; n . o
+        # column by column, bit for bit as np.einsum("pkj,pj->pk", n, o) (which sums (x + z) + y)
+        nx, ny, nz = model.normal_columns
+        n_o = (np.take(nx, idx) * om[:, 0:1] + np.take(nz, idx) * om[:, 2:3]) + np.take(ny, idx) * om[:, 1:2]
+        facing = np.take(model.offsets, idx) - n_o < 0
         d[~facing] = np.inf
         best = d.argmin(axis=1) + np.arange(0, d.size, d.shape[1])  # flat index of each row's best
         sel = np.take(d, best) < gate

@@ -90,6 +90,7 @@ class GridIndex:
         self.table = np.vstack([idx, np.full((1, self.k), -1)]).astype(np.int32)
         self._outside = len(idx)
         self._dims_u = self.dims.astype(np.uint64)
+        self.columns = tuple(np.ascontiguousarray(self.points[:, i]) for i in range(3))  # x, y, z
 
     def knn(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Candidate indices (Q, k) and their exact distances (Q, k) [m]."""
@@ -102,8 +103,13 @@ class GridIndex:
         if not all_inside:
             flat[~inside] = self._outside
         idx = np.take(self.table, flat, axis=0)
-        diff = np.take(self.points, idx, axis=0) - q[:, None, :]  # outside rows: the last point, overwritten
-        d = np.sqrt(np.einsum("pkj,pkj->pk", diff, diff))
+        # outside rows: the last point, overwritten. Column by column, bit for bit as
+        # np.einsum("pkj,pkj->pk", diff, diff) (numpy's 3-term contraction sums (x + z) + y), several times faster
+        px, py, pz = self.columns
+        dx = np.take(px, idx) - q[:, 0:1]
+        dy = np.take(py, idx) - q[:, 1:2]
+        dz = np.take(pz, idx) - q[:, 2:3]
+        d = np.sqrt((dx * dx + dz * dz) + dy * dy)
         if not all_inside:
             d[~inside] = np.inf
         return idx, d
