@@ -100,7 +100,9 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
     radius = max(0.6 * info.half_len, 1.5 * tol)
     # PCA neighbourhoods on a thinned copy, so that a neighbour cap cannot shrink them on dense surfaces
     keys = np.floor(A / (radius / 6)).astype(np.int64)
-    _, first = np.unique(keys, axis=0, return_index=True)
+    keys -= keys.min(axis=0)  # one integer per cell (the rows' unique set without np.unique's row sort)
+    span = keys.max(axis=0) + 1
+    _, first = np.unique((keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2], return_index=True)
     first = np.sort(first)
     thin, thin_n = A[first], normals[first]
     index = Index(thin)
@@ -108,6 +110,7 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
     nb, _ = index.radius(A[seeds], radius, 256)
     out: list[np.ndarray] = []
     lines: list[tuple[np.ndarray, np.ndarray]] = []
+    cos8 = np.cos(np.radians(8))
     for s, row in zip(seeds, nb, strict=False):
         row = row[row >= 0]
         if len(row) < 10:
@@ -126,12 +129,17 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
                 d = np.linalg.eigh((thin[near] - c).T @ (thin[near] - c))[1][:, 2]
             if d[2] < 0 or (d[2] == 0 and d[0] < 0):
                 d = -d
-            if any(abs(float(d @ d2)) > np.cos(np.radians(8)) and np.linalg.norm(np.cross(c - c2, d)) < 0.006
-                   and abs(float((c - c2) @ d)) < 0.02 for c2, d2 in lines):
+            if any(abs(float(d @ d2)) > cos8 and abs(float((c - c2) @ d)) < 0.02
+                   and np.linalg.norm(_cross(c - c2, d)) < 0.006 for c2, d2 in lines):
                 continue
             lines.append((c, d))
             out += _poses(info, c, d, thin[near], thin_n[near], end_variants)
     return out
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of two 3-vectors, bit for bit (the same products and differences), without its overhead."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _directions(a: np.ndarray, n: np.ndarray, max_flatness: float) -> list[tuple[np.ndarray, bool]]:
