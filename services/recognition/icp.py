@@ -28,11 +28,10 @@ class ModelCloud:
     normals: np.ndarray
     index: GridIndex
     offsets: np.ndarray  # q . n of every point [m]: its tangent plane is {x : x . n = offset}
-    normal_columns: tuple = field(init=False, repr=False, compare=False)  # normals' x, y, z, contiguous
+    normals_t: np.ndarray = field(init=False, repr=False, compare=False)  # (3, N): gathered in one go
 
     def __post_init__(self):
-        object.__setattr__(self, "normal_columns",
-                           tuple(np.ascontiguousarray(self.normals[:, i]) for i in range(3)))
+        object.__setattr__(self, "normals_t", np.ascontiguousarray(self.normals.T))
 
     @classmethod
     def sample(cls, model, spacing_m: float, seed: int = 0, margin_m: float = 0.025) -> ModelCloud:
@@ -77,12 +76,16 @@ def _median(x: np.ndarray) -> float:
     return float(0.5 * (p[k - 1] + p[k]))
 
 
-def _rotation(w: np.ndarray) -> np.ndarray:
-    """3x3 rotation of a small rotation vector ``w`` [rad] via Rodrigues (a twist's translation is its v)."""
+_EYE3 = np.eye(3)
+
+
+def _rotation(w: np.ndarray) -> tuple[np.ndarray, float]:
+    """3x3 rotation of a small rotation vector ``w`` [rad] via Rodrigues (a twist's translation is its v),
+    and the angle ``np.linalg.norm(w)``."""
     th = np.linalg.norm(w)
-    K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
-    return np.eye(3) + K if th < 1e-12 else (np.eye(3) + np.sin(th) / th * K
-                                             + (1 - np.cos(th)) / th**2 * (K @ K))
+    w0, w1, w2 = w.tolist()
+    K = np.array([[0, -w2, w1], [w2, 0, -w0], [-w1, w0, 0]])
+    return (_EYE3 + K if th < 1e-12 else (_EYE3 + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * (K @ K))), th
 
 
 def icp_paper(model: ModelCloud, scene: Index, T0: np.ndarray, viewpoints: np.ndarray,
@@ -114,26 +117,30 @@ def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.nd
     """
     T = T0.copy()
     n_in, rms, converged, it = 0, np.inf, False, 0
+    index, normals, normals_t, offsets = model.index, model.normals, model.normals_t, model.offsets
+    rows = np.arange(0, len(points) * index.k, index.k)  # flat index of each row's first candidate
     for it in range(1, iterations + 1):
         gate = gate0_m + (gate1_m - gate0_m) * min(1.0, (it - 1) / max(1, iterations - 2))
         R, t = T[:3, :3], T[:3, 3]
         pm = (points - t) @ R  # into the model frame
         om = (origins - t) @ R
-        idx, d = model.index.knn(pm)  # (P, k); idx -1 rows have d = inf
-        # Eq. 2 for each point's own origin: (q - o) . n < 0, with q . n precomputed per model point; n . o
-        # column by column, bit for bit as np.einsum("pkj,pj->pk", n, o) (which sums (x + z) + y)
-        nx, ny, nz = model.normal_columns
-        n_o = (np.take(nx, idx) * om[:, 0:1] + np.take(nz, idx) * om[:, 2:3]) + np.take(ny, idx) * om[:, 1:2]
-        facing = np.take(model.offsets, idx) - n_o < 0
-        d[~facing] = np.inf
-        best = d.argmin(axis=1) + np.arange(0, d.size, d.shape[1])  # flat index of each row's best
-        sel = np.take(d, best) < gate
+        idx, d = index.knn(pm)  # (P, k); idx -1 rows have d = inf
+        # Eq. 2 for each point's own origin: (q - o) . n < 0, with q . n precomputed per model point (finite
+        # values: not facing is a difference >= 0); n . o bit for bit as np.einsum("pkj,pj->pk", n, o), which
+        # sums (x + z) + y
+        prod = normals_t.take(idx, axis=1)
+        prod *= om.T[:, :, None]
+        d[offsets.take(idx) - ((prod[0] + prod[2]) + prod[1]) >= 0] = np.inf
+        best = d.argmin(axis=1)
+        best += rows  # flat index of each row's best
+        sel = d.take(best) < gate
         n_in = int(np.count_nonzero(sel))
         if n_in < 6:
             return FitResult(T, n_in, float("inf"), it, False)
-        j = np.take(idx, best[sel])
-        p, n = pm[sel], np.take(model.normals, j, axis=0)
-        r = np.einsum("ij,ij->i", p, n) - np.take(model.offsets, j)
+        j = idx.take(best[sel])
+        p, n = pm[sel], normals.take(j, axis=0)
+        pn = p * n  # the residual p . n - offset; the dot bit for bit as np.einsum("ij,ij->i", p, n)
+        r = ((pn[:, 0] + pn[:, 2]) + pn[:, 1]) - offsets.take(j)
         scale = max(min_scale_m, 4.685 * 1.4826 * _median(np.abs(r - _median(r))))
         w = np.maximum(1 - (r / scale) ** 2, 0) ** 2
         J = np.empty((len(p), 6))
@@ -143,18 +150,19 @@ def refine(model: ModelCloud, points: np.ndarray, origins: np.ndarray, T0: np.nd
         J[:, 3:] = n
         Jw = J * w[:, None]
         H = Jw.T @ J
-        H += (1e-6 * np.trace(H) / 6 + 1e-12) * _EYE6
+        H += (1e-6 * H.trace() / 6 + 1e-12) * _EYE6
         if free_roll:
             H[2, :], H[:, 2], H[2, 2] = 0.0, 0.0, 1.0
         g = Jw.T @ r
         if free_roll:
             g[2] = 0.0
         x = np.linalg.solve(H, -g)
-        Rt = _rotation(x[:3]).T  # the inverse of the twist's transform, directly
+        Rr, th = _rotation(x[:3])
+        Rt = Rr.T  # the inverse of the twist's transform, directly
         Dinv = np.eye(4)
         Dinv[:3, :3], Dinv[:3, 3] = Rt, -Rt @ x[3:]
         T = T @ Dinv
-        if np.linalg.norm(x[:3]) < 1e-3 and np.linalg.norm(x[3:]) < 1e-4 and it > iterations // 2:
+        if it > iterations // 2 and th < 1e-3 and np.linalg.norm(x[3:]) < 1e-4:
             converged = True
             break
     if it:  # the RMS of the last iteration's weighted residuals

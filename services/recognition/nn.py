@@ -90,27 +90,23 @@ class GridIndex:
         self.table = np.vstack([idx, np.full((1, self.k), -1)]).astype(np.int32)
         self._outside = len(idx)
         self._dims_u = self.dims.astype(np.uint64)
-        self.columns = tuple(np.ascontiguousarray(self.points[:, i]) for i in range(3))  # x, y, z
+        self._strides = np.array([self.dims[1] * self.dims[2], self.dims[2], 1], np.int64)
+        self.points_t = np.ascontiguousarray(self.points.T)  # (3, N): one gather gives all three coordinates
 
     def knn(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Candidate indices (Q, k) and their exact distances (Q, k) [m]."""
         q = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
         c = np.floor((q - self.lo) / self.cell).astype(np.int64)
-        u = c.view(np.uint64)  # a negative cell wraps to a huge one: one comparison per axis
-        inside = (u[:, 0] < self._dims_u[0]) & (u[:, 1] < self._dims_u[1]) & (u[:, 2] < self._dims_u[2])
-        flat = (c[:, 0] * self.dims[1] + c[:, 1]) * self.dims[2] + c[:, 2]
-        all_inside = bool(inside.all())
-        if not all_inside:
-            flat[~inside] = self._outside
-        idx = np.take(self.table, flat, axis=0)
-        # outside rows: the last point, overwritten. Column by column, bit for bit as
-        # np.einsum("pkj,pkj->pk", diff, diff) (numpy's 3-term contraction sums (x + z) + y), several times faster
-        px, py, pz = self.columns
-        dx = np.take(px, idx) - q[:, 0:1]
-        dy = np.take(py, idx) - q[:, 1:2]
-        dz = np.take(pz, idx) - q[:, 2:3]
-        d = np.sqrt((dx * dx + dz * dz) + dy * dy)
-        if not all_inside:
+        ok = c.view(np.uint64) < self._dims_u  # a negative cell wraps to a huge one
+        inside = ok[:, 0] & ok[:, 1] & ok[:, 2]
+        flat = np.where(inside, c @ self._strides, self._outside)  # integer products: exact where inside
+        idx = self.table.take(flat, axis=0)
+        # outside rows: the last point, overwritten. Squares summed bit for bit as
+        # np.einsum("pkj,pkj->pk", diff, diff) does (numpy's 3-term contraction sums (x + z) + y)
+        t = self.points_t.take(idx, axis=1) - q.T[:, :, None]
+        t *= t
+        d = np.sqrt((t[0] + t[2]) + t[1])
+        if not inside.all():
             d[~inside] = np.inf
         return idx, d
 
