@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.recognition.nn import Index, dist_to, row_norms
+from services.recognition.nn import Index, row_norms
 
 __all__ = ["AxisModelInfo", "axis_seeds", "farthest_points", "frame_from_axis", "random_starts"]
 
@@ -42,13 +42,27 @@ def farthest_points(points: np.ndarray, n: int, rng: np.random.Generator, spacin
         return np.zeros(0, np.int64)
     n_max = min(max(n, n_max), len(points))
     out = [int(rng.integers(len(points)))]
-    d = dist_to(points, points[out[0]])
+    x, y, z = (np.ascontiguousarray(points[:, k]) for k in range(3))
+    dx, dy, dz = np.empty_like(x), np.empty_like(x), np.empty_like(x)
+
+    def dist(c: np.ndarray) -> np.ndarray:  # dist_to(points, c) bit for bit, on contiguous columns in place
+        np.subtract(x, c[0], out=dx)
+        np.subtract(y, c[1], out=dy)
+        np.subtract(z, c[2], out=dz)
+        np.multiply(dx, dx, out=dx)
+        np.multiply(dy, dy, out=dy)
+        np.multiply(dz, dz, out=dz)
+        np.add(dx, dy, out=dx)
+        np.add(dx, dz, out=dx)
+        return np.sqrt(dx, out=dx)
+
+    d = dist(points[out[0]]).copy()
     while len(out) < n_max:
         i = int(d.argmax())
         if len(out) >= n and d[i] <= spacing_m:
             break
         out.append(i)
-        d = np.minimum(d, dist_to(points, points[i]))
+        np.minimum(d, dist(points[i]), out=d)
     return np.asarray(out, np.int64)
 
 
@@ -122,18 +136,20 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
             near = (row_norms(rel - np.outer(t, d)) < tol) & (np.abs(t) < 2 * info.half_len)
             if near.sum() < 10:
                 continue
-            c = thin[near].mean(axis=0)
+            a_near, n_near = thin[near], thin_n[near]
+            c = a_near.mean(axis=0)
+            # (two distinct operands: numpy multiplies an array by its own transpose another way, syrk)
             if from_normals:  # the axis is normal to the surface normals around it
-                d = np.linalg.eigh(thin_n[near].T @ thin_n[near])[1][:, 0]
+                d = np.linalg.eigh(n_near.T @ thin_n[near])[1][:, 0]
             else:
-                d = np.linalg.eigh((thin[near] - c).T @ (thin[near] - c))[1][:, 2]
+                d = np.linalg.eigh((a_near - c).T @ (a_near - c))[1][:, 2]
             if d[2] < 0 or (d[2] == 0 and d[0] < 0):
                 d = -d
             if any(abs(float(d @ d2)) > cos8 and abs(float((c - c2) @ d)) < 0.02
                    and np.linalg.norm(_cross(c - c2, d)) < 0.006 for c2, d2 in lines):
                 continue
             lines.append((c, d))
-            out += _poses(info, c, d, thin[near], thin_n[near], end_variants)
+            out += _poses(info, c, d, a_near, n_near, end_variants)
     return out
 
 
