@@ -113,6 +113,6 @@ class GridIndex:
     def nearest(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Index (Q,) and distance (Q,) [m] of the nearest candidate."""
         idx, d = self.knn(queries)
-        j = d.argmin(axis=1)
-        r = np.arange(len(idx))
-        return idx[r, j], d[r, j]
+        best = d.argmin(axis=1)
+        best += np.arange(0, d.size, self.k)  # flat index of each row's nearest: one gather, not two
+        return idx.take(best), d.take(best)
