@@ -8,7 +8,13 @@ from __future__ import annotations
 import numpy as np
 
 from services.recognition.icp import ModelCloud
-from services.recognition.verify import _lateral_and_half_length, deep_inside, deep_inside_along_z, explained_mask
+from services.recognition.verify import (
+    _lateral_and_half_length,
+    deep_inside,
+    deep_inside_along_z,
+    exact_surface,
+    explained_mask,
+)
 
 __all__ = ["axial_score", "axial_search"]
 
@@ -19,41 +25,6 @@ def axial_score(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normal
     ok, d = explained_mask(mc, T, points, normals, inlier_dist_m)
     inside = deep_inside(model, (points - T[:3, 3]) @ T[:3, :3], inlier_dist_m)
     return float(np.sum(1.0 - (d[ok] / inlier_dist_m) ** 2) - inside.sum())
-
-
-def _exact_distance_dot(shape, x: np.ndarray, y: np.ndarray, z: np.ndarray, nx: np.ndarray, ny: np.ndarray,
-                        nz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``surface_distance_normal`` on points given by their coordinates (any broadcast shape), and the dot of
-    that normal with (nx, ny, nz) as ``np.einsum("ij,ij->i", n, normal)`` sums it ((x + z) + y): the same
-    operations on the same values, without the (N, 3) stacks."""
-    lat, half = shape
-    sz = np.where(z < 0, -1.0, 1.0)
-    dz = np.abs(z) - half
-    if isinstance(lat, tuple):  # box: per-axis excess; inside, the face of the largest (the first of ties)
-        sx, sy = np.where(x < 0, -1.0, 1.0), np.where(y < 0, -1.0, 1.0)
-        dx, dy = np.abs(x) - lat[0], np.abs(y) - lat[1]
-        ox, oy, oz = np.maximum(dx, 0.0) * sx, np.maximum(dy, 0.0) * sy, np.maximum(dz, 0.0) * sz
-        kx = (dx >= dy) & (dx >= dz)
-        ky = ~kx & (dy >= dz)
-        kz = ~kx & ~ky
-        ix, iy, iz = np.where(kx, sx, 0.0), np.where(ky, sy, 0.0), np.where(kz, sz, 0.0)
-        dmax = np.where(kx, dx, np.where(ky, dy, dz))
-    else:  # cylinder: radial and axial excess
-        r = np.hypot(x, y)
-        far = r > 1e-12
-        safe = np.where(far, r, 1.0)
-        ux, uy = np.where(far, x / safe, 1.0), np.where(far, y / safe, 0.0)
-        dr = r - lat
-        ox, oy, oz = np.maximum(dr, 0.0) * ux, np.maximum(dr, 0.0) * uy, np.maximum(dz, 0.0) * sz
-        radial = dr > dz
-        ix, iy, iz = np.where(radial, ux, 0.0), np.where(radial, uy, 0.0), np.where(radial, 0.0, sz)
-        dmax = np.maximum(dr, dz)
-    n_out = np.sqrt(ox * ox + oy * oy + oz * oz)
-    outside = dmax > 0
-    dist = np.where(outside, n_out, -dmax)
-    den = np.where(n_out > 0, n_out, 1.0)
-    mx, my, mz = np.where(outside, ox / den, ix), np.where(outside, oy / den, iy), np.where(outside, oz / den, iz)
-    return dist, (nx * mx + nz * mz) + ny * my
 
 
 def axial_search(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: np.ndarray,
@@ -84,8 +55,8 @@ def axial_search(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, norma
                                                   np.take(mc.normals, idx, axis=0)) > cos)
         else:  # (S, P): the points moved by -shift along z, exactly as the stacked form above
             s = shifts[:, None]
-            d, dot = _exact_distance_dot(shape, pm[:, 0] - s * 0.0, pm[:, 1] - s * 0.0, pm[:, 2] - s * 1.0,
-                                         nm[:, 0], nm[:, 1], nm[:, 2])
+            d, mx, my, mz = exact_surface(shape, pm[:, 0] - s * 0.0, pm[:, 1] - s * 0.0, pm[:, 2] - s * 1.0)
+            dot = (nm[:, 0] * mx + nm[:, 2] * mz) + nm[:, 1] * my  # summed as einsum("ij,ij->i") does
             ok = ((d < inlier_dist_m) & (dot > cos)).reshape(-1)
             d = d.reshape(-1)
         inside = deep_inside_along_z(model, pm, shifts, inlier_dist_m)

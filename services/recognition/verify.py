@@ -17,8 +17,8 @@ from services.recognition.icp import ModelCloud
 from services.recognition.nn import dist_to, row_norms
 from services.recognition.visibility import visible_mask
 
-__all__ = ["Evidence", "coverage_radius", "deep_inside", "deep_inside_along_z", "evaluate", "explained_mask", "ray_set",
-           "see_through_rays", "surface_distance_normal"]
+__all__ = ["Evidence", "coverage_radius", "deep_inside", "deep_inside_along_z", "evaluate", "exact_surface",
+           "explained_mask", "ray_set", "see_through_rays", "surface_distance_normal"]
 
 
 @dataclass(frozen=True)
@@ -60,41 +60,51 @@ def _lateral_inside(shape, p: np.ndarray, depth_m: float) -> np.ndarray:
     return np.hypot(p[:, 0], p[:, 1]) - lat < -depth_m
 
 
+def exact_surface(shape, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Exact distance [m] from points (model frame, by coordinates of any broadcast shape) to the surface of
+    a cylinder or box-shaped pillar (``shape`` = ``_lateral_and_half_length``), and the components (mx, my,
+    mz) of its outward unit normal there: outside an edge or a rim, the direction from the nearest surface
+    point; inside, the nearest face's (the first of ties, x before y before z). Unlike the normal of the
+    nearest sample of a model cloud, it does not jump as the samples slide past a point."""
+    lat, half = shape
+    sz = np.where(z < 0, -1.0, 1.0)
+    dz = np.abs(z) - half
+    if isinstance(lat, tuple):  # box: per-axis excess
+        sx, sy = np.where(x < 0, -1.0, 1.0), np.where(y < 0, -1.0, 1.0)
+        dx, dy = np.abs(x) - lat[0], np.abs(y) - lat[1]
+        ox, oy, oz = np.maximum(dx, 0.0) * sx, np.maximum(dy, 0.0) * sy, np.maximum(dz, 0.0) * sz
+        kx = (dx >= dy) & (dx >= dz)
+        ky = ~kx & (dy >= dz)
+        kz = ~kx & ~ky
+        ix, iy, iz = np.where(kx, sx, 0.0), np.where(ky, sy, 0.0), np.where(kz, sz, 0.0)
+        dmax = np.where(kx, dx, np.where(ky, dy, dz))
+    else:  # cylinder: radial and axial excess
+        r = np.hypot(x, y)
+        far = r > 1e-12
+        safe = np.where(far, r, 1.0)
+        ux, uy = np.where(far, x / safe, 1.0), np.where(far, y / safe, 0.0)
+        dr = r - lat
+        ox, oy, oz = np.maximum(dr, 0.0) * ux, np.maximum(dr, 0.0) * uy, np.maximum(dz, 0.0) * sz
+        radial = dr > dz
+        ix, iy, iz = np.where(radial, ux, 0.0), np.where(radial, uy, 0.0), np.where(radial, 0.0, sz)
+        dmax = np.maximum(dr, dz)
+    n_out = np.sqrt(ox * ox + oy * oy + oz * oz)
+    outside = dmax > 0
+    dist = np.where(outside, n_out, -dmax)
+    den = np.where(n_out > 0, n_out, 1.0)
+    return (dist, np.where(outside, ox / den, ix), np.where(outside, oy / den, iy),
+            np.where(outside, oz / den, iz))
+
+
 def surface_distance_normal(model, p: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Exact distance (P,) [m] from each point ``p`` (model frame) to a cylinder's or a box-shaped pillar's
-    surface, and the outward unit normal (P, 3) of the surface there (outside an edge or a rim: the
-    direction from the nearest surface point; inside: the nearest face's); None for other shapes. Unlike
-    the normal of the nearest sample of a model cloud, it does not jump as the samples slide past a point."""
+    """``exact_surface`` of (P, 3) points ``p`` (model frame): distances (P,) [m] and unit normals (P, 3);
+    None for shapes other than a cylinder or a box-shaped pillar."""
     shape = _lateral_and_half_length(model)
     if shape is None:
         return None
     p = np.asarray(p, dtype=float).reshape(-1, 3)
-    lat, half = shape
-    sz = np.where(p[:, 2] < 0, -1.0, 1.0)
-    dz = np.abs(p[:, 2]) - half
-    if isinstance(lat, tuple):  # box: per-axis excess
-        sgn = np.where(p < 0, -1.0, 1.0)
-        d = np.abs(p) - np.array([lat[0], lat[1], half])
-        out = np.maximum(d, 0.0) * sgn
-        k = d.argmax(axis=1)
-        inside_n = np.zeros_like(p)
-        inside_n[np.arange(len(p)), k] = sgn[np.arange(len(p)), k]
-        dmax = d[np.arange(len(p)), k]
-    else:  # cylinder: radial and axial excess
-        r = np.hypot(p[:, 0], p[:, 1])
-        safe = np.where(r > 1e-12, r, 1.0)
-        u = np.where((r > 1e-12)[:, None], p[:, :2] / safe[:, None], np.array([1.0, 0.0]))
-        dr = r - lat
-        out = np.column_stack([np.maximum(dr, 0.0)[:, None] * u, np.maximum(dz, 0.0) * sz])
-        radial = dr > dz
-        inside_n = np.where(radial[:, None], np.column_stack([u, np.zeros(len(p))]),
-                            np.column_stack([np.zeros((len(p), 2)), sz]))
-        dmax = np.maximum(dr, dz)
-    n_out = row_norms(out)
-    outside = dmax > 0
-    dist = np.where(outside, n_out, -dmax)
-    normal = np.where(outside[:, None], out / np.where(n_out > 0, n_out, 1.0)[:, None], inside_n)
-    return dist, normal
+    dist, mx, my, mz = exact_surface(shape, p[:, 0], p[:, 1], p[:, 2])
+    return dist, np.column_stack([mx, my, mz])
 
 
 def deep_inside(model, p: np.ndarray, depth_m: float = 0.0) -> np.ndarray:
