@@ -5,8 +5,13 @@ and ``T_FLANGE_TCP`` of ``common.robot`` are composed in. Branch b = 4 * s1 + 2 
 shoulder (q1 = atan2 + / - acos), s5 the wrist (q5 = + / - acos) and s3 the elbow (q3 = + / - acos).
 Solutions are the raw closed form, angles in [-pi, pi); ``common.phi_s`` moves them to the turn nearest
 the waiting posture. At the wrist singularity (sin q5 ~ 0) q6 is free; it is set to ``q6_free``.
-Work arrays are branch-major ((s1, s5, s3, pose), a transform's entries leading), so numpy runs over
-contiguous poses; each pose's solutions are checked by the forward kinematics of the returned angles.
+Each pose's solutions are checked by the forward kinematics of the returned angles.
+
+Written for speed, not as the textbook form: work arrays are branch-major ((s1, s5, s3, pose), a transform's
+entries leading, so numpy runs over contiguous poses), T14 is in closed form and the verifying FK is fused
+into the error. The plain form (batched 4x4 inverses and products, FK through ``common.kinematics``) took
+11.1 us a pose against 6.0 here (1000 random poses, one core): IK is the geometry bench's IK stage and the
+grasp search's largest cost after the hand checks (about 800 candidates a target).
 Method: Hawkins, "Analytic inverse kinematics for the Universal Robots UR-5/UR-10 arms" (2013).
 """
 

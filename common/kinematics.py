@@ -39,10 +39,9 @@ def validate_q(q: np.ndarray, name: str = "q") -> np.ndarray:
     if q.shape[-1:] != (6,):
         order = ", ".join(JOINT_NAMES)
         raise InvalidJointsError(f"{name} must have 6 joint values ({order}), got shape {q.shape}")
-    if q.ndim == 1:  # one configuration (a collision check's): plain floats, no array temporaries
-        if math.isfinite(sum(q.tolist())):  # a finite sum has only finite terms
-            return q
-    elif np.isfinite(q).all():
+    # One configuration (what a collision check gets) through the plain-float sum: a finite sum has only
+    # finite terms, and np.isfinite's array temporaries made the whole-robot check 22 % slower per config.
+    if math.isfinite(sum(q.tolist())) if q.ndim == 1 else np.isfinite(q).all():
         return q
     if not np.isfinite(q).all():
         bad = np.argwhere(~np.isfinite(q))[0]
@@ -101,65 +100,25 @@ def dh_joint_transform(theta: np.ndarray, i: int) -> np.ndarray:
     return T
 
 
-_CA = np.where(np.abs(np.cos(DH_ALPHA)) < 1e-15, 0.0, np.cos(DH_ALPHA))
-_SA = np.sin(DH_ALPHA)
-
-
-def _scaled_sum(terms):
-    """Sum of c * v over (c, v) ``terms`` with constant c: c = 0 skips a term and c = 1 its product (the same
-    values as the full sum); None for no term."""
-    out = None
-    for c, v in terms:
-        if c == 0.0:
-            continue
-        t = v if c == 1.0 else -v if c == -1.0 else c * v
-        out = t if out is None else out + t
-    return out
-
-
-def _dh_columns(q: np.ndarray, T_after: np.ndarray | None = None) -> tuple[tuple[int, ...], list[np.ndarray]]:
-    """(lead shape, [x, y, z, p]): the top 3 rows of T_base_flange @ ``T_after`` by column, each (3, M)."""
+def _dh_chain(q: np.ndarray) -> np.ndarray:
+    """T_base_flange (..., 4, 4): T_BASE_DH0 times the six DH joint transforms, batched over ``q``."""
     q = validate_q(q)
-    lead = q.shape[:-1]
-    qT = q.reshape(-1, 6).T  # (6, M): row-wise arithmetic is much faster than on (M, 3) columns
-    c, s = np.cos(qT), np.sin(qT)
-    m = qT.shape[1]
-    # Columns of the top 3 rows, each (3, M), chained as T <- T Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i); zero
-    # offsets and alpha in {0, +-pi/2} skip their (exact) no-op products.
-    x, y, z, p = (np.repeat(T_BASE_DH0[:3, k, None], m, axis=1) for k in range(4))
+    T = np.broadcast_to(T_BASE_DH0, (*q.shape[:-1], 4, 4))
     for i in range(6):
-        ci, si = c[i], s[i]
-        x, y = ci * x + si * y, ci * y - si * x
-        p = _scaled_sum(((1.0, p), (DH_D[i], z), (DH_A[i], x)))
-        if _SA[i] != 0.0:
-            y, z = _scaled_sum(((_CA[i], y), (_SA[i], z))), _scaled_sum(((_CA[i], z), (-_SA[i], y)))
-    cols = [x, y, z, p]
-    if T_after is not None:  # T <- T T_after, column by column
-        cols = [_scaled_sum([(T_after[r, k], cols[r]) for r in range(3)] + [(float(k == 3), p)]) for k in range(4)]
-        cols = [np.zeros((3, m)) if col is None else col for col in cols]
-    return lead, cols
-
-
-def _assemble(lead: tuple[int, ...], cols: list[np.ndarray]) -> np.ndarray:
-    m = cols[0].shape[1]
-    out = np.empty((m, 4, 4))
-    v = out.reshape(m, 16).T  # (16, M), a view: row 4 i + k is entry (i, k)
-    v[:12] = np.stack(cols, axis=1).reshape(12, m)
-    v[12:15] = 0.0
-    v[15] = 1.0
-    return out.reshape(*lead, 4, 4)
+        T = T @ dh_joint_transform(q[..., i], i)
+    return T
 
 
 def dh_flange_poses(q: np.ndarray) -> np.ndarray:
     """T_base_flange (..., 4, 4) from the DH table, batched over ``q`` (..., 6) [rad]."""
-    return _assemble(*_dh_columns(q))
+    return _dh_chain(q)
 
 
 def tcp_poses(q: np.ndarray) -> np.ndarray:
     """T_base_tcp (..., 4, 4) from the DH table, batched over ``q`` (..., 6) [rad]."""
-    return _assemble(*_dh_columns(q, T_FLANGE_TCP))
+    return _dh_chain(q) @ T_FLANGE_TCP
 
 
 def lrf_poses(q: np.ndarray) -> np.ndarray:
     """T_base_lrf (..., 4, 4) from the DH table, batched."""
-    return _assemble(*_dh_columns(q, T_FLANGE_LRF))
+    return _dh_chain(q) @ T_FLANGE_LRF

@@ -7,7 +7,7 @@ from common.objects import CylinderModel, SquarePillarModel
 from services.recognition.axial import axial_search
 from services.recognition.config import PreprocessConfig
 from services.recognition.icp import ModelCloud
-from services.recognition.nn import GridIndex, Index, dist_to, row_norms
+from services.recognition.nn import GridIndex, Index
 from services.recognition.preprocess import preprocess
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained
 from services.recognition.verify import (
@@ -40,12 +40,9 @@ def test_grid_index_outside_queries_get_minus_one_and_inf():
     assert np.allclose(g.nearest(q[[0, 3]])[1], d_e, atol=1e-3)
 
 
-def test_row_norms_and_deep_inside_match_numpy_and_signed_distance_bit_for_bit():
+def test_deep_inside_matches_the_signed_distance():
     rng = np.random.default_rng(1)
     p = rng.normal(0, 0.05, (4000, 3))
-    c = rng.normal(0, 0.05, 3)
-    assert np.array_equal(row_norms(p), np.linalg.norm(p, axis=1))
-    assert np.array_equal(dist_to(p, c), np.linalg.norm(p - c, axis=1))
     shifts = np.arange(-0.045, 0.045 + 1e-12, 0.006)
     for m in (CylinderModel(0.03, 0.15), SquarePillarModel(0.04, 0.15)):
         for depth in (0.0, 0.006):

@@ -8,13 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from services.recognition.icp import ModelCloud
-from services.recognition.verify import (
-    _lateral_and_half_length,
-    deep_inside,
-    deep_inside_along_z,
-    exact_surface,
-    explained_mask,
-)
+from services.recognition.verify import deep_inside, deep_inside_along_z, explained_mask, surface_distance_normal
 
 __all__ = ["axial_score", "axial_search"]
 
@@ -44,23 +38,19 @@ def axial_search(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, norma
     pm = (points - T[:3, 3]) @ T[:3, :3]
     nm = normals @ T[:3, :3]
     cos = np.cos(np.radians(50.0))  # explained_mask's normal test
-    shape = _lateral_and_half_length(model)  # a cylinder or a box: exact surface distances and normals
 
     def best_of(shifts: np.ndarray) -> tuple[float, float]:
         shifts = shifts[np.argsort(np.abs(shifts), kind="stable")]
-        if shape is None:
-            q = (pm[None, :, :] - shifts[:, None, None] * np.array([0.0, 0.0, 1.0])).reshape(-1, 3)
-            idx, d = mc.index.nearest(q)
-            ok = (d < inlier_dist_m) & (np.einsum("ij,ij->i", np.tile(nm, (len(shifts), 1)),
-                                                  np.take(mc.normals, idx, axis=0)) > cos)
-        else:  # (S, P): the points moved by -shift along z, exactly as the stacked form above
-            s = shifts[:, None]
-            d, mx, my, mz = exact_surface(shape, pm[:, 0] - s * 0.0, pm[:, 1] - s * 0.0, pm[:, 2] - s * 1.0)
-            dot = (nm[:, 0] * mx + nm[:, 2] * mz) + nm[:, 1] * my  # summed as einsum("ij,ij->i") does
-            ok = ((d < inlier_dist_m) & (dot > cos)).reshape(-1)
-            d = d.reshape(-1)
+        q = pm[None, :, :] - shifts[:, None, None] * np.array([0.0, 0.0, 1.0])  # (S, P, 3)
+        exact = surface_distance_normal(model, q)  # a cylinder or a box: exact distances and normals
+        if exact is None:
+            idx, d = mc.index.nearest(q.reshape(-1, 3))
+            d, surface_normal = d.reshape(q.shape[:2]), mc.normals[idx].reshape(q.shape)
+        else:
+            d, surface_normal = exact
+        ok = (d < inlier_dist_m) & (np.einsum("spj,pj->sp", surface_normal, nm) > cos)
         inside = deep_inside_along_z(model, pm, shifts, inlier_dist_m)
-        gain = np.where(ok, 1.0 - (np.where(ok, d, 0.0) / inlier_dist_m) ** 2, 0.0).reshape(len(shifts), -1)
+        gain = np.where(ok, 1.0 - (np.where(ok, d, 0.0) / inlier_dist_m) ** 2, 0.0)
         scores = gain.sum(axis=1) - inside.sum(axis=1)
         best, best_s = 0.0, -np.inf
         for s, sc in zip(shifts, scores, strict=True):

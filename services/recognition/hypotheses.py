@@ -42,27 +42,13 @@ def farthest_points(points: np.ndarray, n: int, rng: np.random.Generator, spacin
         return np.zeros(0, np.int64)
     n_max = min(max(n, n_max), len(points))
     out = [int(rng.integers(len(points)))]
-    x, y, z = (np.ascontiguousarray(points[:, k]) for k in range(3))
-    dx, dy, dz = np.empty_like(x), np.empty_like(x), np.empty_like(x)
-
-    def dist(c: np.ndarray) -> np.ndarray:  # dist_to(points, c) bit for bit, on contiguous columns in place
-        np.subtract(x, c[0], out=dx)
-        np.subtract(y, c[1], out=dy)
-        np.subtract(z, c[2], out=dz)
-        np.multiply(dx, dx, out=dx)
-        np.multiply(dy, dy, out=dy)
-        np.multiply(dz, dz, out=dz)
-        np.add(dx, dy, out=dx)
-        np.add(dx, dz, out=dx)
-        return np.sqrt(dx, out=dx)
-
-    d = dist(points[out[0]]).copy()
+    d = row_norms(points - points[out[0]])  # distance to the nearest pick so far [m]
     while len(out) < n_max:
         i = int(d.argmax())
         if len(out) >= n and d[i] <= spacing_m:
             break
         out.append(i)
-        np.minimum(d, dist(points[i]), out=d)
+        d = np.minimum(d, row_norms(points - points[i]))
     return np.asarray(out, np.int64)
 
 
@@ -113,11 +99,10 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
     tol = info.spread + lateral_noise_m
     radius = max(0.6 * info.half_len, 1.5 * tol)
     # PCA neighbourhoods on a thinned copy, so that a neighbour cap cannot shrink them on dense surfaces
-    keys = np.floor(A / (radius / 6)).astype(np.int64)
-    keys -= keys.min(axis=0)  # one integer per cell (the rows' unique set without np.unique's row sort)
-    span = keys.max(axis=0) + 1
-    _, first = np.unique((keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2], return_index=True)
-    first = np.sort(first)
+    cells = np.floor(A / (radius / 6)).astype(np.int64)
+    cells -= cells.min(axis=0)
+    cell_ids = np.ravel_multi_index(cells.T, cells.max(axis=0) + 1)  # (np.unique over rows is 6x slower)
+    first = np.sort(np.unique(cell_ids, return_index=True)[1])  # the first point of each cell
     thin, thin_n = A[first], normals[first]
     index = Index(thin)
     seeds = farthest_points(points, n_seeds, rng, spacing_m, max_seeds)
@@ -138,24 +123,27 @@ def axis_seeds(points: np.ndarray, normals: np.ndarray, info: AxisModelInfo, n_s
                 continue
             a_near, n_near = thin[near], thin_n[near]
             c = a_near.mean(axis=0)
-            # (two distinct operands: numpy multiplies an array by its own transpose another way, syrk)
             if from_normals:  # the axis is normal to the surface normals around it
-                d = np.linalg.eigh(n_near.T @ thin_n[near])[1][:, 0]
+                d = np.linalg.eigh(n_near.T @ n_near)[1][:, 0]
             else:
                 d = np.linalg.eigh((a_near - c).T @ (a_near - c))[1][:, 2]
             if d[2] < 0 or (d[2] == 0 and d[0] < 0):
                 d = -d
-            if any(abs(float(d @ d2)) > cos8 and abs(float((c - c2) @ d)) < 0.02
-                   and np.linalg.norm(_cross(c - c2, d)) < 0.006 for c2, d2 in lines):
+            if any(_same_line(c, d, c2, d2, cos8) for c2, d2 in lines):
                 continue
             lines.append((c, d))
             out += _poses(info, c, d, a_near, n_near, end_variants)
     return out
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.cross`` of two 3-vectors, bit for bit (the same products and differences), without its overhead."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def _same_line(c: np.ndarray, d: np.ndarray, c2: np.ndarray, d2: np.ndarray, cos_max: float) -> bool:
+    """Is the line (c2, d2) the line through ``c`` along the unit ``d``: parallel within ``cos_max``, its point
+    within 20 mm along and 6 mm across it?"""
+    if abs(float(d @ d2)) <= cos_max:
+        return False
+    offset = c - c2
+    along = float(offset @ d)
+    return abs(along) < 0.02 and float(offset @ offset) - along * along < 0.006**2
 
 
 def _directions(a: np.ndarray, n: np.ndarray, max_flatness: float) -> list[tuple[np.ndarray, bool]]:

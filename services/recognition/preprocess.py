@@ -13,7 +13,7 @@ import numpy as np
 import open3d as o3d
 
 from services.recognition.config import PreprocessConfig
-from services.recognition.nn import Index, dist_to
+from services.recognition.nn import Index, row_norms
 from services.recognition.planes import environment_planes
 
 __all__ = ["Scene", "estimate_normals", "merge_scans", "preprocess", "voxel_downsample"]
@@ -60,7 +60,7 @@ class Scene:
         for plane, foot in self.environment:
             if -reach_m < centre @ plane[:3] + plane[3] < 0:
                 foot_c = centre - (centre @ plane[:3] + plane[3]) * plane[:3]
-                if np.min(dist_to(foot, foot_c)) < reach_m:
+                if np.min(row_norms(foot - foot_c)) < reach_m:
                     return True
         return False
 

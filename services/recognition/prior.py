@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import open3d as o3d
 
-from services.recognition.nn import dist_to
+from services.recognition.nn import row_norms
 from services.recognition.select import Candidate
 from services.recognition.verify import deep_inside
 
@@ -45,7 +45,7 @@ def residue_mask(points: np.ndarray, fitted: list[Candidate], models: dict, clou
     free = np.ones(len(points), bool)
     for c in fitted:
         m, mc = models[c.model_id], clouds[c.model_id][0]
-        near = np.flatnonzero(dist_to(points, c.T[:3, 3]) < m.bounding_radius_m + dist_m)
+        near = np.flatnonzero(row_norms(points - c.T[:3, 3]) < m.bounding_radius_m + dist_m)
         pm = (points[near] - c.T[:3, 3]) @ c.T[:3, :3]
         _, d = mc.index.nearest(pm)
         free[near[(d < dist_m) | deep_inside(m, pm)]] = False

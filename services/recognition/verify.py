@@ -14,10 +14,10 @@ import numpy as np
 
 from common.objects import CylinderModel, SquarePillarModel
 from services.recognition.icp import ModelCloud
-from services.recognition.nn import dist_to, row_norms
+from services.recognition.nn import Index, row_norms
 from services.recognition.visibility import visible_mask
 
-__all__ = ["Evidence", "coverage_radius", "deep_inside", "deep_inside_along_z", "evaluate", "exact_surface",
+__all__ = ["Evidence", "coverage_radius", "deep_inside", "deep_inside_along_z", "evaluate",
            "explained_mask", "ray_set", "see_through_rays", "surface_distance_normal"]
 
 
@@ -60,51 +60,46 @@ def _lateral_inside(shape, p: np.ndarray, depth_m: float) -> np.ndarray:
     return np.hypot(p[:, 0], p[:, 1]) - lat < -depth_m
 
 
-def exact_surface(shape, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Exact distance [m] from points (model frame, by coordinates of any broadcast shape) to the surface of
-    a cylinder or box-shaped pillar (``shape`` = ``_lateral_and_half_length``), and the components (mx, my,
-    mz) of its outward unit normal there: outside an edge or a rim, the direction from the nearest surface
-    point; inside, the nearest face's (the first of ties, x before y before z). Unlike the normal of the
-    nearest sample of a model cloud, it does not jump as the samples slide past a point."""
-    lat, half = shape
-    sz = np.where(z < 0, -1.0, 1.0)
-    dz = np.abs(z) - half
-    if isinstance(lat, tuple):  # box: per-axis excess
-        sx, sy = np.where(x < 0, -1.0, 1.0), np.where(y < 0, -1.0, 1.0)
-        dx, dy = np.abs(x) - lat[0], np.abs(y) - lat[1]
-        ox, oy, oz = np.maximum(dx, 0.0) * sx, np.maximum(dy, 0.0) * sy, np.maximum(dz, 0.0) * sz
-        kx = (dx >= dy) & (dx >= dz)
-        ky = ~kx & (dy >= dz)
-        kz = ~kx & ~ky
-        ix, iy, iz = np.where(kx, sx, 0.0), np.where(ky, sy, 0.0), np.where(kz, sz, 0.0)
-        dmax = np.where(kx, dx, np.where(ky, dy, dz))
-    else:  # cylinder: radial and axial excess
-        r = np.hypot(x, y)
-        far = r > 1e-12
-        safe = np.where(far, r, 1.0)
-        ux, uy = np.where(far, x / safe, 1.0), np.where(far, y / safe, 0.0)
-        dr = r - lat
-        ox, oy, oz = np.maximum(dr, 0.0) * ux, np.maximum(dr, 0.0) * uy, np.maximum(dz, 0.0) * sz
-        radial = dr > dz
-        ix, iy, iz = np.where(radial, ux, 0.0), np.where(radial, uy, 0.0), np.where(radial, 0.0, sz)
-        dmax = np.maximum(dr, dz)
-    n_out = np.sqrt(ox * ox + oy * oy + oz * oz)
-    outside = dmax > 0
-    dist = np.where(outside, n_out, -dmax)
-    den = np.where(n_out > 0, n_out, 1.0)
-    return (dist, np.where(outside, ox / den, ix), np.where(outside, oy / den, iy),
-            np.where(outside, oz / den, iz))
-
-
 def surface_distance_normal(model, p: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """``exact_surface`` of (P, 3) points ``p`` (model frame): distances (P,) [m] and unit normals (P, 3);
-    None for shapes other than a cylinder or a box-shaped pillar."""
+    """Exact distance (...) [m] from points ``p`` (..., 3) (model frame) to a cylinder's or a box-shaped
+    pillar's surface, and the outward unit normal (..., 3) of the surface there (outside an edge or a rim:
+    the direction from the nearest surface point; inside: the nearest face's, the first of ties); None for
+    other shapes. Unlike the normal of the nearest sample of a model cloud, it does not jump as the samples
+    slide past a point."""
     shape = _lateral_and_half_length(model)
     if shape is None:
         return None
-    p = np.asarray(p, dtype=float).reshape(-1, 3)
-    dist, mx, my, mz = exact_surface(shape, p[:, 0], p[:, 1], p[:, 2])
-    return dist, np.column_stack([mx, my, mz])
+    p = np.asarray(p, dtype=float)
+    x, y, z = p[..., 0], p[..., 1], p[..., 2]
+    lat, half = shape
+    sz = np.where(z < 0, -1.0, 1.0)
+    dz = np.abs(z) - half
+    if isinstance(lat, tuple):  # box: per-axis excess; inside, the face of the largest (the first of ties)
+        sx, sy = np.where(x < 0, -1.0, 1.0), np.where(y < 0, -1.0, 1.0)
+        dx, dy = np.abs(x) - lat[0], np.abs(y) - lat[1]
+        outward = np.stack([np.maximum(dx, 0.0) * sx, np.maximum(dy, 0.0) * sy, np.maximum(dz, 0.0) * sz], -1)
+        on_x = (dx >= dy) & (dx >= dz)
+        on_y = ~on_x & (dy >= dz)
+        face_normal = np.stack([np.where(on_x, sx, 0.0), np.where(on_y, sy, 0.0),
+                                np.where(~on_x & ~on_y, sz, 0.0)], -1)
+        excess = np.where(on_x, dx, np.where(on_y, dy, dz))
+    else:  # cylinder: radial and axial excess
+        r = np.hypot(x, y)
+        off_axis = r > 1e-12
+        safe_r = np.where(off_axis, r, 1.0)
+        ux, uy = np.where(off_axis, x / safe_r, 1.0), np.where(off_axis, y / safe_r, 0.0)
+        dr = r - lat
+        outward = np.stack([np.maximum(dr, 0.0) * ux, np.maximum(dr, 0.0) * uy, np.maximum(dz, 0.0) * sz], -1)
+        radial = dr > dz
+        face_normal = np.stack([np.where(radial, ux, 0.0), np.where(radial, uy, 0.0),
+                                np.where(radial, 0.0, sz)], -1)
+        excess = np.maximum(dr, dz)
+    outside_len = np.linalg.norm(outward, axis=-1)
+    outside = excess > 0
+    dist = np.where(outside, outside_len, -excess)
+    normal = np.where(outside[..., None], outward / np.where(outside_len > 0, outside_len, 1.0)[..., None],
+                      face_normal)
+    return dist, normal
 
 
 def deep_inside(model, p: np.ndarray, depth_m: float = 0.0) -> np.ndarray:
@@ -240,7 +235,7 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
     ``coverage_radius`` (0: within the inlier distance), the spacing measured with ``index`` (an
     ``nn.Index`` of ``points``; None: built here)."""
     c = T[:3, 3]
-    near = np.flatnonzero(dist_to(points, c) < model.bounding_radius_m + inlier_dist_m)
+    near = np.flatnonzero(row_norms(points - c) < model.bounding_radius_m + inlier_dist_m)
     ok, d = explained_mask(mc, T, points[near], normals[near], inlier_dist_m)
     ex = near[ok]
     n_inside = int(np.count_nonzero(deep_inside(model, (points[near] - c) @ T[:3, :3], inlier_dist_m)))
@@ -252,7 +247,6 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
     n_vis = int(vis.sum())
     support, cover = 0.0, inlier_dist_m
     if n_vis and len(ex):
-        from services.recognition.nn import Index
 
         if cover_factor > 0:
             cover = coverage_radius(points[ex], index if index is not None else Index(points), inlier_dist_m,
@@ -262,7 +256,7 @@ def evaluate(model, mc: ModelCloud, T: np.ndarray, points: np.ndarray, normals: 
     n_thru = see_through_rays(model, T, rays[0], rays[1], inlier_dist_m, unit=tuple(rays[2:4]) or None)
     st = n_thru / max(1, n_thru + len(ex))
     if also_hidden is not None and len(also_hidden):
-        h = also_hidden[dist_to(also_hidden, c) < model.bounding_radius_m]
+        h = also_hidden[row_norms(also_hidden - c) < model.bounding_radius_m]
         n_h = int(np.count_nonzero(deep_inside(model, (h - c) @ T[:3, :3], inlier_dist_m)))
         n_inside, score = n_inside + n_h, score - n_h
     return Evidence(ex, support, st, n_vis, score - n_thru, n_inside, cover)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.recognition.nn import Index
+from services.recognition.nn import Index, row_norms
 
 __all__ = ["eq1_error_mm", "facing_angle_rad", "visible_mask"]
 
@@ -20,7 +20,7 @@ __all__ = ["eq1_error_mm", "facing_angle_rad", "visible_mask"]
 def facing_angle_rad(points: np.ndarray, normals: np.ndarray, viewpoint: np.ndarray) -> np.ndarray:
     """theta_i of Eq. 2 [rad] for (N, 3) points and normals (base frame) seen from one viewpoint [m]."""
     v = points - np.asarray(viewpoint, dtype=float)
-    c = np.einsum("ij,ij->i", v, normals) / (np.linalg.norm(v, axis=1) * np.linalg.norm(normals, axis=1))
+    c = np.einsum("ij,ij->i", v, normals) / (row_norms(v) * row_norms(normals))
     return np.arccos(np.clip(c, -1.0, 1.0))
 
 
