@@ -10,8 +10,8 @@ demo: setup
 	$(VENV)/bin/binpick demo
 
 test: setup
-	$(VENV)/bin/ruff check common services sim tests
+	$(VENV)/bin/ruff check cli common services sim tests
 	$(VENV)/bin/python -m pytest -q
 
 lint: setup
-	$(VENV)/bin/ruff check common services sim tests
+	$(VENV)/bin/ruff check cli common services sim tests

@@ -30,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def paper_pile_cloud(n_points: int = 9000, seed: int = 0) -> tuple[np.ndarray, list[np.ndarray]]:
     """(points (n_points, 3), [T_base_object] * 3): the paper's pile sampled on its visible upper side."""
-    from common.catalogue import load_catalogue
+    from common.parts import load_catalogue
     from common.se3 import make_T, rot_x
 
     cyl = load_catalogue().get("cylinder_r30_l150")

@@ -17,7 +17,6 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from common.catalogue import Catalogue, load_catalogue
 from common.errors import BinpickError
 from common.messages.base import Pose
 from common.messages.sim import (
@@ -35,6 +34,7 @@ from common.messages.sim import (
     SceneSpec,
     Truth,
 )
+from common.parts import Catalogue, load_catalogue
 from common.se3 import matrix_to_quat_wxyz
 from sim.arm import attach_robot
 from sim.config import SimConfig

@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from common.catalogue import Catalogue, load_catalogue
 from common.errors import BinpickError, ConfigError
 from common.messages.base import Pose
 from common.messages.sim import BoxSpec, LRFSpec, ObjectSpec, ResetRequest, SceneSpec
+from common.parts import Catalogue, load_catalogue
 from common.se3 import make_T, rot_y, rot_z
 from sim.lrf import nod_poses, scan_lines
 from sim.scene import CYLINDER, PILLAR

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from common.catalogue import Catalogue
 from common.errors import ConfigError
 from common.messages.base import Pose
 from common.messages.sim import BoxSpec, ObjectSpec, PileSpec, SceneSpec
+from common.parts import Catalogue
 from common.se3 import make_T, quat_wxyz_to_matrix, rot_y, rot_z
 
 __all__ = [

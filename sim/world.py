@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from common.catalogue import Catalogue
 from common.messages.sim import BoxSpec, SceneSpec
+from common.parts import Catalogue
 from common.robot_xml import ROBOT_GEOM_GROUP
 from common.se3 import make_T, matrix_to_quat_wxyz, quat_wxyz_to_matrix
 from sim.scene import initial_objects

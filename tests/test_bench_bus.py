@@ -13,7 +13,7 @@ from conftest import REPO
 
 @pytest.mark.slow
 def test_bench_bus_json_short_run():
-    out = subprocess.run([sys.executable, "-m", "common.cli.main", "bench", "bus", "--json", "--calls", "100",
+    out = subprocess.run([sys.executable, "-m", "cli.main", "bench", "bus", "--json", "--calls", "100",
                           "--cloud-calls", "20", "--duration", "2", "--rate", "2000"],
                          cwd=REPO, capture_output=True, text=True, timeout=180)
     assert out.returncode == 0, out.stderr

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.catalogue import load_catalogue
 from common.messages.base import Pose
 from common.messages.sim import BoxSpec, ExecuteRequest, GripperEvent, ObjectSpec, ResetRequest, ScanRequest, SceneSpec
+from common.parts import load_catalogue
 from common.robot import Q_WAIT
 from common.se3 import make_T
 from services.cell.nudge import neighbour_gaps, nudge_move, plan_nudge, wall_gaps

@@ -28,11 +28,11 @@ def test_upper_first_then_nearest():
 
 
 def test_a_target_with_no_grasp_is_tried_again_once_the_pile_changed():
-    from services.cell.loop import _key, eligible
+    from services.cell.loop import eligible, target_key
 
     dets = [_det(0.60, 0.0, 0.03), _det(0.50, 0.1, 0.03), _det(0.45, -0.1, 0.03)]
-    unplanned = {_key(dets[0]): 2}  # no grasp when 2 objects had been picked or nudged
-    failures = {_key(dets[1]): 3}  # three executed attempts failed
+    unplanned = {target_key(dets[0]): 2}  # no grasp when 2 objects had been picked or nudged
+    failures = {target_key(dets[1]): 3}  # three executed attempts failed
     assert eligible(dets, [0, 1, 2], failures, unplanned, 2, 3) == [2]  # the pile as it was: skipped
     assert eligible(dets, [0, 1, 2], failures, unplanned, 3, 3) == [0, 2]  # something moved: planned again
     assert eligible(dets, [0, 1, 2], failures, unplanned, 3, 4) == [0, 1, 2]

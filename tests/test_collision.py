@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.catalogue import load_catalogue
 from common.collision import (
     HandCloudChecker,
     Obstacle,
@@ -22,6 +21,7 @@ from common.collision import (
 )
 from common.errors import GeometryError, InvalidPose
 from common.kinematics import tcp_pose
+from common.parts import load_catalogue
 from common.robot import GRIPPER, Q_WAIT
 from common.se3 import make_T, rot_x
 
@@ -184,7 +184,7 @@ def test_robot_broad_phase_agrees_with_pairwise(self_collision):
 
 
 def test_degenerate_obstacle_named():
-    from common.objects import DegenerateSizeError
+    from common.parts import DegenerateSizeError
 
     bad = Obstacle("wall_+x", "box", (0.01, 0.0, 0.1), np.eye(4))
     with pytest.raises(DegenerateSizeError, match=r"box size\[1\]"):

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from common.catalogue import Catalogue
 from common.collision.hand_check import count_hand_points
 from common.collision.hand_cloud import HandCloudPolicy, hand_at, hand_points, remove_sparse, swept_counts
 from common.messages.path import PathGrasp, PathObject
+from common.parts import Catalogue
 from services.grasp.config import GraspConfig
 from services.grasp.core import plan_grasps
 from services.grasp.scenes import BENCH_MODELS, bench_requests, lying, sampled_cloud

@@ -17,7 +17,7 @@ from conftest import REPO, free_port
 
 
 def _binpick(*args: str, timeout: float) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "common.cli.main", *args], cwd=REPO, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "cli.main", *args], cwd=REPO, capture_output=True,
                           text=True, timeout=timeout)
 
 

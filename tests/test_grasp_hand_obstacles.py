@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.catalogue import Catalogue
 from common.messages.sim import BoxSpec
+from common.parts import Catalogue
 from common.se3 import quat_wxyz_to_matrix
 from services.grasp.checks import hand_at, swept_hand
 from services.grasp.hand_obstacles import PASSES, hand_obstacle_hits

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.catalogue import Catalogue
 from common.messages.grasp import PATTERN_NAMES
+from common.parts import Catalogue
 from services.grasp.config import PatternConfig
 from services.grasp.frames import axis_frame
 from services.grasp.patterns import generate, hand_poses

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.catalogue import Catalogue
 from common.collision.hand_check import count_hand_points, hand_model
 from common.collision.primitives import shape_T
 from common.kinematics import pin_model, tcp_poses
 from common.messages.sim import BoxSpec
+from common.parts import Catalogue
 from common.robot import ARM_SHAPES, GRIPPER, Q_WAIT
 from services.grasp.arm import arm_shape_poses, arm_shapes, check_arm
 from services.grasp.candidates import grip_geometry

@@ -12,7 +12,7 @@ from common.bus_config import BusConfig, check_endpoint
 from common.errors import ConfigError
 
 REPO = Path(__file__).resolve().parents[1]
-CODE_DIRS = ("common", "services", "sim", "tests", "docker")
+CODE_DIRS = ("cli", "common", "services", "sim", "tests", "docker")
 
 
 def _python_files():

@@ -7,14 +7,14 @@ import json
 import numpy as np
 import pytest
 
-from common.catalogue import load_catalogue
 from common.errors import GeometryError, InvalidPose, UnknownModel
-from common.mesh_model import MeshModel
-from common.objects import (
+from common.parts import (
     CylinderModel,
     DegenerateSizeError,
     MeshLoadError,
+    MeshModel,
     SquarePillarModel,
+    load_catalogue,
     model_from_spec,
 )
 from common.se3 import make_T, rot_axis_angle, rot_x, rot_z

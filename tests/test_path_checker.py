@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from common.collision.environment import cloud_item, obstacle_items
 from common.collision.octree import build_octree
 from common.collision.primitives import Obstacle
 from common.kinematics import dh_flange_poses
 from common.robot import Q_WAIT
 from common.se3 import make_T
-from services.path.checker import SceneChecker, check_order, cloud_item, describe, obstacle_items, sphere_cover
+from services.path.checker import SceneChecker, check_order, describe, sphere_cover
 from services.path.robot_parts import link_poses, part_poses, robot_parts
 from services.path.segments import densify
 
@@ -218,7 +219,7 @@ def test_the_coarse_pass_never_hides_a_collision_between_its_samples():
 
 
 def test_a_lazy_octree_is_built_only_when_needed_and_answers_alike():
-    from services.path.environment import LazyOctree
+    from common.collision.environment import LazyOctree
 
     T = part_poses(Q_WAIT[None], robot_parts(0.09))[0]
     names = [p.name for p in robot_parts(0.09)]

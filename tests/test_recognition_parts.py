@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from common.objects import CylinderModel, SquarePillarModel
+from common.parts import CylinderModel, SquarePillarModel
 from services.recognition.axial import axial_search
 from services.recognition.config import PreprocessConfig
 from services.recognition.icp import ModelCloud

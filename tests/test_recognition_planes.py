@@ -4,7 +4,7 @@ coplanar faces of objects never taken as environment."""
 import numpy as np
 
 from common.messages.recognition import RecognizeRequest, Scan
-from common.objects import SquarePillarModel
+from common.parts import SquarePillarModel
 from services.recognition.config import PreprocessConfig, RecognitionConfig
 from services.recognition.core import recognize
 from services.recognition.preprocess import preprocess

@@ -100,7 +100,7 @@ def test_bad_clouds_get_reasons_and_the_service_keeps_serving(transport, request
     for word, rep in cases.items():
         assert not rep.ok and word in rep.reason, (word, rep.reason)
     # a lying cylinder's seen surface: served, and found
-    from common.objects import CylinderModel
+    from common.parts import CylinderModel
 
     q, n = CylinderModel(0.03, 0.15).sample_surface(0.003, 0)
     R = np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]])  # axis along base x

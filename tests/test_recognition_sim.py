@@ -9,7 +9,7 @@ import numpy as np
 from common.messages.recognition import RecognizeRequest
 from common.messages.sim import ResetRequest, ScanRequest
 from services.cell.config import CellConfig
-from services.cell.loop import _scans, workspace
+from services.cell.session import scans_of, workspace
 from services.recognition.config import RecognitionConfig
 from services.recognition.core import recognize
 from sim.core import SimCore
@@ -23,8 +23,8 @@ def test_default_scene_all_three_cylinders_found_with_e():
     scan = core.scan(ScanRequest(viewpoints=cell.viewpoints))
     assert scan.ok
     lo, hi = workspace(cell, paper_scene().bin)
-    rep = recognize(RecognizeRequest(scans=_scans(scan), model_ids=list(cell.model_ids), crop_min_m=lo, crop_max_m=hi),
-                    RecognitionConfig())
+    req = RecognizeRequest(scans=scans_of(scan), model_ids=list(cell.model_ids), crop_min_m=lo, crop_max_m=hi)
+    rep = recognize(req, RecognitionConfig())
     assert rep.ok, rep.reason
     truth = {o.name: o.T_base_object.to_matrix() for o in core.objects() if o.model_id.startswith("cylinder")}
     assert len(rep.detections) == 3

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from common.objects import CylinderModel
+from common.parts import CylinderModel
 from services.recognition.icp import ModelCloud, kabsch, refine
 from services.recognition.nn import Index
 from services.recognition.preprocess import voxel_downsample

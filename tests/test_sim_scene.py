@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from common.catalogue import load_catalogue
 from common.errors import ConfigError
 from common.messages.sim import SceneSpec
+from common.parts import load_catalogue
 from sim.scene import (
     CYLINDER,
     PILLAR,

@@ -68,7 +68,7 @@ def test_reset_scan_points_on_surfaces_with_origins(sim_bus):
     rep = client.call("sim/scan", ScanRequest(), ScanReply, timeout_s=30)
     assert rep.ok and rep.points.shape == rep.origins.shape and len(rep.points) == sum(rep.view_counts)
     sigma = paper_scene().lrf.sigma_m
-    from common.catalogue import load_catalogue
+    from common.parts import load_catalogue
 
     cat = load_catalogue()
     p = rep.points.astype(float)

@@ -24,7 +24,7 @@ from common.collision.octree import validate_cloud
 from common.collision.results import CheckResult, Collision
 from common.errors import GeometryError
 from common.ik import validate_poses
-from common.objects import ObjectModel
+from common.parts import ObjectModel
 from common.robot import GRIPPER, HAND_SHAPES, TCP_OFFSET_M, finger_shapes
 from common.se3 import inv, transform_points
 

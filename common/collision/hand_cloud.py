@@ -23,7 +23,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from common.collision.hand_check import HandModel, count_hand_points, hand_model, target_points
-from common.objects import ObjectModel
+from common.parts import ObjectModel
 
 __all__ = ["HandCloudPolicy", "distance_to_primitive", "distances_to_primitives", "explained", "hand_at",
            "hand_point_indices", "hand_points", "remove_sparse", "swept_counts", "swept_hand"]

@@ -11,7 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 from common.errors import GeometryError
-from common.objects import CylinderModel, DegenerateSizeError, ObjectModel, SquarePillarModel
+from common.parts import CylinderModel, DegenerateSizeError, ObjectModel, SquarePillarModel
 from common.robot import Shape
 from common.se3 import make_T, quat_wxyz_to_matrix, validate_transform
 

@@ -27,7 +27,7 @@ class Scan(Part):
 
 class Detection(Part):
     """One recognised object. ``T_base_object`` is in the model's canonical symmetric representative
-    (``common.objects.ObjectModel.canonical_pose``)."""
+    (``common.parts.ObjectModel.canonical_pose``)."""
 
     model_id: str
     T_base_object: Pose

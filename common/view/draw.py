@@ -7,8 +7,8 @@ from functools import lru_cache
 import numpy as np
 import rerun as rr
 
-from common.catalogue import load_catalogue
 from common.errors import BinpickError
+from common.parts import load_catalogue
 from common.robot import ARM_SHAPES, HAND_SHAPES, Shape
 from common.se3 import matrix_to_quat_wxyz
 

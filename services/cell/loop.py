@@ -3,7 +3,8 @@
 
 Every call has a timeout; a service that vanished is waited for (the supervisor restarts it) and the call
 retried; a bounded number of attempts per object and per session, and of cycles without progress, ends the
-session with a reason. The ground truth is never read here, only what the hardware reports.
+session with a reason. The ground truth is never read here, only what the hardware reports. The calls
+themselves and the session's state are ``services.cell.session``.
 """
 
 from __future__ import annotations
@@ -11,141 +12,35 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from common.errors import BusError, RemoteError
-from common.messages.cell import CellEvent, PhaseTimes, PickRecord, RunReply, RunRequest
-from common.messages.grasp import GraspObject, GraspOptions, GraspReply, GraspRequest
-from common.messages.path import PathGrasp, PathObject, PathReply, PathRequest
-from common.messages.recognition import Detection, RecognizeReply, RecognizeRequest, Scan
-from common.messages.sim import (
-    ExecuteReply,
-    ResetReply,
-    ResetRequest,
-    ScanReply,
-    ScanRequest,
-)
+from common.messages.cell import CellEvent, PhaseTimes, RunReply, RunRequest
+from common.messages.grasp import GraspReply
+from common.messages.path import PathReply
+from common.messages.recognition import Detection
+from common.messages.sim import ExecuteReply, ResetReply, ResetRequest, ScanReply
 from common.robot import Q_WAIT
-from services.cell.calls import ResilientCaller, ServiceLost
+from services.cell.calls import ServiceLost
 from services.cell.choose import order_targets
 from services.cell.config import CellConfig
 from services.cell.records import record
 from services.cell.recover import nudge_target
+from services.cell.session import Session, named_objects
 from services.cell.trajectory import split_pick_place, with_target
 
-__all__ = ["eligible", "run_session"]
+__all__ = ["eligible", "run_session", "target_key"]
 
 log = logging.getLogger(__name__)
-
-
-def _scans(reply: ScanReply) -> list[Scan]:
-    out, start = [], 0
-    for n in reply.view_counts or (len(reply.points),):
-        out.append(Scan(points=reply.points[start:start + n], origins=reply.origins[start:start + n]))
-        start += n
-    return out
-
-
-def workspace(cfg: CellConfig, bin_spec) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """The box recognition looks in [m]: the bin and its walls plus a margin, else the configured workspace
-    (most of a scan is table far from the pile)."""
-    if bin_spec is None:
-        return cfg.workspace_min_m, cfg.workspace_max_m
-    cx, cy = bin_spec.center_xy_m
-    hx = bin_spec.inner_size_xy_m[0] / 2 + bin_spec.wall_thickness_m + cfg.bin_margin_m
-    hy = bin_spec.inner_size_xy_m[1] / 2 + bin_spec.wall_thickness_m + cfg.bin_margin_m
-    return (cx - hx, cy - hy, cfg.workspace_min_m[2]), (cx + hx, cy + hy, cfg.workspace_max_m[2])
-
-
-def _objects(dets: list[Detection]) -> list[tuple[str, Detection]]:
-    return [(f"obj{i}", d) for i, d in enumerate(dets)]
-
-
-class _Session:
-    def __init__(self, bus: Any, cfg: CellConfig, req: RunRequest, emit: Callable[[CellEvent], None]):
-        self.bus, self.cfg, self.req = bus, cfg, req
-        self.emit_fn = emit
-        self.calls = ResilientCaller(bus, cfg.call_retries, cfg.timeouts.service_return_s,
-                                     on_wait=lambda s, why: self.emit("service_wait", ok=False,
-                                                                      message=f"waiting for {s}: {why}"),
-                                     stateful=cfg.stateful_services)
-        self.picks: list[PickRecord] = []
-        self.prior: list[Detection] = []
-        self.cycle = 0
-        self.q_now = None
-        self.nudges: dict[str, int] = {}  # model, wall and place along it -> nudges done
-        self._catalogue = None
-
-    @property
-    def catalogue(self):
-        if self._catalogue is None:
-            from common.catalogue import load_catalogue
-
-            self._catalogue = load_catalogue()
-        return self._catalogue
-
-    def emit(self, kind: str, **kw: Any) -> None:
-        self.emit_fn(CellEvent(session=self.req.session, kind=kind, cycle=self.cycle, **kw))
-
-    def timed(self, phase: str, fn: Callable[[], Any]) -> tuple[Any, float]:
-        t0 = time.perf_counter()
-        out = fn()
-        dt = time.perf_counter() - t0
-        ok = getattr(out, "ok", True)
-        self.emit("phase", phase=phase, duration_s=dt, ok=ok, message=getattr(out, "reason", ""))
-        return out, dt
-
-    # -- the phases ------------------------------------------------------------------------------------
-    def scan(self) -> tuple[ScanReply, float]:
-        t = self.cfg.timeouts
-        return self.timed("scan", lambda: self.calls.call(
-            "sim/scan", ScanRequest(viewpoints=self.cfg.viewpoints), ScanReply, t.scan_s))
-
-    def recognize(self, scan: ScanReply, bin_spec) -> tuple[RecognizeReply, float]:
-        lo, hi = workspace(self.cfg, bin_spec)
-        # the paper re-recognises after every pick; what was seen last time (less what was picked) seeds it
-        req = RecognizeRequest(scans=_scans(scan), model_ids=list(self.cfg.model_ids), crop_min_m=lo, crop_max_m=hi,
-                               prior=self.prior)
-        rec, dt = self.timed("recognize", lambda: self.calls.call(
-            "recognition/recognize", req, RecognizeReply, self.cfg.timeouts.recognize_s))
-        self.prior = list(rec.detections) if rec.ok else []
-        return rec, dt
-
-    def grasp(self, target: str, objs: list[tuple[str, Detection]], cloud: np.ndarray, bin_spec):
-        req = GraspRequest(target_id=target, objects=[GraspObject(object_id=i, model_id=d.model_id,
-                                                                  T_base_object=d.T_base_object) for i, d in objs],
-                           cloud=cloud, bin=bin_spec, options=GraspOptions(max_grasps=self.cfg.grasps_to_try))
-        return self.timed("grasp", lambda: self.calls.call("grasp/plan", req, GraspReply,
-                                                           self.cfg.timeouts.grasp_s))
-
-    def path(self, target: str, objs, cloud: np.ndarray, grasps: GraspReply, bin_spec
-             ) -> tuple[PathReply, float]:
-        pg = [PathGrasp(T_base_tcp=g.T_base_hand, approach_dir=g.approach_dir,
-                        pregrasp_distance_m=g.pre_grasp_distance_m, opening_m=g.opening_m,
-                        object_width_m=g.object_width_m, pattern=g.pattern, q_rad=g.q_rad, branch=g.ik_branch,
-                        phi_s_rad=g.phi_s_rad)
-              for g in grasps.grasps[:self.cfg.grasps_to_try]]
-        req = PathRequest(grasps=pg, q_current_rad=self.q_now, cloud=cloud, target_id=target, bin=bin_spec,
-                          objects=[PathObject(object_id=i, model_id=d.model_id, T_base_object=d.T_base_object)
-                                   for i, d in objs])
-        return self.timed("path", lambda: self.calls.call("path/plan", req, PathReply, self.cfg.timeouts.path_s))
-
-    def execute(self, phase: str, req) -> tuple[ExecuteReply, float]:
-        out, dt = self.timed(phase, lambda: self.calls.call("sim/execute", req, ExecuteReply,
-                                                            self.cfg.timeouts.execute_s))
-        if out.ok:
-            self.q_now = tuple(out.q_final_rad)
-        return out, dt
 
 
 def run_session(bus: Any, cfg: CellConfig, req: RunRequest, emit: Callable[[CellEvent], None],
                 current_q: Callable[[], tuple[float, ...] | None] = lambda: None) -> RunReply:
     """Clear the scene of ``req``; never raises for expected failures (they end the session with a reason).
     ``current_q()`` is the arm's last reported configuration (the joint_state stream), if any."""
-    s = _Session(bus, cfg, req, emit)
-    s.remaining = 0
+    s = Session(bus, cfg, req, emit)
     s.q_now = tuple(float(x) for x in Q_WAIT) if req.reset else (current_q() or tuple(float(x) for x in Q_WAIT))
     t_start = time.perf_counter()
     s.emit("session_start", message=f"scene {req.scene.name if req.scene else 'paper (default)'}")
@@ -185,7 +80,7 @@ _UNPLANNED = ("no_grasp", "no_path", "error")
 _NOT_ATTEMPTS = (*_UNPLANNED, "nudged")  # a nudge moves the hardware but is not a pick attempt
 
 
-def _loop(s: _Session, max_cycles: int, bin_spec) -> str:
+def _loop(s: Session, max_cycles: int, bin_spec) -> str:
     cfg = s.cfg
     failures: dict[str, int] = {}  # a coarse key of the object's position -> failed attempts
     # planning failures (no grasp, no path) hold only while the pile stays as it was: once something is
@@ -205,7 +100,7 @@ def _loop(s: _Session, max_cycles: int, bin_spec) -> str:
         s.remaining = len(rec.detections)
         if not rec.detections:
             return "recognition finds nothing: the pile is cleared"
-        objs = _objects(rec.detections)
+        objs = named_objects(rec.detections)
         changes = sum(p.result in ("picked", "nudged") for p in s.picks)
         order = eligible(rec.detections, order_targets(rec.detections, cfg.target_policy, cfg.upper_tolerance_m),
                          failures, unplanned, changes, cfg.attempts_per_object)
@@ -215,7 +110,7 @@ def _loop(s: _Session, max_cycles: int, bin_spec) -> str:
         picked = _attempt(s, objs, order, scan, t_scan, t_rec, failures, bin_spec)
         for p in s.picks:
             if p.cycle == s.cycle and p.result in _UNPLANNED:
-                unplanned[_key(p)] = changes
+                unplanned[target_key(p)] = changes
         # a nudge is progress too (the object is re-measured where it rolled to)
         failed_cycles = 0 if picked or (s.picks and s.picks[-1].result == "nudged" and s.picks[-1].cycle == s.cycle) \
             else failed_cycles + 1
@@ -231,16 +126,83 @@ def eligible(dets: list[Detection], order: list[int], failures: dict[str, int], 
              changes: int, attempts_per_object: int) -> list[int]:
     """The targets of ``order`` still worth trying: fewer than ``attempts_per_object`` executed failures, and
     no planning failure since the pile last changed (``changes``: picks and nudges so far)."""
-    return [i for i in order if failures.get(_key(dets[i]), 0) < attempts_per_object
-            and unplanned.get(_key(dets[i])) != changes]
+    return [i for i in order if failures.get(target_key(dets[i]), 0) < attempts_per_object
+            and unplanned.get(target_key(dets[i])) != changes]
 
 
-def _key(d: Detection) -> str:
+def target_key(d: Detection) -> str:
+    """A coarse key of a detection's model and position (30 mm cells): the same object across re-scans."""
     p = np.round(np.asarray(d.T_base_object.position_m) / 0.03).astype(int)
     return f"{d.model_id}@{p[0]},{p[1]},{p[2]}"
 
 
-def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float, t_rec: float,
+class _Planned(NamedTuple):
+    """The planners' answers for one target: its grasps and the path (None: refused before planning)."""
+
+    grasps: GraspReply
+    plan: PathReply | None
+    times: PhaseTimes
+
+
+def _plan_target(s: Session, oid: str, objs, cloud: np.ndarray, bin_spec, times: PhaseTimes) -> _Planned:
+    """Phase 3 (grasp: the axis, the five patterns, the hand model) and phase 4 (path: IK branches, phi_s,
+    sub-targets) for one target; a service's error reply is a refusal like any other."""
+    try:
+        grasps, t_g = s.grasp(oid, objs, cloud, bin_spec)
+    except RemoteError as exc:
+        grasps, t_g = GraspReply(ok=False, reason=f"grasp service error: {exc}"), 0.0
+    times = times.model_copy(update={"grasp_s": t_g})
+    if not grasps.ok or not grasps.grasps:
+        return _Planned(grasps, None, times)
+    try:
+        plan, t_p = s.path(oid, objs, cloud, grasps, bin_spec)
+    except RemoteError as exc:
+        plan, t_p = PathReply(ok=False, reason=f"path service error: {exc}"), 0.0
+    return _Planned(grasps, plan, times.model_copy(update={"path_s": t_p}))
+
+
+class _Executed(NamedTuple):
+    result: str
+    reason: str
+    replies: list[ExecuteReply]
+    times: PhaseTimes
+
+
+def _pick_and_place(s: Session, plan: PathReply, det: Detection, times: PhaseTimes) -> _Executed:
+    """Execute the pick (to the end of the lift), verify the object is held and lifted, transfer it over the
+    drop-off, verify it is still held, release it (the paper's verification before placing). After a failed
+    pick the arm backs off through the rest of the plan (it opens and retreats)."""
+    parts = split_pick_place(plan, det.T_base_object)
+    pick, t_pick = s.execute("pick", parts.pick)
+    times = times.model_copy(update={"pick_s": t_pick})
+    replies = [pick]
+    # the hardware matched the detection to one of its objects (or not); later parts name what it holds
+    mine = pick.held or pick.target
+    if not (pick.ok and pick.held is not None and pick.lifted_m >= s.cfg.min_lift_m):
+        for part in (parts.transfer, parts.release):
+            back, _ = s.execute("place", with_target(part, mine))
+            replies.append(back)
+            if not back.ok:
+                break
+        what = (f"held {pick.held}, lifted {pick.lifted_m * 1e3:.0f} mm" if pick.held
+                else "nothing between the fingers after closing")
+        return _Executed("not_held" if pick.ok else "execute_failed", pick.reason or what, replies, times)
+    transfer, t_transfer = s.execute("place", with_target(parts.transfer, mine))
+    still = transfer.ok and transfer.completed and transfer.held == pick.held
+    release, t_release = s.execute("place", with_target(parts.release, mine))
+    replies += [transfer, release]
+    times = times.model_copy(update={"place_s": t_transfer + t_release})
+    if not still:
+        if transfer.ok and transfer.completed:
+            return _Executed("dropped", f"{pick.held} not held over the drop-off (held: {transfer.held})", replies,
+                             times)
+        return _Executed("execute_failed", transfer.reason or "transfer not completed", replies, times)
+    if not (release.ok and release.completed):
+        return _Executed("execute_failed", release.reason or "place not completed", replies, times)
+    return _Executed("picked", "", replies, times)
+
+
+def _attempt(s: Session, objs, order: list[int], scan: ScanReply, t_scan: float, t_rec: float,
              failures: dict[str, int], bin_spec) -> bool:
     """Try targets in order until one is picked or one fails after execution (the pile changed: re-scan)."""
     # the planners check the table as a plane; its points (most of a scan) would only be noise to them
@@ -248,17 +210,13 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
     hemmed = []  # no grasp because of a neighbour: (oid, det, times, attempt)
     for idx in order:
         oid, det = objs[idx]
-        key = _key(det)
+        key = target_key(det)
         attempt = failures.get(key, 0) + 1
         s.emit("target", message=f"{oid} {det.model_id} at {np.round(np.asarray(det.T_base_object.position_m) * 1e3)}"
                f" mm, e {det.e_mm:.1f} mm (attempt {attempt})")
-        times = PhaseTimes(scan_s=t_scan, recognize_s=t_rec)
-        try:
-            grasps, t_g = s.grasp(oid, objs, cloud, bin_spec)
-        except RemoteError as exc:
-            grasps, t_g = GraspReply(ok=False, reason=f"grasp service error: {exc}"), 0.0
-        times = times.model_copy(update={"grasp_s": t_g})
-        if not grasps.ok or not grasps.grasps:
+        planned = _plan_target(s, oid, objs, cloud, bin_spec, PhaseTimes(scan_s=t_scan, recognize_s=t_rec))
+        grasps, plan, times = planned
+        if plan is None:
             s.picks.append(record(s.cycle, attempt, oid, det, times, "no_grasp", grasps.reason))
             s.emit("pick_result", ok=False, pick=s.picks[-1])
             if grasps.rejected.get("bin_wall", 0) and nudge_target(s, oid, det, objs, cloud, bin_spec, times, attempt):
@@ -266,53 +224,18 @@ def _attempt(s: _Session, objs, order: list[int], scan: ScanReply, t_scan: float
             if grasps.rejected.get("hand_object", 0):
                 hemmed.append((oid, det, times, attempt))
             continue
-        try:
-            plan, t_p = s.path(oid, objs, cloud, grasps, bin_spec)
-        except RemoteError as exc:
-            plan, t_p = PathReply(ok=False, reason=f"path service error: {exc}"), 0.0
-        times = times.model_copy(update={"path_s": t_p})
         if not plan.ok:
             s.picks.append(record(s.cycle, attempt, oid, det, times, "no_path", plan.reason, grasps, plan))
             s.emit("pick_result", ok=False, pick=s.picks[-1])
             continue
-        parts = split_pick_place(plan, det.T_base_object)
-        pick, t_pick = s.execute("pick", parts.pick)
-        times = times.model_copy(update={"pick_s": t_pick})
-        held_ok = pick.ok and pick.held is not None and pick.lifted_m >= s.cfg.min_lift_m
-        exe = [pick]
-        # the hardware matched the detection to one of its objects (or not); later parts name what it holds
-        mine = pick.held or pick.target
-        if held_ok:
-            transfer, t_transfer = s.execute("place", with_target(parts.transfer, mine))
-            exe.append(transfer)
-            # verified again before opening: an object that slipped out on the way is not placed
-            still = transfer.ok and transfer.completed and transfer.held == pick.held
-            release, t_release = s.execute("place", with_target(parts.release, mine))
-            exe.append(release)
-            times = times.model_copy(update={"place_s": t_transfer + t_release})
-            if not still:
-                result = "dropped" if transfer.ok and transfer.completed else "execute_failed"
-                reason = (f"{pick.held} not held over the drop-off (held: {transfer.held})"
-                          if result == "dropped" else (transfer.reason or "transfer not completed"))
-            else:
-                result = "picked" if release.ok and release.completed else "execute_failed"
-                reason = "" if result == "picked" else (release.reason or "place not completed")
-        else:
-            result = "execute_failed" if not pick.ok else "not_held"
-            reason = pick.reason or (f"held {pick.held}, lifted {pick.lifted_m * 1e3:.0f} mm"
-                                     if pick.held else "nothing between the fingers after closing")
-            # back off to the waiting posture through the rest of the plan (opens and retreats)
-            for part in (parts.transfer, parts.release):
-                back, _ = s.execute("place", with_target(part, mine))
-                exe.append(back)
-                if not back.ok:
-                    break
-        failures[key] = 0 if result == "picked" else attempt
-        if result == "picked":
+        done = _pick_and_place(s, plan, det, times)
+        failures[key] = 0 if done.result == "picked" else attempt
+        if done.result == "picked":
             s.prior = [d for d in s.prior if d is not det]
-        s.picks.append(record(s.cycle, attempt, oid, det, times, result, reason, grasps, plan, exe))
-        s.emit("pick_result", ok=result == "picked", pick=s.picks[-1])
-        return result == "picked"  # after any execution the pile may have moved: measure again
+        s.picks.append(record(s.cycle, attempt, oid, det, done.times, done.result, done.reason, grasps, plan,
+                              done.replies))
+        s.emit("pick_result", ok=done.result == "picked", pick=s.picks[-1])
+        return done.result == "picked"  # after any execution the pile may have moved: measure again
     # nothing could be picked: roll a cylinder hemmed in by a neighbour away from it (then measure again)
     for oid, det, times, attempt in hemmed:
         if nudge_target(s, oid, det, objs, cloud, bin_spec, times, attempt, from_neighbour=True):

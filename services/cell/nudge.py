@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from common.messages.sim import BoxSpec
-from common.objects import CylinderModel, ObjectModel
+from common.parts import CylinderModel, ObjectModel
 from common.robot import TCP_DEPTH_M
 
 __all__ = ["NudgeMove", "NudgePlan", "neighbour_gaps", "nudge_move", "plan_nudge", "wall_gaps"]

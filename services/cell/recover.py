@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import itertools
 import time
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -15,9 +14,7 @@ from common.messages.sim import ExecuteRequest, GripperEvent
 from common.robot import Q_WAIT
 from services.cell.nudge import nudge_move, plan_nudge
 from services.cell.records import record
-
-if TYPE_CHECKING:
-    from services.cell.loop import _Session as Session
+from services.cell.session import Session
 
 __all__ = ["nudge_target"]
 

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from common.objects import CylinderModel, ObjectModel
+from common.parts import CylinderModel, ObjectModel
 from common.robot import GRIPPER
 from services.grasp.config import HandConfig
 

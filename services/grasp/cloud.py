@@ -22,7 +22,7 @@ import numpy as np
 from common.collision.hand_check import HandModel, count_hand_points
 from common.collision.hand_cloud import remove_sparse
 from common.collision.octree import CloudOctree, build_octree
-from common.objects import CylinderModel, ObjectModel, SquarePillarModel
+from common.parts import CylinderModel, ObjectModel, SquarePillarModel
 from common.se3 import inv, transform_points
 
 __all__ = ["CloudChecker", "OctreeHits", "all_pairs_counts", "crop", "remove_sparse", "target_distance",

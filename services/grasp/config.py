@@ -136,7 +136,7 @@ class GraspConfig(BaseModel):
         (0.45, 0.0, 0.50), description="Fig. 7(b): the closest circumference point is sought from here "
         "(default: the TCP at the waiting posture, so lying objects are first approached from above) [m]")
     table_z_m: float = Field(0.0, description="table top [m] unless the request gives one")
-    catalogue: str | None = Field(None, description="catalogue JSON (None: common/catalogue.json)")
+    catalogue: str | None = Field(None, description="catalogue JSON (None: common/parts/catalogue.json)")
     max_points: int = Field(500_000, gt=0, description="larger clouds are refused")
     max_rejection_records: int = Field(5000, ge=0, description="cap on per-candidate records in a reply")
     patterns: PatternConfig = PatternConfig()

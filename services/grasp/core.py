@@ -13,7 +13,6 @@ from functools import lru_cache
 
 import numpy as np
 
-from common.catalogue import Catalogue, load_catalogue
 from common.errors import BinpickError
 from common.messages.base import Pose
 from common.messages.grasp import (
@@ -25,8 +24,10 @@ from common.messages.grasp import (
     GraspTimings,
     Rejections,
 )
+from common.parts import Catalogue, load_catalogue
 from services.grasp.config import GraspConfig
-from services.grasp.search import SearchResult, Target, search
+from services.grasp.search import search
+from services.grasp.types import SearchResult, Target
 
 __all__ = ["plan_grasps", "reply_from_search"]
 

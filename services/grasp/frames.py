@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from common.objects import ObjectModel
+from common.parts import ObjectModel
 
 __all__ = ["AxisFrame", "axis_frame", "rot_stack_x", "rot_stack_y", "rot_stack_z"]
 

@@ -19,7 +19,7 @@ from common.collision.hand_cloud import distances_to_primitives
 from common.collision.hand_cloud import explained as explained_points
 from common.collision.primitives import WALL_NAMES, bin_walls, fcl_geometry, obstacle_from_model
 from common.messages.sim import BoxSpec
-from common.objects import ObjectModel
+from common.parts import ObjectModel
 
 __all__ = ["FIRST_HIT_NONE", "ObstacleSet", "RobotShapes", "build_obstacles", "cull_pairs", "explained", "first_hits",
            "hand_shapes"]

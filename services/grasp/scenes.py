@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from common.catalogue import Catalogue
 from common.messages.base import Pose
 from common.messages.grasp import GraspObject, GraspOptions, GraspRequest
 from common.messages.sim import BoxSpec
+from common.parts import Catalogue
 from common.se3 import make_T, rot_y, rot_z, transform_points
 
 __all__ = ["BENCH_MODELS", "bench_requests", "lying", "request", "sampled_cloud", "standing"]

@@ -22,8 +22,7 @@ import numpy as np
 
 from common.collision.hand_cloud import hand_point_indices
 from common.messages.grasp import PATTERN_NAMES
-from common.messages.sim import BoxSpec
-from common.objects import CylinderModel, ObjectModel
+from common.parts import CylinderModel
 from common.robot import GRIPPER
 from services.grasp.candidates import grip_geometry
 from services.grasp.checks import hand_at, part_corners, swept_hand, table_clearance
@@ -34,54 +33,18 @@ from services.grasp.hand_obstacles import PASSES, hand_obstacle_hits
 from services.grasp.obstacles import FIRST_HIT_NONE, ObstacleSet, build_obstacles
 from services.grasp.patterns import Candidates, generate
 from services.grasp.rank import distance_bins, distances
-from services.grasp.select import Accepted, ArmContext, ik_and_arm
+from services.grasp.select import ArmContext, ik_and_arm
+from services.grasp.types import Accepted, Reject, SearchResult, Target
 
-__all__ = ["Reject", "SearchResult", "Target", "search"]
-
-
-class Target(NamedTuple):
-    """What the search needs: the target, the other fitted objects (id, model, T), cloud, bin, table."""
-
-    object_id: str
-    model: ObjectModel
-    T_base_object: np.ndarray
-    others: list[tuple[str, ObjectModel, np.ndarray]]
-    cloud: np.ndarray
-    bin: BoxSpec | None
-    table_z_m: float
-
-
-class Reject(NamedTuple):
-    """One rejected candidate: index, reason, detail, point count, other object / wall."""
-
-    candidate: int
-    reason: str
-    detail: str
-    count: int = 0
-    other: str = ""
-
-
-class SearchResult(NamedTuple):
-    """The candidates, the accepted grasps best first, the rejections, and stage timings [s]."""
-
-    cands: Candidates
-    backoff: np.ndarray
-    width: np.ndarray
-    opening: np.ndarray
-    accepted: list[Accepted]
-    rejects: list[Reject]
-    n_unchecked: int
-    n_points_used: int
-    timings: dict[str, float]
+__all__ = ["search"]
 
 
 def _near_axis(cloud: np.ndarray, origin: np.ndarray, d: np.ndarray, half: float, radius: float) -> np.ndarray:
     """The points within ``radius`` [m] of the axis segment ``origin`` +- ``half`` ``d``: the hand's reach
     from any TCP on the axis."""
     rel = cloud - origin
-    s = np.clip(rel @ d, -half, half)
-    e0, e1, e2 = (rel[:, j] - s * d[j] for j in range(3))  # column-wise: the row sum's bits, ~2x faster
-    return cloud[(e0 * e0 + e1 * e1) + e2 * e2 <= radius * radius]
+    off_axis = rel - np.outer(np.clip(rel @ d, -half, half), d)
+    return cloud[np.einsum("ij,ij->i", off_axis, off_axis) <= radius * radius]
 
 
 def _back_off(cands: Candidates, table_z_m: float, h, shallow_m: float, depth: str) -> tuple[
@@ -158,28 +121,32 @@ def _chunks(order: np.ndarray, bins: np.ndarray, size: int) -> list[np.ndarray]:
     return out
 
 
-def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m: float, max_grasps: int,
-           ranking: str, check_arm: bool, exhaustive: bool, depth: str = "both",
-           cache: dict | None = None) -> SearchResult:
-    """Run the search (see the module doc) for one target; ``depth`` picks the full-depth candidates, their
-    shallow copies, or both (the copies rank after every full-depth candidate). Searches on one target
-    that differ only in ``depth`` or the finger clearance may share a ``cache`` (the scene they check
-    against is built once)."""
-    h, rcfg = cfg.hand, cfg.reach
-    clock = {"candidates_s": 0.0, "hand_s": 0.0, "obstacles_s": 0.0}
-    t0 = time.perf_counter()
+class _Ranked(NamedTuple):
+    """The survivors of the cheap checks in the order they are checked (chunks), and the rank keys."""
+
+    chunks: list[np.ndarray]
+    dist: np.ndarray
+    group: np.ndarray
+    tie: np.ndarray
+
+
+def _candidates(tg: Target, cfg: GraspConfig, patterns, depth: str, cache: dict | None):
+    """Fig. 6 and Fig. 8: the grasp axis frame and the five patterns' candidates along it, backed off where
+    the fingertips would meet the table (and the shallow copies ``depth`` asks for)."""
+    h = cfg.hand
     made = cache.get("candidates") if cache is not None else None
     if made is None:  # the frame and the candidates depend on neither the depth nor the clearance
         frame = axis_frame(tg.model, tg.T_base_object, np.asarray(cfg.reference_point_m))
         made = frame, generate(frame, cfg.patterns, patterns)
         if cache is not None:
             cache["candidates"] = made
-    frame = made[0]
     shallow_m = h.shallow_backoff_m if isinstance(tg.model, CylinderModel) else h.shallow_backoff_flat_m
-    cands, backoff, shallow, rank_p = _back_off(made[1], tg.table_z_m, h, shallow_m, depth)
-    grip = grip_geometry(tg.model, tg.T_base_object, cands.T, h)
-    T = cands.T
-    rejects: list[Reject] = []
+    return (made[0], *_back_off(made[1], tg.table_z_m, h, shallow_m, depth))
+
+
+def _cheap_checks(tg: Target, h, T: np.ndarray, grip, pre_m: float, rejects: list[Reject]) -> np.ndarray:
+    """All candidates at once: too wide for the hand, or the hand (at the grasp or on its approach) too low
+    over the table. The survivors' mask."""
     tw = np.flatnonzero(grip.too_wide)
     under = f"{h.min_clearance_m * 1e3:.0f} mm each side of the fingers, or too oblique"
     rejects += _rejects(tw.tolist(), "too_wide", [f"width {w * 1e3:.0f} mm: under {under}"
@@ -195,52 +162,82 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
             f"{hand.names[p]} comes to {z} mm above the table (grasp or approach)"
             for z, p in zip(z_mm, part[low].tolist(), strict=True)])
         alive[grp[low]] = False
-    t1 = time.perf_counter()
-    clock["candidates_s"] = t1 - t0
-    sc = cache.get("scene") if cache is not None else None
-    if sc is None:
-        sc = _prepare(tg, cfg, frame, pre_m, check_arm)
-        if cache is not None:
-            cache["scene"] = sc
-    checker, obstacles, target_obs, ctx = sc.checker, sc.obstacles, sc.target_obs, sc.ctx
-    ik0, arm0 = ctx.ik_s, ctx.arm_s
-    T_pre = T.copy()
-    T_pre[:, :3, 3] -= pre_m * T[:, :3, 2]
+    return alive
+
+
+def _rank(cands: Candidates, alive: np.ndarray, shallow: np.ndarray, rank_p: np.ndarray, cfg: GraspConfig,
+          by_rank: bool) -> _Ranked:
+    """The paper's ranking: the grasp closest to the robot (distance bins of ``tie_m``), the preferred
+    patterns first within a bin, small turns first; the shallow copies after every full-depth grasp."""
+    rcfg = cfg.reach
     dist = distances(rank_p, rcfg.robot_point_m)
     bins = np.zeros(len(dist), dtype=np.int64)
     bins[alive] = distance_bins(dist[alive], rcfg.tie_m)
     tie = cands.pattern * 10.0 + np.abs(cands.angle)  # the paper's pattern order, then small turns first
     prank = np.array([rcfg.pattern_rank.get(p, 0) for p in PATTERN_NAMES])[cands.pattern]
-    # the shallow copies after every full-depth grasp; within a distance tie, the preferred patterns first
     group = shallow * (10 * (int(bins.max(initial=0)) + 1)) + bins * 10 + prank
     surv = np.flatnonzero(alive)
-    by_rank = ranking == "closest" and not exhaustive
     order = surv[np.lexsort((tie[surv], bins[surv], shallow[surv]))]
-    chunks = _chunks(order, bins, rcfg.chunk) if by_rank else [order]
+    return _Ranked(_chunks(order, bins, rcfg.chunk) if by_rank else [order], dist, group, tie)
+
+
+def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m: float, max_grasps: int,
+           ranking: str, check_arm: bool, exhaustive: bool, depth: str = "both",
+           cache: dict | None = None) -> SearchResult:
+    """Run the search (see the module doc) for one target; ``depth`` picks the full-depth candidates, their
+    shallow copies, or both (the copies rank after every full-depth candidate). Searches on one target
+    that differ only in ``depth`` or the finger clearance may share a ``cache`` (the scene they check
+    against is built once)."""
+    h = cfg.hand
+    clock = {"candidates_s": 0.0, "hand_s": 0.0, "obstacles_s": 0.0}
+    t0 = time.perf_counter()
+    # 1. the candidates of the five patterns along the grasp axis, and the cheap checks on all of them
+    frame, cands, backoff, shallow, rank_p = _candidates(tg, cfg, patterns, depth, cache)
+    grip = grip_geometry(tg.model, tg.T_base_object, cands.T, h)
+    T = cands.T
+    rejects: list[Reject] = []
+    alive = _cheap_checks(tg, h, T, grip, pre_m, rejects)
+    t1 = time.perf_counter()
+    clock["candidates_s"] = t1 - t0
+    # 2. the scene the hand is checked against (shared by the searches on this target)
+    sc = cache.get("scene") if cache is not None else None
+    if sc is None:
+        sc = _prepare(tg, cfg, frame, pre_m, check_arm)
+        if cache is not None:
+            cache["scene"] = sc
+    ctx = sc.ctx
+    ik0, arm0 = ctx.ik_s, ctx.arm_s
+    T_pre = T.copy()
+    T_pre[:, :3, 3] -= pre_m * T[:, :3, 2]
+    # 3. in rank order, a chunk at a time until enough are found: the hand model vs the cloud at the grasp
+    # (Fig. 9) and along the approach, vs the fitted objects and walls, then IK (phi_s, Eq. 3) and the arm
+    by_rank = ranking == "closest" and not exhaustive
+    rk = _rank(cands, alive, shallow, rank_p, cfg, by_rank)
     budget = [h.max_exact_counts]
     clock["hand_s"] += time.perf_counter() - t1
     accepted: list[Accepted] = []
-    for ch in chunks:
+    for ch in rk.chunks:
         if by_rank and len(accepted) >= max_grasps:
             break
         t = time.perf_counter()
-        ch = _cloud_stage(ch, T, grip.opening, checker, h, 0.0, "hand_cloud", rejects, budget)
-        ch = _cloud_stage(ch, T, grip.opening, checker, h, pre_m, "approach", rejects, budget)
+        ch = _cloud_stage(ch, T, grip.opening, sc.checker, h, 0.0, "hand_cloud", rejects, budget)
+        ch = _cloud_stage(ch, T, grip.opening, sc.checker, h, pre_m, "approach", rejects, budget)
         t2 = time.perf_counter()
-        ch = _obstacle_stage(ch, T, grip.opening, obstacles, target_obs, h.cloud.include_lrf, pre_m, rejects)
+        ch = _obstacle_stage(ch, T, grip.opening, sc.obstacles, sc.target_obs, h.cloud.include_lrf, pre_m, rejects)
         t3 = time.perf_counter()
         clock["hand_s"] += t2 - t
         clock["obstacles_s"] += t3 - t2
-        key = np.column_stack([group[ch], tie[ch]]) if ranking != "phi_s" else np.column_stack(
-            [np.zeros(len(ch)), dist[ch]])
+        key = np.column_stack([rk.group[ch], rk.tie[ch]]) if ranking != "phi_s" else np.column_stack(
+            [np.zeros(len(ch)), rk.dist[ch]])
         need = len(ch) + 1 if exhaustive else max_grasps - len(accepted)
-        acc, rej = ik_and_arm(ch, T[ch], T_pre[ch], dist[ch], key, ctx, need)
+        acc, rej = ik_and_arm(ch, T[ch], T_pre[ch], rk.dist[ch], key, ctx, need)
         accepted += acc
         rejects += [Reject(i, reason, detail) for i, reason, detail in rej]
+    # 4. the best first
     if ranking == "phi_s":
-        accepted.sort(key=lambda a: (a.phi_s, a.distance_m, tie[a.candidate]))
+        accepted.sort(key=lambda a: (a.phi_s, a.distance_m, rk.tie[a.candidate]))
     else:
-        accepted.sort(key=lambda a: (group[a.candidate], a.phi_s, tie[a.candidate]))
+        accepted.sort(key=lambda a: (rk.group[a.candidate], a.phi_s, rk.tie[a.candidate]))
     chosen = accepted[:max_grasps]
     clock.update(ik_s=ctx.ik_s - ik0, arm_s=ctx.arm_s - arm0, total_s=time.perf_counter() - t0)
     n_unchecked = len(cands.pattern) - len(rejects) - len(chosen)

@@ -8,7 +8,6 @@ and the pre-grasp is kept, and the grasp's rank key gets that branch's phi_s.
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -19,27 +18,14 @@ from services.grasp.arm import check_arm
 from services.grasp.cloud import crop, remove_sparse, voxel_octree
 from services.grasp.config import GraspConfig
 from services.grasp.obstacles import ObstacleSet, explained
+from services.grasp.types import Accepted, Target
 
-if TYPE_CHECKING:
-    from services.grasp.search import Target
-
-__all__ = ["Accepted", "ArmContext", "ik_and_arm"]
+__all__ = ["ArmContext", "ik_and_arm"]
 
 _IK_DETAIL = {rc.UNREACHABLE: ("unreachable", "no IK branch reaches the grasp pose"),
               rc.JOINT_LIMIT: ("joint_limit", "every IK branch of the grasp leaves the joint limits"),
               rc.UNREACHABLE_PRE: ("unreachable", "pre-grasp: no branch of the grasp reaches it within the "
                                    "joint limits and the joint jump limit")}
-
-
-class Accepted(NamedTuple):
-    """An accepted grasp: candidate index, IK branch, q / q_pre (6,) [rad], phi_s [rad], distance [m]."""
-
-    candidate: int
-    branch: int
-    q: np.ndarray
-    q_pre: np.ndarray
-    phi_s: float
-    distance_m: float
 
 
 class ArmContext:

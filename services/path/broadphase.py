@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from services.path.environment import EnvItem
+from common.collision.environment import EnvItem
 from services.path.nearfield import NearGrid
 from services.path.robot_parts import Part, link_poses
 

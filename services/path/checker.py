@@ -15,15 +15,14 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
+from common.collision.environment import EnvItem, geometry
 from common.collision.results import CheckResult, Collision
 from common.robot import ARM_SHAPES, HAND_SHAPES
 from services.path.broadphase import Broadphase, Candidates, sphere_cover
-from services.path.environment import EnvItem, cloud_item, geometry, obstacle_items
 from services.path.nearfield import NearGrid
 from services.path.robot_parts import Part
 
-__all__ = ["BatchCheck", "Checker", "EnvItem", "SceneChecker", "check_order", "cloud_item", "describe",
-           "obstacle_items", "sphere_cover"]
+__all__ = ["BatchCheck", "Checker", "SceneChecker", "check_order", "describe", "robot_self_checker", "sphere_cover"]
 
 
 class BatchCheck(NamedTuple):
@@ -102,13 +101,13 @@ def _static_self(q: bytes) -> np.ndarray:
     """The robot's own answers (N,) for the samples of a static leg or line (read-only arrays from
     ``segments.static_leg`` / ``cartesian.static_line``: they repeat from request to request, and these
     answers depend on the configurations alone)."""
-    got = _robot_self_checker().collides_batch(np.frombuffer(q).reshape(-1, 6))
+    got = robot_self_checker().collides_batch(np.frombuffer(q).reshape(-1, 6))
     got.setflags(write=False)
     return got
 
 
 @lru_cache(maxsize=1)
-def _robot_self_checker():
+def robot_self_checker():
     from common.collision.robot_check import RobotChecker
 
     return RobotChecker(None, (), table_z_m=None, self_collision=True)
@@ -130,7 +129,7 @@ class SceneChecker:
 
         self.parts, self.env = parts, env
         allowed = _allowed(tuple(p.name for p in parts), tuple(e.name for e in env), tuple(skip))
-        self._robot_self = _robot_self_checker() if self_collision else None
+        self._robot_self = robot_self_checker() if self_collision else None
         known = _ROBOT_SHAPES
         own = [i for i, p in enumerate(parts) if p.name not in known]  # held objects: paired here
         pairs = sorted({(min(a, u), max(a, u)) for u in own for a in range(len(parts))

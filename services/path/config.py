@@ -59,7 +59,7 @@ class PathConfig(BaseModel):
     dropoff: BoxSpec | None = BoxSpec(center_xy_m=(0.10, -0.45), inner_size_xy_m=(0.30, 0.30),
                                       wall_height_m=0.15)
     bin: BoxSpec | None = Field(None, description="the bin (sim's BoxSpec); a request's ``bin`` replaces it")
-    catalogue_file: str | None = Field(None, description="object catalogue JSON; None: common/catalogue.json")
+    catalogue_file: str | None = Field(None, description="object catalogue JSON; None: common/parts/catalogue.json")
     # -- dense checking ---------------------------------------------------------------------------------
     joint_step_rad: float = Field(0.03, gt=0.0, le=0.2, description="max joint change between checks [rad]")
     tcp_step_m: float = Field(0.01, gt=0.0, le=0.05, description="max TCP travel between checks [m]")

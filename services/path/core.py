@@ -17,9 +17,9 @@ import time
 
 import numpy as np
 
-from common.catalogue import Catalogue
 from common.messages.path import PathRejection, PathReply, PathRequest, PathSegment, PathTimings
 from common.messages.sim import GripperEvent
+from common.parts import Catalogue
 from common.robot import ACC_LIMITS, GRIPPER, VEL_LIMITS
 from services.path.config import PathConfig
 from services.path.inputs import InputProblem, default_catalogue, resolve

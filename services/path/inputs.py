@@ -15,9 +15,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from common.catalogue import Catalogue, load_catalogue
 from common.ik import ik_tcp
 from common.messages.path import PathRequest, SubTarget
+from common.parts import Catalogue, load_catalogue
 from common.phi_s import select_min_phi_s
 from common.robot import JOINT_NAMES, Q_LOWER, Q_UPPER
 from services.path.routes import Via

@@ -15,7 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from services.path.environment import EnvItem
+from common.collision.environment import EnvItem
 
 __all__ = ["NearGrid"]
 

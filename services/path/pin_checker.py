@@ -14,10 +14,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from common.collision.environment import EnvItem, geometry
 from common.kinematics import pin_model
 from common.robot import JOINT_NAMES, Q_WAIT
 from common.robot_chain import T_WRIST3_FLANGE
-from services.path.environment import EnvItem, geometry
 from services.path.robot_parts import Part, part_poses
 
 __all__ = ["pin_predicate"]

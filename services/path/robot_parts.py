@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from common.collision.primitives import coal_geometry, obstacle_from_model
-from common.objects import ObjectModel
+from common.parts import ObjectModel
 from common.robot import ARM_SHAPES, HAND_SHAPES, LINK_NAMES, T_BASE_DH0, Shape, finger_shapes
 from common.robot_chain import dh_fixed
 from common.se3 import inv, make_T, quat_wxyz_to_matrix

@@ -14,10 +14,10 @@ import math
 
 import numpy as np
 
-from common.catalogue import Catalogue
 from common.kinematics import dh_flange_poses
 from common.messages.base import Pose
 from common.messages.path import PathGrasp, PathObject, PathRequest
+from common.parts import Catalogue
 from common.robot import Q_WAIT
 from common.se3 import make_T, rot_y, rot_z, transform_points
 from services.path.config import PathConfig

@@ -25,18 +25,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-from common.catalogue import Catalogue
+from common.collision.environment import EnvItem, LazyOctree, cloud_item, obstacle_items
 from common.collision.hand_cloud import hand_at, hand_point_indices, swept_counts
 from common.collision.octree import validate_cloud
 from common.collision.primitives import WALL_NAMES, Obstacle, bin_walls, obstacle_from_model
 from common.messages.path import PathObject
 from common.messages.sim import BoxSpec
-from common.objects import ObjectModel
+from common.parts import Catalogue, ObjectModel
 from common.robot import GRIPPER, TABLE_Z_M
 from common.se3 import inv, transform_points
 from services.path.checker import SceneChecker
 from services.path.config import PathConfig
-from services.path.environment import EnvItem, LazyOctree, cloud_item, obstacle_items
 from services.path.nearfield import NearGrid
 from services.path.robot_parts import held_part, link_poses, robot_parts
 

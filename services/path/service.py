@@ -31,10 +31,10 @@ log = logging.getLogger(__name__)
 def _warm_up(cfg: PathConfig) -> None:
     """Fill the caches the first request would otherwise pay for (~0.2 s): the robot's self-collision model,
     the IK of the configured sub-targets and place pose."""
-    from services.path.checker import _robot_self_checker
+    from services.path.checker import robot_self_checker
     from services.path.inputs import ik_branches
 
-    _robot_self_checker()
+    robot_self_checker()
     for st in cfg.sub_targets:
         if st.T_base_tcp is not None:
             ik_branches(st.T_base_tcp.to_matrix(), cfg.q_wait)

@@ -31,7 +31,7 @@ Two modes (``RecognitionConfig.mode`` or ``RecognizeRequest.mode``):
   verified first (a picked or moved object fails like any hypothesis; a verified prior must stay near its
   old pose), and steps 2-3 run only on the connected patches they leave unexplained. No prior: as above.
 
-Output poses are ``ObjectModel.canonical_pose`` (``common.objects``): with an end-for-end flip, z points up
+Output poses are ``ObjectModel.canonical_pose`` (``common.parts``): with an end-for-end flip, z points up
 (ties by x, then y); a cylinder's x is the unit vector perpendicular to z nearest base +x; a pillar's x is
 the face normal nearest to up. Detections are ordered upper first (highest centre first). Lengths in metres
 except ``e_mm``.

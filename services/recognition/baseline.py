@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import open3d as o3d
 
-from common.objects import model_from_spec
+from common.parts import model_from_spec
 
 __all__ = ["fpfh_ransac"]
 

@@ -83,8 +83,8 @@ class RecognitionConfig(BaseModel):
         "robust", description="'paper': multi-start point-to-point ICP with Eq. 2 culling, as published; "
         "'robust': geometric seeds, point-to-plane, free-space verification, greedy selection")
     seed: int = Field(0, description="seed of every random choice (deterministic output)")
-    catalogue_path: str | None = Field(None, description="catalogue JSON (None: common/catalogue.json)")
+    catalogue_path: str | None = Field(None, description="catalogue JSON (None: common/parts/catalogue.json)")
     models: dict[str, dict] = Field(default_factory=dict, description="extra models: id -> spec "
-                                    "(common.objects.model_from_spec), on top of the catalogue")
+                                    "(common.parts.model_from_spec), on top of the catalogue")
     preprocess: PreprocessConfig = PreprocessConfig()
     search: SearchConfig = SearchConfig()

@@ -12,7 +12,6 @@ from functools import lru_cache
 
 import numpy as np
 
-from common.catalogue import load_catalogue
 from common.errors import GeometryError
 from common.messages.base import Pose
 from common.messages.recognition import (
@@ -22,7 +21,7 @@ from common.messages.recognition import (
     RecognizeRequest,
     StageTimings,
 )
-from common.objects import model_from_spec
+from common.parts import load_catalogue, model_from_spec
 from services.recognition.config import RecognitionConfig
 from services.recognition.icp import ModelCloud
 from services.recognition.paper import search_paper
@@ -53,7 +52,7 @@ def prepare(model_specs: dict[str, dict], cfg: RecognitionConfig) -> None:
 
 @lru_cache(maxsize=8)
 def catalogue_specs(path: str | None = None) -> dict[str, dict]:
-    """Model id -> spec of the catalogue file (None: common/catalogue.json)."""
+    """Model id -> spec of the catalogue file (None: common/parts/catalogue.json)."""
     cat = load_catalogue(path)
     return {mid: cat.spec(mid) for mid in cat.ids}
 

@@ -1,6 +1,6 @@
 """Non-maximum suppression of symmetric duplicates, greedy selection by explained points, canonical order.
 
-Canonical roll: every reported pose is ``model.canonical_pose(T)`` from ``common.objects`` — with an
+Canonical roll: every reported pose is ``model.canonical_pose(T)`` from ``common.parts`` — with an
 end-for-end flip, z points up (ties by x then y); a cylinder's x is the unit vector perpendicular to z
 nearest base +x; a pillar's x is the face normal nearest to up. Detections are ordered upper first (highest
 centre z first), as the paper picks the upper object first.

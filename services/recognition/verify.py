@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from common.objects import CylinderModel, SquarePillarModel
+from common.parts import CylinderModel, SquarePillarModel
 from services.recognition.icp import ModelCloud
 from services.recognition.nn import Index, row_norms
 from services.recognition.visibility import visible_mask

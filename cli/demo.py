@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from common.cli.stack import add_stack_arguments, bus_for, spec_from_args, status_table, wait_stack_alive
+from cli.stack import add_stack_arguments, bus_for, spec_from_args, status_table, wait_stack_alive
 from common.messages.cell import CellEvent, RunReply, RunRequest
 from common.messages.infra import RecorderStatus, StatusRequest
 from common.supervisor import Supervisor

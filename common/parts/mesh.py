@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from common.objects import GraspAxis, MeshLoadError, MujocoGeom, ObjectModel, _spacing
-from common.symmetry import NO_SYMMETRY, Symmetry
+from common.parts.model import GraspAxis, MeshLoadError, MujocoGeom, ObjectModel, positive
+from common.parts.symmetry import NO_SYMMETRY, Symmetry
 
 __all__ = ["MESH_SUFFIXES", "MeshModel"]
 
@@ -56,7 +56,7 @@ class MeshModel(ObjectModel):
 
     def sample_surface(self, spacing_m: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Area-weighted random samples, about one per ``spacing_m``^2, deterministic given ``seed``."""
-        s = _spacing(spacing_m)
+        s = positive("spacing_m", spacing_m)
         a, b, c = (self.vertices[self.triangles[:, i]] for i in range(3))
         cr = np.cross(b - a, c - a)
         area = 0.5 * np.linalg.norm(cr, axis=1)

@@ -6,9 +6,9 @@ import argparse
 import logging
 import sys
 
-from common.cli.bench import add_bench_parsers, cmd_bench
-from common.cli.info import cmd_info
-from common.cli.stack import add_stack_arguments, cmd_down, cmd_status, cmd_up
+from cli.bench import add_bench_parsers, cmd_bench
+from cli.info import cmd_info
+from cli.stack import add_stack_arguments, cmd_down, cmd_status, cmd_up
 from common.errors import BinpickError
 
 __all__ = ["build_parser", "main"]
@@ -40,11 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--json", action="store_true")
     info.set_defaults(func=cmd_info)
 
-    from common.cli.demo import add_demo_parser
-    from common.cli.replay import add_replay_parser
-    from common.cli.scanset import add_scanset_parser
-    from common.cli.scene import add_scene_parser
-    from common.cli.view import add_view_parser
+    from cli.demo import add_demo_parser
+    from cli.replay import add_replay_parser
+    from cli.scanset import add_scanset_parser
+    from cli.scene import add_scene_parser
+    from cli.view import add_view_parser
     add_demo_parser(sub)
     add_scene_parser(sub)
     add_scanset_parser(sub)

@@ -1,4 +1,4 @@
-"""The catalogue of object models the cell knows (``common/catalogue.json`` by default)."""
+"""The catalogue of object models the cell knows (``common/parts/catalogue.json`` by default)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ import json
 from pathlib import Path
 
 from common.errors import GeometryError, UnknownModel
-from common.objects import ObjectModel, model_from_spec
+from common.parts.model import ObjectModel
+from common.parts.spec import model_from_spec
 
 __all__ = ["DEFAULT_CATALOGUE", "Catalogue", "load_catalogue"]
 

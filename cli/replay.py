@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from common.cli.stack import add_stack_arguments, bus_for
+from cli.stack import add_stack_arguments, bus_for
 from common.replay import drive_service, republish
 
 __all__ = ["add_replay_parser", "cmd_replay"]
