@@ -1,13 +1,16 @@
-"""A user object model from a triangle mesh file (STL/PLY/OBJ), loaded with open3d."""
+"""A user part from a triangle mesh file (STL/PLY/OBJ, loaded with open3d), with its convex decomposition and
+its own grasp set when the part directory has them (``common.parts.store``, ``binpick part add``)."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from common.parts.model import GraspAxis, MeshLoadError, MujocoGeom, ObjectModel, positive
+from common.parts.model import ConvexPiece, GraspAxis, MeshLoadError, MujocoGeom, ObjectModel, PartGrasp, positive
 from common.parts.symmetry import NO_SYMMETRY, Symmetry
 
 __all__ = ["MESH_SUFFIXES", "MeshModel"]
@@ -18,16 +21,24 @@ MESH_SUFFIXES = (".stl", ".ply", ".obj")
 @dataclass(frozen=True, eq=False)
 class MeshModel(ObjectModel):
     """A triangle mesh read from ``path`` (STL/PLY/OBJ, via open3d), used in the file's own frame, which
-    must follow the model-frame convention (centred, long axis on z). Symmetry is none unless given."""
+    must follow the model-frame convention (centred, long axis on z; ``binpick part add`` writes it so).
+    Symmetry is none unless given. ``convex_files``: its convex pieces (same frame; none: the mesh's convex
+    hull, one piece); ``grasps_file``: its grasp set (JSON, ``common.parts.store``); ``axis``: a declared
+    grasp axis (None: the z axis over the mesh's z extent)."""
 
     path: str
     model_id: str = "mesh"
     symmetry: Symmetry = NO_SYMMETRY
+    convex_files: tuple[str, ...] = ()
+    grasps_file: str | None = None
+    axis: GraspAxis | None = None
     vertices: np.ndarray = field(init=False, repr=False)
     triangles: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         p = Path(self.path)
+        if not p.is_absolute():
+            raise MeshLoadError(f"mesh file '{p}' must be an absolute path (resolve it against its catalogue)")
         if p.suffix.lower() not in MESH_SUFFIXES:
             raise MeshLoadError(f"mesh file '{p}' must end in one of {', '.join(MESH_SUFFIXES)}")
         if not p.is_file():
@@ -51,8 +62,40 @@ class MeshModel(ObjectModel):
 
     @property
     def grasp_axis(self) -> GraspAxis:
+        if self.axis is not None:
+            return self.axis
         z = self.vertices[:, 2]
         return GraspAxis((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), (float(z.min()), float(z.max())))
+
+    @cached_property
+    def convex_pieces(self) -> tuple[ConvexPiece, ...]:
+        """The convex decomposition's pieces (read once), or the convex hull of the mesh when it has none."""
+        import open3d as o3d
+
+        if not self.convex_files:
+            hull, _ = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(self.vertices),
+                                                o3d.utility.Vector3iVector(self.triangles)).compute_convex_hull()
+            return (ConvexPiece.from_hull(np.asarray(hull.vertices), np.asarray(hull.triangles)),)
+        pieces = []
+        for f in self.convex_files:
+            m = o3d.io.read_triangle_mesh(str(f))
+            if len(m.triangles) == 0:
+                raise MeshLoadError(f"convex piece '{f}' of part '{self.model_id}' has no readable triangles")
+            pieces.append(ConvexPiece.from_hull(np.asarray(m.vertices), np.asarray(m.triangles)))
+        return tuple(pieces)
+
+    @cached_property
+    def grasps(self) -> tuple[PartGrasp, ...]:
+        """The part's grasp set (``common.parts.store.read_grasps``), best first; empty when it has none."""
+        if self.grasps_file is None:
+            return ()
+        try:
+            rows = json.loads(Path(self.grasps_file).read_text())["grasps"]
+            return tuple(PartGrasp(np.asarray(g["T_object_tcp"], dtype=float).reshape(4, 4), float(g["width_m"]),
+                                   float(g["quality"])) for g in rows)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise MeshLoadError(f"grasp set '{self.grasps_file}' of part '{self.model_id}' cannot be read: "
+                                f"{exc}") from None
 
     def sample_surface(self, spacing_m: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Area-weighted random samples, about one per ``spacing_m``^2, deterministic given ``seed``."""

@@ -9,7 +9,12 @@ Each model offers
 - ``grasp_axis`` (``GraspAxis``): the paper's "axis for grasping" (Fig. 6);
 - ``half_extents_m``, ``bounding_radius_m``;
 - ``mujoco_geom()`` (``MujocoGeom``): what it becomes in the MJCF;
-- ``signed_distance(points)`` [m] (negative inside; analytic for the cylinder and pillar).
+- ``signed_distance(points)`` [m] (negative inside; analytic for the cylinder and pillar);
+- ``convex_pieces`` (``ConvexPiece`` tuple): the true shape as convex pieces, for a concave part (a user mesh,
+  from its convex decomposition); empty for the primitives, which every checker handles exactly;
+- ``grasps`` (``PartGrasp`` tuple): a part's own grasp set in the model frame (a user mesh: antipodal grasps
+  sampled when it was added); empty for the primitives, whose grasps come from the paper's five patterns
+  along ``grasp_axis``.
 """
 
 from __future__ import annotations
@@ -22,7 +27,8 @@ import numpy as np
 from common.errors import GeometryError
 from common.parts.symmetry import Symmetry, canonical_pose
 
-__all__ = ["DegenerateSizeError", "GraspAxis", "MeshLoadError", "MujocoGeom", "ObjectModel", "positive"]
+__all__ = ["ConvexPiece", "DegenerateSizeError", "GraspAxis", "MeshLoadError", "MujocoGeom", "ObjectModel", "PartGrasp",
+           "positive"]
 
 
 class DegenerateSizeError(GeometryError):
@@ -54,6 +60,44 @@ class MujocoGeom(NamedTuple):
     type: str
     size: tuple[float, ...]
     mesh_file: str | None = None
+
+
+class ConvexPiece(NamedTuple):
+    """One convex piece of a part, model frame [m]: ``vertices`` (V, 3) of its hull, ``faces`` (F, 3) vertex
+    indices (outward by the right-hand rule), and ``planes`` (F, 4): each face's outward unit normal n and
+    offset d, so that the piece is {x : n . x <= d for every face}."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    planes: np.ndarray
+
+    @classmethod
+    def from_hull(cls, vertices: np.ndarray, faces: np.ndarray) -> ConvexPiece:
+        """From a closed convex triangle mesh; the planes from its faces (degenerate faces dropped)."""
+        v = np.asarray(vertices, dtype=float).reshape(-1, 3)
+        f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+        a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+        n = np.cross(b - a, c - a)
+        length = np.linalg.norm(n, axis=1)
+        keep = length > 1e-12
+        n = n[keep] / length[keep, None]
+        return cls(v, f, np.column_stack([n, np.einsum("ij,ij->i", n, a[keep])]))
+
+    def signed_distance_bound(self, points: np.ndarray) -> np.ndarray:
+        """max over faces of (n . p - d) for points (N, 3), model frame [m]: negative inside, and a lower bound
+        on the distance outside (exact across a face, short of it near an edge or a corner)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        return (p @ self.planes[:, :3].T - self.planes[:, 3]).max(axis=1)
+
+
+class PartGrasp(NamedTuple):
+    """One grasp of a part's own grasp set: the TCP in the model frame, ``T_object_tcp`` (4, 4) (Z_E the
+    approach, the fingers closing along Y_E, the TCP halfway between the contacts), the part's width between
+    the fingers ``width_m`` [m], and a ``quality`` in [0, 1] (higher first)."""
+
+    T_object_tcp: np.ndarray
+    width_m: float
+    quality: float
 
 
 def positive(name: str, value: object) -> float:
@@ -103,3 +147,11 @@ class ObjectModel:
 
     def mujoco_geom(self) -> MujocoGeom:
         raise NotImplementedError
+
+    @property
+    def convex_pieces(self) -> tuple[ConvexPiece, ...]:
+        return ()
+
+    @property
+    def grasps(self) -> tuple[PartGrasp, ...]:
+        return ()
