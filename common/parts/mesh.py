@@ -113,15 +113,21 @@ class MeshModel(ObjectModel):
         pts = a[idx] + u[:, None] * (b[idx] - a[idx]) + v[:, None] * (c[idx] - a[idx])
         return pts, cr[idx] / np.linalg.norm(cr[idx], axis=1, keepdims=True)
 
-    def signed_distance(self, points: np.ndarray) -> np.ndarray:
-        """Via open3d ray casting; meaningful for watertight meshes only."""
+    @cached_property
+    def _raycasting(self):
         import open3d as o3d
 
         scene = o3d.t.geometry.RaycastingScene()
         scene.add_triangles(o3d.core.Tensor(self.vertices.astype(np.float32)),
                             o3d.core.Tensor(self.triangles.astype(np.uint32)))
+        return scene
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Via open3d ray casting (the scene built once); meaningful for watertight meshes only."""
+        import open3d as o3d
+
         q = o3d.core.Tensor(np.asarray(points, dtype=np.float32).reshape(-1, 3))
-        return scene.compute_signed_distance(q).numpy().astype(float)
+        return self._raycasting.compute_signed_distance(q).numpy().astype(float)
 
     def mujoco_geom(self) -> MujocoGeom:
         return MujocoGeom("mesh", (), str(Path(self.path).resolve()))

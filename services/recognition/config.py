@@ -69,6 +69,17 @@ class SearchConfig(BaseModel):
     penetration_depth_m: float = Field(0.008, gt=0, description="surface points deeper than this in a "
                                        "removed table or wall [m] count; over 5 % of them: rejected")
     max_penetration: float = Field(0.12, ge=0, le=1, description="most share of model points inside another")
+    ppf_spacing_factor: float = Field(0.05, gt=0, le=0.2, description="point-pair features of a part that is "
+                                      "not axial (a user's mesh): model sampling and distance step as this "
+                                      "share of its diameter (clipped to 3-10 mm)")
+    ppf_refs: int = Field(150, gt=0, description="scene reference points a PPF round votes from")
+    ppf_max_neighbours: int = Field(300, gt=0, description="neighbours paired with each reference")
+    ppf_max_bin: int = Field(200, ge=0, description="model pairs a feature may share and still vote (two points "
+                             "of one flat face share one feature with thousands); 0: no cap")
+    ppf_poses: int = Field(60, gt=0, description="merged PPF poses per model and round, best voted first")
+    ppf_starts: int = Field(24, gt=0, description="of those, the starts fitted (most points near their surface)")
+    ppf_gate_m: float = Field(0.012, gt=0, description="first correspondence gate of the coarse fit of a PPF "
+                              "start [m] (the axis seeds' coarse_gate_m is wider)")
     e_threshold_mm: float = Field(10.0, gt=0, description="the paper's e threshold (Eq. 1), LRF precision")
     paper_starts: int = Field(48, gt=0, description="random starts of the paper's multi-start ICP")
     paper_iterations: int = Field(40, gt=0, description="ICP iterations per start of the paper mode")

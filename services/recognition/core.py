@@ -25,8 +25,9 @@ from common.parts import load_catalogue, model_from_spec
 from services.recognition.config import RecognitionConfig
 from services.recognition.icp import ModelCloud
 from services.recognition.paper import search_paper
+from services.recognition.ppf import PPFModel
 from services.recognition.preprocess import merge_scans, preprocess
-from services.recognition.search import search_robust
+from services.recognition.search import axial_models, search_robust
 from services.recognition.visibility import visible_mask
 
 __all__ = ["catalogue_specs", "prepare", "recognize"]
@@ -35,7 +36,8 @@ __all__ = ["catalogue_specs", "prepare", "recognize"]
 @lru_cache(maxsize=64)
 def _model_and_clouds(key: str, spec_json: str, coarse_m: float, fine_m: float):
     model = model_from_spec(json.loads(spec_json), key)
-    return model, (ModelCloud.sample(model, coarse_m, 0), ModelCloud.sample(model, fine_m, 0))
+    k = 4 if axial_models({key: model}) else 12
+    return model, (ModelCloud.sample(model, coarse_m, 0, k=k), ModelCloud.sample(model, fine_m, 0, k=k))
 
 
 def _load(model_id: str, spec: dict, cfg: RecognitionConfig):
@@ -43,11 +45,23 @@ def _load(model_id: str, spec: dict, cfg: RecognitionConfig):
                              cfg.search.fine_spacing_m)
 
 
+@lru_cache(maxsize=64)
+def _ppf_model(key: str, spec_json: str, factor: float) -> PPFModel:
+    model = model_from_spec(json.loads(spec_json), key)
+    return PPFModel.build(model, float(np.clip(factor * 2 * model.bounding_radius_m, 0.003, 0.01)))
+
+
+def _load_ppf(model_id: str, spec: dict, cfg: RecognitionConfig) -> PPFModel:
+    return _ppf_model(model_id, json.dumps(spec, sort_keys=True), cfg.search.ppf_spacing_factor)
+
+
 def prepare(model_specs: dict[str, dict], cfg: RecognitionConfig) -> None:
     """Build (and cache) the model clouds and lookup grids of these models ahead of the first request
     (about 0.1-0.3 s per model); ``recognize`` would otherwise do it on first use."""
     for mid, spec in model_specs.items():
-        _load(mid, spec, cfg)
+        model = _load(mid, spec, cfg)[0]
+        if mid not in axial_models({mid: model}):
+            _load_ppf(mid, spec, cfg)
 
 
 @lru_cache(maxsize=8)
@@ -105,8 +119,9 @@ def recognize(req: RecognizeRequest, cfg: RecognitionConfig) -> RecognizeReply:
         out = search_paper(scene, models, clouds, cfg.search, req.max_objects, seed, cfg.preprocess.normal_radius_m)
     else:
         prior = [(d.model_id, d.T_base_object.to_matrix()) for d in req.prior]
+        ppf = {m: _load_ppf(m, catalogue[m], cfg) for m in models.keys() - axial_models(models)}
         out = search_robust(scene, models, clouds, cfg.search, req.max_objects, seed,
-                            cfg.preprocess.normal_radius_m, prior)
+                            cfg.preprocess.normal_radius_m, prior, ppf)
     dets = []
     for c in sorted(out.chosen, key=lambda c: -c.T[2, 3]):
         m, mf = models[c.model_id], clouds[c.model_id][1]

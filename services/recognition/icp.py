@@ -34,11 +34,11 @@ class ModelCloud:
         object.__setattr__(self, "normals_t", np.ascontiguousarray(self.normals.T))
 
     @classmethod
-    def sample(cls, model, spacing_m: float, seed: int = 0, margin_m: float = 0.025) -> ModelCloud:
+    def sample(cls, model, spacing_m: float, seed: int = 0, margin_m: float = 0.025, k: int = 4) -> ModelCloud:
         p, n = model.sample_surface(spacing_m, seed)
         p = np.asarray(p, float)
         n = np.asarray(n, float)
-        return cls(p, n, GridIndex(p, max(0.002, 0.5 * spacing_m), margin_m, 4), np.einsum("ij,ij->i", p, n))
+        return cls(p, n, GridIndex(p, max(0.002, 0.5 * spacing_m), margin_m, k), np.einsum("ij,ij->i", p, n))
 
 
 @dataclass(frozen=True)

@@ -9,18 +9,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from common.parts import CylinderModel, SquarePillarModel
 from services.recognition.axial import axial_search
 from services.recognition.config import SearchConfig
 from services.recognition.hypotheses import AxisModelInfo, axis_seeds
 from services.recognition.icp import ModelCloud, refine
 from services.recognition.nn import Index
+from services.recognition.ppf import PPFModel, ppf_seeds
 from services.recognition.preprocess import Scene, estimate_normals, voxel_downsample
 from services.recognition.prior import near_prior, prior_starts, residue_mask
-from services.recognition.select import Candidate, greedy_select, nms, prune_explained
+from services.recognition.score import symmetry_rotations
+from services.recognition.select import Candidate, greedy_select, nms, prune_explained, same_object
 from services.recognition.verify import evaluate, ray_set
 from services.recognition.visibility import eq1_error_mm, visible_mask
 
-__all__ = ["SearchOutcome", "joint_refine", "search_robust"]
+__all__ = ["SearchOutcome", "axial_models", "joint_refine", "search_robust"]
 
 
 @dataclass
@@ -70,7 +73,12 @@ def _eq1(mc: ModelCloud, T: np.ndarray, scene: Scene) -> float:
 def _inside_fitted(mid: str, T: np.ndarray, cands: list[Candidate], model, max_angle_deg: float = 10,
                    max_shift_m: float = 0.045) -> bool:
     """Is the start's centre inside an already fitted candidate of the same model, with a similar axis and
-    within ``max_shift_m`` of its centre along it (the fine stage's axial search covers such shifts)?"""
+    within ``max_shift_m`` of its centre along it (the fine stage's axial search covers such shifts)? A part
+    that is not axial (no axial search) only when the start is that candidate's pose (within 10 mm and
+    ``max_angle_deg``, modulo its symmetry): a wrong fit near a part must not keep its own starts away."""
+    if type(model) not in (CylinderModel, SquarePillarModel):
+        start = Candidate(mid, T, np.zeros(0, np.int64), 0.0, 0.0, 0.0)
+        return any(same_object(start, c, 0.010, max_angle_deg, model.symmetry) for c in cands)
     for c in cands:
         if c.model_id == mid and abs(float(c.T[:3, 2] @ T[:3, 2])) > np.cos(np.radians(max_angle_deg)):
             p = (T[:3, 3] - c.T[:3, 3]) @ c.T[:3, :3]
@@ -100,7 +108,10 @@ def _coarse(hyps: list, models: dict, clouds: dict, scene: Scene, sp: np.ndarray
         loc = near if len(near) <= cfg.coarse_max_points else np.sort(
             rng.choice(near, cfg.coarse_max_points, replace=False))
         out.tried += 1
-        fit = refine(mc, sp[loc], so[loc], T, cfg.coarse_iterations, cfg.coarse_gate_m, cfg.inlier_dist_m,
+        # a PPF start (a part that is not axial) is already within a feature step or two of its pose: a wide
+        # first gate lets the neighbours of a crowded pile pull it away (30 mm slid a bracket 45 mm off)
+        gate = cfg.coarse_gate_m if type(m) in (CylinderModel, SquarePillarModel) else cfg.ppf_gate_m
+        fit = refine(mc, sp[loc], so[loc], T, cfg.coarse_iterations, gate, cfg.inlier_dist_m,
                      free_roll=m.symmetry.continuous_z)
         out.converged += int(fit.converged)
         out.under_threshold += int(fit.converged and _eq1(mc, fit.T, scene) < cfg.e_threshold_mm)
@@ -155,16 +166,65 @@ def _fine(cands: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg:
     return fine
 
 
+def axial_models(models: dict) -> set[str]:
+    """The models whose hypotheses come from their axis (``hypotheses.axis_seeds``) and whose fits are also
+    searched along it (``axial``): the paper's cylinder and square pillar. Any other part (a user's mesh) is
+    seeded by point-pair features (``ppf``), which assume no axis."""
+    return {mid for mid, m in models.items() if type(m) in (CylinderModel, SquarePillarModel)}
+
+
+def _ppf_hypotheses(mid: str, ppf: PPFModel, scene: Scene, where: np.ndarray, n_refs: int, cfg: SearchConfig,
+                    rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
+    """PPF starts for model ``mid`` from the search points of the mask ``where``, thinned to the model's
+    sampling (the feature quantisation's distance step)."""
+    idx = np.flatnonzero(where)
+    if len(idx) < cfg.min_inliers:
+        return []
+    thin, _ = voxel_downsample(scene.points[idx], scene.origins[idx], ppf.dist_step_m)
+    near, _ = Index(scene.points[idx]).nearest(thin)
+    sel = idx[near]
+    poses = ppf_seeds(scene.points[sel], scene.normals[sel], ppf, n_refs, rng, max_poses=cfg.ppf_poses,
+                      max_neighbours=cfg.ppf_max_neighbours, max_bin=cfg.ppf_max_bin)
+    return [(mid, T) for T in poses]
+
+
+def _screen(hyps: list[tuple[str, np.ndarray]], clouds: dict, sp: np.ndarray, models: dict, keep: int,
+            dist_m: float, rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
+    """The ``keep`` starts of each model with the most thinned points within ``dist_m`` of their surface as
+    they are (the coarse fit costs a few ms a start; most PPF starts of a crowded scene are poor)."""
+    out = []
+    for mid in dict.fromkeys(m for m, _ in hyps):
+        mine = [T for m, T in hyps if m == mid]
+        if len(mine) <= keep:
+            out += [(mid, T) for T in mine]
+            continue
+        mc, r = clouds[mid][0], models[mid].bounding_radius_m + 0.01
+        counts = []
+        for T in mine:
+            near = _local(sp, T[:3, 3], r, len(sp), rng)
+            _, d = mc.index.nearest((sp[near] - T[:3, 3]) @ T[:3, :3])
+            counts.append(int((d < dist_m).sum()))
+        out += [(mid, mine[k]) for k in np.argsort(-np.asarray(counts), kind="stable")[:keep]]
+    return out
+
+
 def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
                   seed: int, normal_radius_m: float = 0.012,
-                  prior: list[tuple[str, np.ndarray]] = ()) -> SearchOutcome:
+                  prior: list[tuple[str, np.ndarray]] = (), ppf: dict | None = None) -> SearchOutcome:
     """Ours. ``clouds[model_id] = (coarse ModelCloud, fine ModelCloud)``; ``normal_radius_m``: the radius
     the scene normals were estimated with [m] (seeds of thin models reuse them); ``prior``: (model id,
-    T_base_object) of the previous scan's detections, a warm start (``prior.py``); empty: a cold search."""
+    T_base_object) of the previous scan's detections, a warm start (``prior.py``); empty: a cold search;
+    ``ppf[model_id]``: the ``PPFModel`` of each model that is not axial (``axial_models``)."""
     out = SearchOutcome([])
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    infos = {mid: AxisModelInfo(m) for mid, m in models.items()}
+    axial = axial_models(models)
+    infos = {mid: AxisModelInfo(m) for mid, m in models.items() if mid in axial}
+    symmetries = {mid: m.symmetry for mid, m in models.items() if mid not in axial}
+
+    def nms_(cands: list[Candidate]) -> list[Candidate]:
+        return nms(cands, symmetries=symmetries)
+
     sp, so = voxel_downsample(scene.points, scene.origins, cfg.coarse_voxel_m) if len(scene.points) else (
         scene.points, scene.origins)
     env_p, env_o = voxel_downsample(scene.env_points, scene.env_origins, cfg.coarse_voxel_m) if len(
@@ -175,10 +235,11 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     if prior:  # warm start: the priors first, then the search only on what they leave unexplained
         pc: list[Candidate] = []
         _coarse(prior_starts(list(prior), models), models, clouds, scene, sp, so, cfg, rng, pc, out)
-        if len(models) > 1:
-            _coarse(_swaps(pc, infos, scene), models, clouds, scene, sp, so, cfg, rng, pc, out)
+        if len(infos) > 1:
+            _coarse(_swaps([c for c in pc if c.model_id in axial], infos, scene), models, clouds, scene, sp, so,
+                    cfg, rng, pc, out)
         tf = time.perf_counter()
-        known = [c for c in _fine(prune_explained(nms(pc)), models, clouds, scene, cfg, rng, rays)
+        known = [c for c in _fine(prune_explained(nms_(pc)), models, clouds, scene, cfg, rng, rays)
                  if near_prior(c, prior)]
         t_fine = time.perf_counter() - tf
         residue = residue_mask(scene.points, known, models, clouds, 1.5 * cfg.inlier_dist_m, cfg.min_inliers,
@@ -210,26 +271,68 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
                 hyps += [(mid, T) for T in axis_seeds(scene.points[idx], nrm[idx], info, n_seeds, rng,
                                                       spacing_m=spacing, max_seeds=cfg.max_seeds,
                                                       max_flatness=flatness)]
+            ppf_hyps = []
+            for mid in sorted(models.keys() - axial):  # round 2 on what no candidate of the model explains
+                ppf_hyps += _ppf_hypotheses(mid, ppf[mid], scene, todo[mid], cfg.ppf_refs if n_seeds == n1 else
+                                            cfg.ppf_refs // 2, cfg, rng)
+            hyps += _screen(ppf_hyps, clouds, sp, models, cfg.ppf_starts, 2 * cfg.inlier_dist_m, rng)
             t_seed += time.perf_counter() - ts
             _coarse(hyps, models, clouds, scene, sp, so, cfg, rng, cands, out, known)
-            cands = prune_explained(nms(cands))
+            cands = prune_explained(nms_(cands))
             for mid in models:
                 todo[mid][:] = residue
             for c in cands:
                 todo[c.model_id][c.explained] = False
-        if len(models) > 1:  # each look-alike gets the other models tried in its place
-            _coarse(_swaps(cands, infos, scene), models, clouds, scene, sp, so, cfg, rng, cands, out, known)
-            cands = prune_explained(nms(cands))
+        if len(infos) > 1:  # each look-alike gets the other axial models tried in its place
+            _coarse(_swaps([c for c in cands if c.model_id in axial], infos, scene), models, clouds, scene, sp,
+                    so, cfg, rng, cands, out, known)
+            cands = prune_explained(nms_(cands))
         cands = [c for mid in models for c in [c for c in cands if c.model_id == mid][: cfg.max_candidates]]
     t2 = time.perf_counter()
-    fine = nms(known + _fine(cands, models, clouds, scene, cfg, rng, rays))
+    fine = nms_(known + _fine(cands, models, clouds, scene, cfg, rng, rays))
     t3 = time.perf_counter()
     out.chosen = greedy_select(fine, models, cfg.min_inliers, cfg.max_penetration, max_objects)
+    out.chosen = [c if c.model_id in axial else _unflipped(c, models[c.model_id], clouds[c.model_id][1], scene, cfg,
+                                                             rng) for c in out.chosen]
     t4 = time.perf_counter()
     out.chosen = joint_refine(out.chosen, models, clouds, scene, cfg, rng)
     out.times = {"hypotheses_s": t_seed, "coarse_s": t2 - t0 - t_seed - t_fine,
                  "fine_s": t_fine + t3 - t2 + time.perf_counter() - t4, "select_s": t4 - t3}
     return out
+
+
+_HALF_TURNS = (np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0]))
+
+
+def _unflipped(c: Candidate, model, mf: ModelCloud, scene: Scene, cfg: SearchConfig,
+               rng: np.random.Generator) -> Candidate:
+    """The fit, or the half turn of it about one of its model axes that, refitted, explains the measured points
+    better: a part fitted end for end (a bolt's head where its shaft ends) explains most points within the
+    inlier distance too, and only a comparison with the turned pose tells the two apart. Half turns the part's
+    symmetry maps onto the part are skipped (the same pose)."""
+    sym = symmetry_rotations(model.symmetry)
+    turns = [H for H in _HALF_TURNS if not any(np.allclose(H, S, atol=1e-6) for S in sym)]
+    if not turns:
+        return c
+    loc = _local(scene.full_points, c.T[:3, 3], model.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
+
+    def fitted(T: np.ndarray) -> tuple[np.ndarray, float]:
+        T = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations, 0.015,
+                   cfg.inlier_dist_m, free_roll=model.symmetry.continuous_z).T
+        return T, evaluate(model, mf, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
+                           cfg.inlier_dist_m, None).score
+
+    best_T, best = c.T, evaluate(model, mf, c.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
+                                 cfg.inlier_dist_m, None).score
+    for H in turns:
+        T_turned = c.T.copy()
+        T_turned[:3, :3] = c.T[:3, :3] @ H
+        T, score = fitted(T_turned)
+        if score > best + 1.0:
+            best_T, best = T, score
+    if best_T is c.T:
+        return c
+    return Candidate(c.model_id, best_T, c.explained, c.support, c.see_through, best)
 
 
 def joint_refine(chosen: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg: SearchConfig,

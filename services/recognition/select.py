@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from services.recognition.score import symmetry_rotations
 from services.recognition.verify import deep_inside
 
 __all__ = ["Candidate", "greedy_select", "nms", "prune_explained", "same_object"]
@@ -29,18 +30,26 @@ class Candidate:
     score: float
 
 
-def same_object(a: Candidate, b: Candidate, dist_m: float, angle_deg: float) -> bool:
-    """Same model, centres within ``dist_m`` [m] and z axes within ``angle_deg`` (up to the flip)."""
+def same_object(a: Candidate, b: Candidate, dist_m: float, angle_deg: float, symmetry=None) -> bool:
+    """Same model, centres within ``dist_m`` [m], and z axes within ``angle_deg`` (up to the flip: the
+    primitives); with the part's ``symmetry`` (a part of any shape), the whole rotations within
+    ``angle_deg`` modulo its symmetries."""
     if a.model_id != b.model_id or np.linalg.norm(a.T[:3, 3] - b.T[:3, 3]) > dist_m:
         return False
-    return abs(float(a.T[:3, 2] @ b.T[:3, 2])) > np.cos(np.radians(angle_deg))
+    if symmetry is None:
+        return abs(float(a.T[:3, 2] @ b.T[:3, 2])) > np.cos(np.radians(angle_deg))
+    cos = (np.einsum("ij,kij->k", a.T[:3, :3], b.T[:3, :3] @ symmetry_rotations(symmetry)) - 1.0) / 2.0
+    return bool(cos.max() > np.cos(np.radians(angle_deg)))
 
 
-def nms(cands: list[Candidate], dist_m: float = 0.012, angle_deg: float = 12.0) -> list[Candidate]:
-    """Keep the best-scoring candidate of each group of duplicates."""
+def nms(cands: list[Candidate], dist_m: float = 0.012, angle_deg: float = 12.0,
+        symmetries: dict | None = None) -> list[Candidate]:
+    """Keep the best-scoring candidate of each group of duplicates; ``symmetries``: model id -> symmetry of
+    the parts compared by their whole rotation (``same_object``)."""
+    symmetries = symmetries or {}
     kept: list[Candidate] = []
     for c in sorted(cands, key=lambda c: -c.score):
-        if not any(same_object(c, k, dist_m, angle_deg) for k in kept):
+        if not any(same_object(c, k, dist_m, angle_deg, symmetries.get(c.model_id)) for k in kept):
             kept.append(c)
     return kept
 

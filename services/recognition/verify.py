@@ -102,11 +102,27 @@ def surface_distance_normal(model, p: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return dist, normal
 
 
+def _inside_pieces(pieces, p: np.ndarray, depth_m: float) -> np.ndarray:
+    """(P,): deeper than ``depth_m`` inside one of the convex pieces (their planes: exact for a convex piece).
+    A point deep in the solid where two pieces meet may be shallow in each: the test errs toward "not
+    inside", which only spares a pose a penalty."""
+    out = np.zeros(len(p), dtype=bool)
+    for piece in pieces:
+        lo, hi = piece.vertices.min(axis=0), piece.vertices.max(axis=0)
+        idx = np.flatnonzero(np.all((p > lo) & (p < hi), axis=1) & ~out)  # inside its box first: cheap
+        if len(idx):
+            out[idx] = (p[idx] @ piece.planes[:, :3].T - piece.planes[:, 3]).max(axis=1) < -depth_m
+    return out
+
+
 def deep_inside(model, p: np.ndarray, depth_m: float = 0.0) -> np.ndarray:
-    """``model.signed_distance(p) < -depth_m`` (model frame; depth >= 0), the same bit for bit without the
-    distance itself: for a cylinder or a box the signed distance is below -depth exactly when every one of
-    its per-axis terms is (any positive term makes it positive)."""
+    """``model.signed_distance(p) < -depth_m`` (model frame; depth >= 0) without the distance itself: for a
+    cylinder or a box the signed distance is below -depth exactly when every one of its per-axis terms is (any
+    positive term makes it positive); a part with convex pieces (a user's mesh) by its pieces (an open3d
+    signed distance per pose was a third of a mesh pile's recognition time)."""
     shape = _lateral_and_half_length(model)
+    if shape is None and model.convex_pieces and depth_m >= 0:
+        return _inside_pieces(model.convex_pieces, np.asarray(p, dtype=float).reshape(-1, 3), depth_m)
     if shape is None or depth_m < 0:
         return model.signed_distance(p) < -depth_m
     p = np.asarray(p, dtype=float).reshape(-1, 3)
@@ -171,6 +187,21 @@ def _chord_interval(model, O: np.ndarray, U: np.ndarray, margin_m: float):
     return t0, t1
 
 
+def _piece_interval(planes: np.ndarray, O: np.ndarray, U: np.ndarray, margin_m: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """(t0, t1) of each ray O + t U inside the convex piece {x : n . x <= d - margin} (empty: t1 <= t0)."""
+    n, d = planes[:, :3], planes[:, 3] - margin_m
+    num = d[None, :] - O @ n.T  # (R, F): the ray's slack at t = 0
+    den = U @ n.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = num / den
+    entering, leaving = den < -1e-12, den > 1e-12
+    t0 = np.where(entering, t, -np.inf).max(axis=1)
+    t1 = np.where(leaving, t, np.inf).min(axis=1)
+    parallel_out = ((np.abs(den) <= 1e-12) & (num < 0)).any(axis=1)  # parallel to a face, outside it
+    return t0, np.where(parallel_out, -np.inf, t1)
+
+
 def ray_set(points: np.ndarray, origins: np.ndarray) -> tuple[np.ndarray, ...]:
     """(points, origins, unit directions, lengths [m]) of the rays origin -> point: the free-space evidence
     of ``evaluate``, with what every pose's test needs computed once."""
@@ -196,9 +227,16 @@ def see_through_rays(model, T: np.ndarray, points: np.ndarray, origins: np.ndarr
     half = np.sqrt(np.maximum(R * R - miss2[hit], 0))
     t0 = np.maximum(tc[hit] - half, 0)
     t1 = np.minimum(tc[hit] + half, L[hit] - margin_m)
-    exact = _chord_interval(model, (origins[hit] - c) @ T[:3, :3], u[hit] @ T[:3, :3], margin_m)
+    O, U = (origins[hit] - c) @ T[:3, :3], u[hit] @ T[:3, :3]
+    exact = _chord_interval(model, O, U, margin_m)
     if exact is not None:
         return int((np.minimum(t1, exact[1]) > np.maximum(t0, exact[0])).sum())
+    if model.convex_pieces:  # each piece shrunk by the margin, clipped exactly (Cyrus-Beck)
+        crosses = np.zeros(len(O), dtype=bool)
+        for piece in model.convex_pieces:
+            a, b = _piece_interval(piece.planes, O, U, margin_m)
+            crosses |= np.minimum(t1, b) > np.maximum(t0, a)
+        return int(crosses.sum())
     n_s = int(np.ceil(2 * R / step_m)) + 1
     f = np.linspace(0, 1, n_s)
     ts = t0[:, None] + (t1 - t0)[:, None] * f[None, :]
