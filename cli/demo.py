@@ -10,7 +10,16 @@ import argparse
 import sys
 from pathlib import Path
 
-from cli.stack import add_stack_arguments, bus_for, spec_from_args, status_table, wait_stack_alive
+from cli.stack import (
+    add_catalogue_arguments,
+    add_stack_arguments,
+    bus_for,
+    catalogue_from_args,
+    spec_from_args,
+    status_table,
+    wait_stack_alive,
+)
+from common.errors import ConfigError
 from common.messages.cell import CellEvent, RunReply, RunRequest
 from common.messages.infra import RecorderStatus, StatusRequest
 from common.supervisor import Supervisor
@@ -20,6 +29,7 @@ __all__ = ["add_demo_parser", "cmd_demo"]
 
 def _common(p: argparse.ArgumentParser) -> None:
     add_stack_arguments(p)
+    add_catalogue_arguments(p)
     p.add_argument("--recordings", default="recordings", help="directory for the MCAP and .rrd")
     p.add_argument("--timeout", type=float, default=90.0, help="wait for the services to come up [s]")
     p.add_argument("--session-timeout", type=float, default=1800.0, help="bound on the whole session [s]")
@@ -54,9 +64,16 @@ def _progress(ev: CellEvent) -> None:
 def cmd_demo(args: argparse.Namespace) -> int:
     from common.bus import Bus
     from services.cell.table import render_session
-    from sim.scene import load_scene
+    from sim.scene import check_models, load_scene, scene_models
 
     scene = load_scene(args.scene) if args.scene else None
+    catalogue, _, models = catalogue_from_args(args)
+    if scene is not None:
+        bad = check_models(scene, catalogue)
+        if bad:
+            raise ConfigError(f"scene '{args.scene}': {bad}")
+    # the parts in the bin: --models, else the ones the scene holds (the cell looks for those)
+    model_ids = models or (scene_models(scene) if scene is not None else None)
     sup = Supervisor(args.run_dir)
     spec = spec_from_args(args, session=args.session)
     if args.record:
@@ -73,8 +90,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
             print(f"[2/4] recording to {status.path}", file=sys.stderr, flush=True)
             print(f"[3/4] clearing scene '{scene.name if scene else 'paper'}'", file=sys.stderr, flush=True)
             bus.subscribe("cell/event", CellEvent, _progress)
-            reply = bus.call("cell/run", RunRequest(scene=scene, session=args.session, max_cycles=args.max_cycles),
-                             RunReply, timeout_s=args.session_timeout)
+            reply = bus.call("cell/run", RunRequest(scene=scene, session=args.session, max_cycles=args.max_cycles,
+                                                    model_ids=model_ids), RunReply, timeout_s=args.session_timeout)
     finally:
         print("[4/4] stopping the services", file=sys.stderr, flush=True)
         sup.stop()

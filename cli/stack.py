@@ -8,10 +8,11 @@ import time
 from pathlib import Path
 
 from common.bus_config import BusConfig
+from common.parts.arguments import add_catalogue_arguments, catalogue_from_args
 from common.supervisor import SERVICES, StackSpec, Supervisor
 
-__all__ = ["add_stack_arguments", "cmd_down", "cmd_status", "cmd_up", "spec_from_args", "status_table",
-           "wait_stack_alive"]
+__all__ = ["add_catalogue_arguments", "add_stack_arguments", "catalogue_from_args", "cmd_down", "cmd_status",
+           "cmd_up", "spec_from_args", "status_table", "wait_stack_alive"]
 
 DEFAULT_RUN_DIR = Path(".binpick/run")
 
@@ -24,9 +25,12 @@ def add_stack_arguments(p: argparse.ArgumentParser) -> None:
 
 def spec_from_args(args: argparse.Namespace, services: tuple[str, ...] | None = None,
                    session: str = "session") -> StackSpec:
+    catalogue, models = None, None
+    if hasattr(args, "catalogue"):
+        _, catalogue, models = catalogue_from_args(args)
     return StackSpec(run_dir=Path(args.run_dir), port=args.port, namespace=args.namespace,
                      services=services or tuple(SERVICES), session=session,
-                     recordings=Path(getattr(args, "recordings", "recordings")))
+                     recordings=Path(getattr(args, "recordings", "recordings")), catalogue=catalogue, models=models)
 
 
 def bus_for(args: argparse.Namespace) -> BusConfig:

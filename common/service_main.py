@@ -19,7 +19,7 @@ from typing import Any, TypeVar
 from pydantic import BaseModel
 
 from common.bus_config import BusConfig, add_bus_arguments
-from common.errors import ConfigError
+from common.errors import BinpickError, ConfigError
 from common.messages.infra import LogRecord, ServiceConfig, ServiceStarted, StatusRequest
 
 __all__ = ["BusLogHandler", "StopEvent", "load_config", "main_parser", "run_service", "stop_event"]
@@ -121,7 +121,11 @@ def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[
         bus.publish(f"config/{name}", ServiceStarted(service=name, pid=os.getpid(),
                                                      config_json=cfg.model_dump_json(),
                                                      argv=list(sys.argv)))
-        on_stop = register(bus, cfg)
+        try:
+            on_stop = register(bus, cfg)
+        except BinpickError as exc:  # a catalogue or scene it cannot load: say so and exit non-zero
+            log.error("%s cannot start: %s", name, exc)
+            return 2
         bus.serve(f"{name}/config", StatusRequest, lambda _req: ServiceConfig(
             service=name, pid=os.getpid(), config_json=cfg.model_dump_json(), argv=list(sys.argv)))
         bus.announce(name)

@@ -17,7 +17,7 @@ from supervisor.xmlrpc import SupervisorTransport
 
 from common.errors import BinpickError
 
-__all__ = ["SERVICES", "ProcessInfo", "StackSpec", "Supervisor"]
+__all__ = ["CATALOGUE_FIELD", "SERVICES", "ProcessInfo", "StackSpec", "Supervisor"]
 
 # name -> python module. Order is start order (supervisord priority).
 SERVICES: dict[str, str] = {
@@ -31,6 +31,11 @@ SERVICES: dict[str, str] = {
 }
 
 
+# the config field each service reads its parts catalogue from
+CATALOGUE_FIELD = {"sim": "catalogue", "recognition": "catalogue_path", "grasp": "catalogue",
+                   "path": "catalogue_file", "cell": "catalogue"}
+
+
 class StackSpec(NamedTuple):
     run_dir: Path
     port: int = 7447
@@ -39,6 +44,8 @@ class StackSpec(NamedTuple):
     session: str = "session"
     recordings: Path = Path("recordings")
     configs: dict[str, dict] | None = None  # per-service config overrides (JSON-able)
+    catalogue: Path | None = None  # the parts catalogue every service reads (absolute; None: built in)
+    models: tuple[str, ...] | None = None  # the parts the cell looks for (None: its configured ones)
 
     @property
     def router(self) -> str:
@@ -59,6 +66,10 @@ def _program(spec: StackSpec, name: str, priority: int) -> str:
     if name == "router":
         args += ["--listen", spec.router]
     cfg = dict((spec.configs or {}).get(name, {}))
+    if spec.catalogue is not None and name in CATALOGUE_FIELD:  # one catalogue for every service
+        cfg.setdefault(CATALOGUE_FIELD[name], str(Path(spec.catalogue).resolve()))
+    if spec.models and name == "cell":
+        cfg.setdefault("model_ids", list(spec.models))
     if name == "recorder":
         cfg.setdefault("output_dir", str(Path(spec.recordings).resolve()))
         cfg.setdefault("session", spec.session)

@@ -15,6 +15,8 @@ class SimConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     scene_file: str | None = Field(None, description="scene spec JSON loaded at start (None: the paper scene)")
+    catalogue: str | None = Field(None, description="the parts catalogue (a directory or JSON file; None: the "
+                                  "built-in primitives), an absolute path")
     viewpoints: tuple[Viewpoint, ...] = DEFAULT_VIEWPOINTS
     scan_mode: Literal["placed", "physics"] = Field(
         "placed", description="placed: the arm is set at each line pose, no physics time passes, and put back "

@@ -116,7 +116,7 @@ class SimCore:
                  on_joint_state: Callable[[JointState], None] | None = None,
                  on_truth: Callable[[Truth], None] | None = None):
         self.cfg = cfg or SimConfig()
-        self.catalogue = catalogue or load_catalogue()
+        self.catalogue = catalogue or load_catalogue(self.cfg.catalogue)
         self.on_joint_state, self.on_truth = on_joint_state, on_truth
         self.scanner = Scanner(self.cfg.viewpoints)
         self.lock = threading.RLock()  # one physical world: requests are served one at a time

@@ -28,6 +28,7 @@ __all__ = [
     "paper_scene",
     "random_pile_scene",
     "save_scene",
+    "scene_models",
     "write_random_scene",
 ]
 
@@ -55,24 +56,32 @@ def paper_scene(x_m: float = 0.54, top_yaw_deg: float = 20.0, seed: int = 0) -> 
     return SceneSpec(name="paper", seed=seed, objects=objects)
 
 
-def random_pile_scene(n: int, seed: int, with_bin: bool = True) -> SceneSpec:
-    """A random pile of n objects, a seeded mix of cylinders and square pillars, in a bin by default."""
+def random_pile_scene(n: int, seed: int, with_bin: bool = True, models: tuple[str, ...] | None = None
+                      ) -> SceneSpec:
+    """A random pile of n objects in a bin by default: a seeded mix of cylinders and square pillars, or of
+    ``models`` (as even a share of each as n allows, the remainder to a seeded choice of them)."""
     if not 1 <= n <= 200:
         raise ConfigError(f"a pile needs 1..200 objects, got {n}")
     rng = np.random.default_rng(seed)
-    n_cyl = int(rng.binomial(n, 0.5))
-    if n >= 2:
-        n_cyl = min(max(n_cyl, 1), n - 1)  # mixed: at least one of each
-    counts = {CYLINDER: n_cyl, PILLAR: n - n_cyl}
+    if models:
+        counts = {m: n // len(models) for m in models}
+        for m in rng.choice(list(models), n % len(models), replace=False):
+            counts[str(m)] += 1
+    else:
+        n_cyl = int(rng.binomial(n, 0.5))
+        if n >= 2:
+            n_cyl = min(max(n_cyl, 1), n - 1)  # mixed: at least one of each
+        counts = {CYLINDER: n_cyl, PILLAR: n - n_cyl}
     pile = PileSpec(counts={k: v for k, v in counts.items() if v > 0}, center_xy_m=(0.54, 0.0),
                     size_xy_m=(0.20, 0.20))
     box = BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.40, 0.40)) if with_bin else None
-    return SceneSpec(name=f"pile_n{n}_s{seed}", seed=seed, pile=pile, bin=box)
+    name = f"pile_n{n}_s{seed}" if not models else f"pile_{'_'.join(models)[:30]}_n{n}_s{seed}"
+    return SceneSpec(name=name, seed=seed, pile=pile, bin=box)
 
 
-def write_random_scene(n: int, seed: int, path: str | Path) -> SceneSpec:
-    """Write a random pile spec (``binpick scene --objects N --seed S -o FILE``) and return it."""
-    scene = random_pile_scene(n, seed)
+def write_random_scene(n: int, seed: int, path: str | Path, models: tuple[str, ...] | None = None) -> SceneSpec:
+    """Write a random pile spec (``binpick scene --objects N --seed S [--models A,B] -o FILE``), return it."""
+    scene = random_pile_scene(n, seed, models=models)
     save_scene(scene, path)
     return scene
 
@@ -90,6 +99,11 @@ def load_scene(path: str | Path) -> SceneSpec:
         raise ConfigError(f"cannot read the scene file '{p}': {exc}") from None
     except ValueError as exc:
         raise ConfigError(f"scene file '{p}' is not a valid SceneSpec: {exc}") from None
+
+
+def scene_models(scene: SceneSpec) -> tuple[str, ...]:
+    """The model ids a scene holds (its objects' and its pile's), sorted."""
+    return tuple(sorted({o.model_id for o in scene.objects} | set(scene.pile.counts if scene.pile else {})))
 
 
 def check_models(scene: SceneSpec, catalogue: Catalogue) -> str | None:

@@ -80,6 +80,8 @@ class RunRequest(Request):
     scene: SceneSpec | None = None
     session: str = Field("session", pattern=r"^[A-Za-z0-9_\-]+$")
     max_cycles: int | None = Field(None, ge=1, le=500, description="None: the cell's configured bound")
+    model_ids: tuple[str, ...] | None = Field(None, description="the parts in the bin, which recognition looks for "
+                                              "(catalogue ids); None: the cell's configured ones")
     reset: bool = Field(True, description="reset the hardware first (False: continue with what is there)")
 
 

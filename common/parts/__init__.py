@@ -24,7 +24,8 @@ from common.parts.primitives import CylinderModel, SquarePillarModel
 from common.parts.spec import SHAPES, model_from_spec, resolve_paths
 from common.parts.symmetry import NO_SYMMETRY, Symmetry, canonical_pose
 
-__all__ = ["BUILTIN_CATALOGUE", "DEFAULT_CATALOGUE", "MESH_SUFFIXES", "NO_SYMMETRY", "PART_FILE", "SHAPES", "Catalogue",
-           "ConvexPiece", "CylinderModel", "DegenerateSizeError", "GraspAxis", "MeshLoadError", "MeshModel",
-           "MujocoGeom", "ObjectModel", "PartGrasp", "SquarePillarModel", "Symmetry", "canonical_pose",
-           "load_catalogue", "model_from_spec", "positive", "read_part_file", "resolve_paths"]
+__all__ = ["BUILTIN_CATALOGUE", "CATALOGUE_ENV", "DEFAULT_CATALOGUE", "MESH_SUFFIXES", "NO_SYMMETRY", "PART_FILE",
+           "SHAPES", "Catalogue", "ConvexPiece", "CylinderModel", "DegenerateSizeError", "GraspAxis",
+           "MeshLoadError", "MeshModel", "MujocoGeom", "ObjectModel", "PartGrasp", "SquarePillarModel", "Symmetry",
+           "canonical_pose", "default_catalogue_dir", "load_catalogue", "model_from_spec", "open_catalogue",
+           "positive", "read_part_file", "resolve_paths"]

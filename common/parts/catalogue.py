@@ -8,17 +8,20 @@ spec sent to another process, or read from another working directory, names the 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from common.errors import GeometryError, UnknownModel
 from common.parts.model import ObjectModel
 from common.parts.spec import model_from_spec, resolve_paths
 
-__all__ = ["BUILTIN_CATALOGUE", "DEFAULT_CATALOGUE", "PART_FILE", "Catalogue", "load_catalogue", "read_part_file"]
+__all__ = ["BUILTIN_CATALOGUE", "CATALOGUE_ENV", "DEFAULT_CATALOGUE", "PART_FILE", "Catalogue", "default_catalogue_dir",
+           "load_catalogue", "open_catalogue", "read_part_file"]
 
 BUILTIN_CATALOGUE = Path(__file__).with_name("catalogue.json")
 DEFAULT_CATALOGUE = BUILTIN_CATALOGUE  # the catalogue when none is given
 PART_FILE = "part.json"
+CATALOGUE_ENV = "BINPICK_CATALOGUE"
 
 
 class Catalogue:
@@ -108,3 +111,24 @@ def load_catalogue(path: str | Path | None = None) -> Catalogue:
     if not p.exists():
         raise GeometryError(f"catalogue '{path}' does not exist (a catalogue JSON file or a directory of parts)")
     return Catalogue.from_specs(_file_specs(p), source=p)
+
+
+def default_catalogue_dir() -> Path:
+    """Where ``binpick part add`` writes and the stack reads parts when no ``--catalogue`` is given:
+    ``$BINPICK_CATALOGUE``, else ``./parts`` (absolute)."""
+    return Path(os.environ.get(CATALOGUE_ENV) or "parts").expanduser().resolve()
+
+
+def open_catalogue(path: str | Path | None = None, models: list[str] | tuple[str, ...] | None = None
+                   ) -> tuple[Catalogue, Path | None]:
+    """The catalogue a command works with, checked once at its start: ``path`` (a catalogue directory or
+    JSON file; None: the default directory when it exists, else the built-in primitives) and, if given, every
+    one of ``models`` in it. (catalogue, its absolute path or None for the built-in one); ``GeometryError`` /
+    ``UnknownModel`` name the problem."""
+    if path is None:
+        d = default_catalogue_dir()
+        path = d if d.is_dir() else None
+    p = Path(path).expanduser().resolve() if path is not None else None
+    cat = load_catalogue(p)
+    cat.require(list(models or ()))
+    return cat, p

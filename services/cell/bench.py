@@ -17,6 +17,7 @@ import numpy as np
 
 from common.bus_config import BusConfig
 from common.messages.cell import RunReply, RunRequest
+from common.parts.arguments import add_catalogue_arguments, catalogue_from_args
 from common.supervisor import SERVICES, StackSpec, Supervisor
 
 __all__ = ["add_arguments", "peak_rss_mb", "render", "run"]
@@ -28,6 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="pile i uses seed S + i")
     p.add_argument("--recordings", default=None, help="keep the session MCAP here (default: a temp dir)")
     p.add_argument("--session-timeout", type=float, default=900.0, help="per pile [s]")
+    add_catalogue_arguments(p)
 
 
 def _free_port() -> int:
@@ -55,10 +57,12 @@ def run(args: argparse.Namespace) -> dict:
     from common.bus import Bus
     from sim.scene import random_pile_scene
 
+    _, catalogue, models = catalogue_from_args(args)
     tmp = Path(tempfile.mkdtemp(prefix="binpick-clearing-"))
     rec_dir = Path(args.recordings) if args.recordings else tmp / "recordings"
     spec = StackSpec(run_dir=tmp / "run", port=_free_port(), namespace="clear" + uuid.uuid4().hex[:6],
-                     services=tuple(SERVICES), session="clearing", recordings=rec_dir)
+                     services=tuple(SERVICES), session="clearing", recordings=rec_dir, catalogue=catalogue,
+                     models=models)
     sup = Supervisor(spec.run_dir)
     sup.start(spec)
     replies: list[RunReply] = []
@@ -67,9 +71,9 @@ def run(args: argparse.Namespace) -> dict:
         with Bus(BusConfig.client(spec.router, namespace=spec.namespace), "bench") as bus:
             bus.wait_alive(list(spec.services), timeout_s=120)
             for i in range(args.piles):
-                scene = random_pile_scene(args.objects, args.seed + i)
+                scene = random_pile_scene(args.objects, args.seed + i, models=models)
                 t0 = time.perf_counter()
-                r = bus.call("cell/run", RunRequest(scene=scene, session=f"pile{i}"), RunReply,
+                r = bus.call("cell/run", RunRequest(scene=scene, session=f"pile{i}", model_ids=models), RunReply,
                              timeout_s=args.session_timeout)
                 wall.append(time.perf_counter() - t0)
                 replies.append(r)
@@ -97,6 +101,7 @@ def run(args: argparse.Namespace) -> dict:
             reasons[p.result] = reasons.get(p.result, 0) + 1
     return {
         "piles": args.piles, "objects_per_pile": args.objects, "seed": args.seed,
+        "catalogue": str(catalogue) if catalogue else "built-in", "models": list(models) if models else "default",
         "objects": total, "picked": len(ok), "attempts": len(executed),
         "unplanned_targets": len(picks) - len(executed) - len(nudged),
         "nudges": len(nudged),
@@ -118,7 +123,8 @@ def run(args: argparse.Namespace) -> dict:
 def render(f: dict) -> str:
     ph = f["phase_median_s"]
     return "\n".join([
-        f"clearing: {f['piles']} piles x {f['objects_per_pile']} objects (seed {f['seed']})",
+        f"clearing: {f['piles']} piles x {f['objects_per_pile']} objects (seed {f['seed']}), parts "
+        f"{f.get('models', 'default')} from {f.get('catalogue', 'built-in')}",
         f"  pick success per attempt  {f['pick_success_per_attempt']:.1%}  ({f['picked']}/{f['attempts']} "
         f"executed; {f['unplanned_targets']} targets had no grasp or path)   goal >= 95 %",
         f"  objects cleared           {f['cleared_share']:.1%}  ({f['picked']}/{f['objects']}), piles cleared "

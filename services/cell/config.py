@@ -46,8 +46,11 @@ class CellConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     viewpoints: tuple[str, ...] = Field(("front", "up", "left", "right"), description="the paper's 4 views")
+    catalogue: str | None = Field(None, description="the parts catalogue the cell's planners and recognition "
+                                  "use (a directory or JSON file, absolute; None: the built-in primitives)")
     model_ids: tuple[str, ...] = Field(("cylinder_r30_l150", "pillar_s40_l150"),
-                                       description="catalogue models recognition looks for")
+                                       description="catalogue models recognition looks for (a run request's "
+                                       "model_ids replace them)")
     target_policy: Literal["upper_then_nearest", "nearest", "upper"] = Field(
         "upper_then_nearest", description="the paper: upper objects first, then the one nearest the robot")
     upper_tolerance_m: float = Field(0.02, ge=0, description="centres this close to the highest one count as "

@@ -62,7 +62,10 @@ def run_session(bus: Any, cfg: CellConfig, req: RunRequest, emit: Callable[[Cell
     picked = sum(p.result == "picked" for p in s.picks)
     executed = sum(p.result not in _NOT_ATTEMPTS for p in s.picks)
     nudges = sum(p.result == "nudged" for p in s.picks)
-    reply = RunReply(ok=picked > 0 or remaining == 0, reason=stop if picked == 0 and remaining else "",
+    # cleared means measured and found nothing left: a scene the hardware could not load, or a scan or
+    # recognition that failed before any pick, is no success
+    ok = picked > 0 or (s.measured and remaining == 0)
+    reply = RunReply(ok=ok, reason="" if ok else stop,
                      session=req.session, picks=s.picks, picked=picked, attempts=executed,
                      unplanned=len(s.picks) - executed - nudges, nudges=nudges, cycles=s.cycle,
                      objects_in_scene=n_objects, remaining_detected=remaining,
@@ -97,6 +100,7 @@ def _loop(s: Session, max_cycles: int, bin_spec) -> str:
         rec, t_rec = s.recognize(scan, bin_spec)
         if not rec.ok:
             raise _Stop(f"recognition failed: {rec.reason}")
+        s.measured = True
         s.remaining = len(rec.detections)
         if not rec.detections:
             return "recognition finds nothing: the pile is cleared"

@@ -63,14 +63,20 @@ class Session:
         self.q_now = None
         self.nudges: dict[str, int] = {}  # model, wall and place along it -> nudges done
         self.remaining = 0  # detections at the last scan
+        self.measured = False  # a scan was recognised at least once
         self._catalogue = None
+
+    @property
+    def model_ids(self) -> tuple[str, ...]:
+        """The parts recognition looks for: the request's, else the configured ones."""
+        return tuple(self.req.model_ids) if self.req.model_ids else tuple(self.cfg.model_ids)
 
     @property
     def catalogue(self):
         if self._catalogue is None:
             from common.parts import load_catalogue
 
-            self._catalogue = load_catalogue()
+            self._catalogue = load_catalogue(self.cfg.catalogue)
         return self._catalogue
 
     def emit(self, kind: str, **kw: Any) -> None:
@@ -93,7 +99,7 @@ class Session:
     def recognize(self, scan: ScanReply, bin_spec) -> tuple[RecognizeReply, float]:
         lo, hi = workspace(self.cfg, bin_spec)
         # the paper re-recognises after every pick; what was seen last time (less what was picked) seeds it
-        req = RecognizeRequest(scans=scans_of(scan), model_ids=list(self.cfg.model_ids), crop_min_m=lo, crop_max_m=hi,
+        req = RecognizeRequest(scans=scans_of(scan), model_ids=list(self.model_ids), crop_min_m=lo, crop_max_m=hi,
                                prior=self.prior)
         rec, dt = self.timed("recognize", lambda: self.calls.call(
             "recognition/recognize", req, RecognizeReply, self.cfg.timeouts.recognize_s))
