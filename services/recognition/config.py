@@ -76,8 +76,8 @@ class SearchConfig(BaseModel):
     ppf_max_neighbours: int = Field(300, gt=0, description="neighbours paired with each reference")
     ppf_max_bin: int = Field(200, ge=0, description="model pairs a feature may share and still vote (two points "
                              "of one flat face share one feature with thousands); 0: no cap")
-    ppf_poses: int = Field(60, gt=0, description="merged PPF poses per model and round, best voted first")
-    ppf_starts: int = Field(24, gt=0, description="of those, the starts fitted (most points near their surface)")
+    ppf_poses: int = Field(100, gt=0, description="merged PPF poses per model and round, best voted first")
+    ppf_starts: int = Field(40, gt=0, description="of those, the starts fitted (most points near their surface)")
     ppf_gate_m: float = Field(0.012, gt=0, description="first correspondence gate of the coarse fit of a PPF "
                               "start [m] (the axis seeds' coarse_gate_m is wider)")
     e_threshold_mm: float = Field(10.0, gt=0, description="the paper's e threshold (Eq. 1), LRF precision")

@@ -16,6 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from services.recognition.hypotheses import farthest_points
 from services.recognition.nn import Index
 
 __all__ = ["PPFModel", "ppf_seeds"]
@@ -115,7 +116,9 @@ def ppf_seeds(points: np.ndarray, normals: np.ndarray, model: PPFModel, n_refs: 
     to ``max_neighbours`` of its neighbours within the model's diameter."""
     if len(points) < 10 or len(model.keys) == 0:
         return []
-    refs = np.sort(rng.choice(len(points), min(n_refs, len(points)), replace=False))
+    # references spread evenly over the scene (farthest-point sampling): a small part in a mixed pile gets its
+    # share, where a random subset can miss it
+    refs = np.sort(farthest_points(points, min(n_refs, len(points)), rng))
     nb, _ = Index(points).radius(points[refs], model.diameter_m, max_neighbours)
     r_loc, col = np.nonzero(nb >= 0)
     j = nb[r_loc, col]
