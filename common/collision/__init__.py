@@ -1,5 +1,6 @@
 """The collision world: cloud octree, whole-robot checks, the hand interference model, exact and swept
-primitive checks. Every positive answer names what collided (``Collision``)."""
+primitive checks, a mesh part's convex pieces (``convex``). Every positive answer names what collided
+(``Collision``)."""
 
 from common.collision.hand_check import (
     HandBatch,
@@ -16,6 +17,7 @@ from common.collision.primitives import (
     Obstacle,
     bin_walls,
     obstacle_from_model,
+    obstacles_from_model,
     points_in_primitive,
 )
 from common.collision.results import CheckResult, Collision
@@ -42,6 +44,7 @@ __all__ = [
     "hand_model",
     "hand_vs_obstacles",
     "obstacle_from_model",
+    "obstacles_from_model",
     "points_in_primitive",
     "robot_geometry",
     "robot_shape_poses",

@@ -61,29 +61,34 @@ def _tf(T: np.ndarray):
 def obstacle_items(obstacles: list[Obstacle]) -> list[EnvItem]:
     """Exact primitives (fitted objects, walls) with their world AABBs (cached by value: the bin and drop-off
     walls repeat from request to request; the items are never modified)."""
-    return [_obstacle_item(ob.name, ob.kind, tuple(ob.size), np.asarray(ob.T_base_obstacle, dtype=float))
+    return [_obstacle_item(ob.name, ob.kind, tuple(ob.size), np.asarray(ob.T_base_obstacle, dtype=float), ob.piece)
             for ob in obstacles]
 
 
-_ITEMS: dict[tuple, EnvItem] = {}
+_ITEMS: dict[tuple, tuple[object, EnvItem]] = {}
 
 
-def _obstacle_item(name: str, kind: str, size: tuple, T: np.ndarray) -> EnvItem:
-    key = (name, kind, size, T.tobytes())
+def _obstacle_item(name: str, kind: str, size: tuple, T: np.ndarray, piece=None) -> EnvItem:
+    key = (name, kind, size, T.tobytes(), id(piece))
     got = _ITEMS.get(key)
-    if got is not None:
-        return got
-    if kind == "box":
-        ext = np.abs(T[:3, :3]) @ np.asarray(size, dtype=float)
-    else:  # cylinder / capsule along local z
-        r, h = size[0], size[1] + (size[0] if kind == "capsule" else 0.0)
-        z = np.abs(T[:3, 2])
-        ext = z * h + r * np.sqrt(np.clip(1.0 - z * z, 0.0, 1.0))
-    got = EnvItem(name, "obstacle", coal_geometry(kind, size), _tf(T), T[:3, 3] - ext, T[:3, 3] + ext)
-    if len(_ITEMS) >= 256:  # bounded: fitted objects make new keys
+    if got is not None and got[0] is piece:  # a convex piece by identity (the entry keeps it alive)
+        return got[1]
+    if kind == "convex":  # the exact box of its vertices
+        v = piece.vertices @ T[:3, :3].T
+        lo, hi = T[:3, 3] + v.min(axis=0), T[:3, 3] + v.max(axis=0)
+    else:
+        if kind == "box":
+            ext = np.abs(T[:3, :3]) @ np.asarray(size, dtype=float)
+        else:  # cylinder / capsule along local z
+            r, h = size[0], size[1] + (size[0] if kind == "capsule" else 0.0)
+            z = np.abs(T[:3, 2])
+            ext = z * h + r * np.sqrt(np.clip(1.0 - z * z, 0.0, 1.0))
+        lo, hi = T[:3, 3] - ext, T[:3, 3] + ext
+    item = EnvItem(name, "obstacle", coal_geometry(kind, size, piece), _tf(T), lo, hi)
+    if len(_ITEMS) >= 1024:  # bounded: fitted objects make new keys (a mesh part one a piece)
         _ITEMS.clear()
-    _ITEMS[key] = got
-    return got
+    _ITEMS[key] = (piece, item)
+    return item
 
 
 def cloud_item(octree: CloudOctree | LazyOctree, points: np.ndarray, cell_m: float = 0.08) -> EnvItem | None:

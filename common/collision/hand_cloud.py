@@ -22,8 +22,9 @@ from functools import lru_cache
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from common.collision.convex import distance, distance_bound
 from common.collision.hand_check import HandModel, count_hand_points, hand_model, target_points
-from common.parts import ObjectModel
+from common.parts import ConvexPiece, ObjectModel
 
 __all__ = ["HandCloudPolicy", "distance_to_primitive", "distances_to_primitives", "explained", "hand_at",
            "hand_point_indices", "hand_points", "remove_sparse", "swept_counts", "swept_hand"]
@@ -98,10 +99,14 @@ def remove_sparse(points: np.ndarray, voxel_m: float, min_points: int) -> np.nda
     return total[inverse.ravel()] >= min_points
 
 
-def distance_to_primitive(kind: str, size: tuple[float, ...], T_base: np.ndarray, p: np.ndarray) -> np.ndarray:
+def distance_to_primitive(kind: str, size: tuple[float, ...], T_base: np.ndarray, p: np.ndarray,
+                          piece: ConvexPiece | None = None) -> np.ndarray:
     """Distance (N,) [m] of points ``p`` (N, 3) in base from a primitive (0 inside): ``box`` (half extents),
-    ``cylinder`` / ``capsule`` (radius, half length) along its local z, centred at ``T_base``."""
+    ``cylinder`` / ``capsule`` (radius, half length) along its local z, centred at ``T_base``; ``convex``:
+    ``piece`` (exact: ``common.collision.convex.distance``)."""
     local = (p - T_base[:3, 3]) @ T_base[:3, :3]
+    if kind == "convex":
+        return distance(piece, local)
     if kind == "box":
         return np.linalg.norm(np.maximum(np.abs(local) - np.asarray(size), 0.0), axis=1)
     radial = np.hypot(local[:, 0], local[:, 1])
@@ -111,14 +116,26 @@ def distance_to_primitive(kind: str, size: tuple[float, ...], T_base: np.ndarray
     return np.hypot(np.maximum(radial - size[0], 0.0), np.maximum(axial, 0.0))
 
 
-def distances_to_primitives(kinds, sizes, T_base: np.ndarray, p: np.ndarray) -> np.ndarray:
+def distances_to_primitives(kinds, sizes, T_base: np.ndarray, p: np.ndarray, pieces=None,
+                            reach_m: float = np.inf) -> np.ndarray:
     """Distance (M, N) [m] of points ``p`` (N, 3) from each of M primitives (``distance_to_primitive``), one
-    broadcast per kind."""
+    broadcast per kind. A "convex" one (``pieces[i]``) gets a lower bound, not its distance: its planes'
+    bound (``convex.distance_bound``) for the points within ``reach_m`` of its box, the distance to its box
+    (the piece lies inside it) beyond. A caller that drops what lies farther than it can reach drops nothing
+    it could touch; a caller that must know a point is within a distance may trust only 0 (inside)."""
     p = np.asarray(p, dtype=float).reshape(-1, 3)
     out = np.empty((len(kinds), len(p)))
     for kind in set(kinds):
         m = np.array([i for i, k in enumerate(kinds) if k == kind])
         T = T_base[m]
+        if kind == "convex":
+            for i in m:
+                local = (p - T_base[i, :3, 3]) @ T_base[i, :3, :3]
+                d = np.linalg.norm(np.maximum(np.abs(local) - np.asarray(sizes[i]), 0.0), axis=1)
+                close = np.flatnonzero(d <= reach_m)
+                d[close] = np.maximum(d[close], distance_bound(pieces[i], local[close]))
+                out[i] = d
+            continue
         local = np.matmul(p[None] - T[:, None, :3, 3], T[:, :3, :3])  # (m, N, 3)
         sz = np.array([sizes[i] for i in m], dtype=float)
         if kind == "box":
@@ -133,38 +150,42 @@ def distances_to_primitives(kinds, sizes, T_base: np.ndarray, p: np.ndarray) -> 
     return out
 
 
-def explained(points: np.ndarray, kinds, sizes, T_base: np.ndarray, margin_m: float) -> np.ndarray:
+def explained(points: np.ndarray, kinds, sizes, T_base: np.ndarray, margin_m: float, pieces=None) -> np.ndarray:
     """Mask (N,) of the points within ``margin_m`` [m] of one of the primitives (``kinds`` (M,), ``sizes``
-    (M,), ``T_base`` (M, 4, 4)); only the points near each primitive's bounding box are evaluated."""
+    (M,), ``T_base`` (M, 4, 4); ``pieces`` (M,): the convex ones' pieces, None elsewhere); only the points near
+    each primitive's bounding box are evaluated. Exact for every kind (a convex piece's distance is exact
+    here, ``convex.distance``): a point left out of the cloud checks is one the exact check covers."""
     p = np.asarray(points, dtype=float).reshape(-1, 3)
     out = np.zeros(len(p), dtype=bool)
     x, y, z = p[:, 0], p[:, 1], p[:, 2]
-    for kind, size, T in zip(kinds, sizes, T_base, strict=True):
-        half = np.asarray(size if kind == "box" else (size[0], size[0], size[1] + (
+    pieces = pieces if pieces is not None else (None,) * len(kinds)
+    for kind, size, T, piece in zip(kinds, sizes, T_base, pieces, strict=True):
+        half = np.asarray(size if kind in ("box", "convex") else (size[0], size[0], size[1] + (
             size[0] if kind == "capsule" else 0.0)), dtype=float)
         c, lim = T[:3, 3], np.abs(T[:3, :3]) @ half + margin_m  # the primitive's axis-aligned box in base
         idx = np.flatnonzero((np.abs(x - c[0]) <= lim[0]) & (np.abs(y - c[1]) <= lim[1])
                              & (np.abs(z - c[2]) <= lim[2]))
         idx = idx[~out[idx]]
         if len(idx):
-            out[idx[distance_to_primitive(kind, size, T, p[idx]) <= margin_m]] = True
+            out[idx[distance_to_primitive(kind, size, T, p[idx], piece) <= margin_m]] = True
     return out
 
 
 def hand_points(cloud: np.ndarray, target: tuple[ObjectModel, np.ndarray] | None, kinds, sizes,
-                T_base: np.ndarray, table_z_m: float, policy: HandCloudPolicy) -> np.ndarray:
+                T_base: np.ndarray, table_z_m: float, policy: HandCloudPolicy, pieces=None) -> np.ndarray:
     """The points (M, 3) [m, float64] of ``cloud`` the hand is checked against (see the module doc):
     ``target`` (model, T_base_object) or None; the other fitted objects and the bin walls as primitives
-    (``kinds``, ``sizes``, ``T_base``), not grown."""
+    (``kinds``, ``sizes``, ``T_base``, the convex ones' ``pieces``), not grown."""
     p = np.asarray(cloud, dtype=float).reshape(-1, 3)
-    return p[hand_point_indices(p, target, kinds, sizes, T_base, table_z_m, policy)]
+    return p[hand_point_indices(p, target, kinds, sizes, T_base, table_z_m, policy, pieces=pieces)]
 
 
 def hand_point_indices(cloud: np.ndarray, target: tuple[ObjectModel, np.ndarray] | None, kinds, sizes,
                        T_base: np.ndarray, table_z_m: float, policy: HandCloudPolicy,
-                       target_distance: np.ndarray | None = None) -> np.ndarray:
+                       target_distance: np.ndarray | None = None, pieces=None) -> np.ndarray:
     """The indices (M,) into ``cloud`` of ``hand_points``; ``target_distance`` (N,): the cloud's signed
-    distances [m] to the target's model if already known (else computed here)."""
+    distances [m] to the target's model if already known (else computed here); ``pieces``: the convex
+    primitives' pieces (None: no convex ones)."""
     p = np.asarray(cloud, dtype=float).reshape(-1, 3)
     idx = np.flatnonzero(p[:, 2] >= table_z_m + policy.table_band_m)
     if len(idx) and target is not None:
@@ -175,7 +196,7 @@ def hand_point_indices(cloud: np.ndarray, target: tuple[ObjectModel, np.ndarray]
         idx = idx[~mine]
     if len(idx) and len(kinds):
         idx = idx[~explained(p[idx], kinds, sizes, np.asarray(T_base, dtype=float).reshape(-1, 4, 4),
-                             policy.explained_margin_m)]
+                             policy.explained_margin_m, pieces)]
     return idx[remove_sparse(p[idx], policy.sparse_voxel_m, policy.sparse_min_points)]
 
 

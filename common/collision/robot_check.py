@@ -115,7 +115,7 @@ class RobotChecker:
         for ob in self.obstacles:
             others.append((ob.name, "obstacle", gm.addGeometryObject(
                 pin.GeometryObject(f"obstacle:{ob.name}", 0, pin.SE3(ob.T_base_obstacle),
-                                   coal_geometry(ob.kind, ob.size)))))
+                                   coal_geometry(ob.kind, ob.size, ob.piece)))))
         self._pairs: list[tuple[int, int, str, str]] = []  # (robot geom, other geom, other name, kind)
         for name, kind, oid in others:
             for g in range(n_robot):

@@ -44,7 +44,7 @@ def _objects(hand: HandModel, obstacles: list[Obstacle] | tuple[Obstacle, ...]):
     import fcl
 
     parts = [fcl.CollisionObject(fcl_geometry("box", tuple(h))) for h in hand.halves]
-    obs = [fcl.CollisionObject(fcl_geometry(o.kind, o.size), _fcl_tf(o.T_base_obstacle)) for o in obstacles]
+    obs = [fcl.CollisionObject(fcl_geometry(o.kind, o.size, o.piece), _fcl_tf(o.T_base_obstacle)) for o in obstacles]
     return parts, obs
 
 

@@ -46,7 +46,7 @@ def _setup(obstacles):
 
     shapes = [*ARM_SHAPES, *HAND_SHAPES]
     parts = [fcl.CollisionObject(fcl_geometry(s.kind, s.size)) for s in shapes]
-    obs = [fcl.CollisionObject(fcl_geometry(o.kind, o.size), _fcl_tf(o.T_base_obstacle)) for o in obstacles]
+    obs = [fcl.CollisionObject(fcl_geometry(o.kind, o.size, o.piece), _fcl_tf(o.T_base_obstacle)) for o in obstacles]
     return shapes, parts, obs
 
 
