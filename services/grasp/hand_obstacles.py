@@ -18,7 +18,6 @@ from typing import NamedTuple
 import fcl
 import numpy as np
 
-from common.collision.hand_cloud import distances_to_primitives
 from services.grasp.checks import hand_at, swept_hand
 from services.grasp.obstacles import FIRST_HIT_NONE, ObstacleSet, cull_pairs, hand_shapes
 
@@ -121,13 +120,18 @@ def hand_obstacle_hits(T: np.ndarray, opening: np.ndarray, obstacles: ObstacleSe
         q = p[:, :, None, :] + axis[:, :, None, :] * pk.along[w][:, cols, :, None]
         S = q.shape[2]
         d = np.full((na, len(cols), M), np.inf)
+        reach = float(pk.radii[w][:, cols].max())  # the covers' reach: convex pieces' bounds only within it
         for si, obs in enumerate(sets):
             sub = np.flatnonzero(np.asarray(pk.target)[cols] == si)
             if not obs.names or len(sub) == 0:
                 continue
-            dd = distances_to_primitives(obs.kinds, obs.sizes, obs.T_base, q[:, sub].reshape(-1, 3))
+            dd = obs.distances(q[:, sub].reshape(-1, 3), reach)
             d[:, sub, :len(obs.names)] = dd.reshape(len(obs.names), na, len(sub), S).min(axis=3).transpose(1, 2, 0)
-        ii, kk, mm, cut, todo = cull_pairs(d, pk.radii[w][:, cols], pk.inner[w][:, cols])
+        exact = np.ones((len(cols), M), dtype=bool)  # (shape, obstacle): a convex piece's distance is a bound
+        for si, obs in enumerate(sets):
+            if obs.exact is not None and len(obs.names):
+                exact[np.asarray(pk.target)[cols] == si, :len(obs.names)] = obs.exact
+        ii, kk, mm, cut, todo = cull_pairs(d, pk.radii[w][:, cols], pk.inner[w][:, cols], exact)
         if len(ii) == 0:
             continue
         got = np.zeros(na, dtype=bool)

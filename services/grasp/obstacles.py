@@ -1,10 +1,11 @@
 """Exact checks against the fitted objects and the bin walls (python-fcl), batched with a sphere cull.
 
-Obstacles are ``common.collision.primitives.Obstacle`` values (``obstacle_from_model``, ``bin_walls``).
+Obstacles are ``common.collision.primitives.Obstacle`` values (``obstacles_from_model``: a primitive
+object as itself, a mesh part as its convex pieces, each named by the object id; ``bin_walls``).
 Robot shapes (hand boxes, arm capsules) come as fcl geometries with their bounding radii and, per
 candidate, their centre frames in base; only pairs where the shape's bounding sphere reaches the obstacle
-(an exact point-to-primitive distance in numpy) go to ``fcl.collide``.
-Lengths [m].
+(an exact point-to-primitive distance in numpy; a lower bound for a convex piece, which drops no pair that
+could touch) go to ``fcl.collide``. Lengths [m].
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 from common.collision.hand_check import HandModel
 from common.collision.hand_cloud import distances_to_primitives
 from common.collision.hand_cloud import explained as explained_points
-from common.collision.primitives import WALL_NAMES, bin_walls, fcl_geometry, obstacle_from_model
+from common.collision.primitives import WALL_NAMES, bin_walls, fcl_geometry, obstacles_from_model
 from common.messages.sim import BoxSpec
 from common.parts import ObjectModel
 
@@ -29,7 +30,8 @@ FIRST_HIT_NONE = -1
 
 class ObstacleSet(NamedTuple):
     """``names`` (M,), ``is_wall`` (M,), fcl ``objects``, and the primitives for the cull: ``kinds``,
-    ``sizes`` and ``T_base`` (M, 4, 4)."""
+    ``sizes``, ``T_base`` (M, 4, 4) and ``pieces`` (M,: a convex one's piece, else None); ``exact`` (M,):
+    whether the cull's distance to it is exact (not a convex piece's lower bound)."""
 
     names: tuple[str, ...]
     is_wall: np.ndarray
@@ -37,6 +39,13 @@ class ObstacleSet(NamedTuple):
     kinds: tuple[str, ...]
     sizes: tuple[tuple[float, ...], ...]
     T_base: np.ndarray
+    pieces: tuple = ()
+    exact: np.ndarray | None = None
+
+    def distances(self, points: np.ndarray, reach_m: float = np.inf) -> np.ndarray:
+        """(M, N) [m] of ``points`` (N, 3) from each obstacle (``distances_to_primitives``: exact for the
+        primitives, a lower bound for a convex piece; ``reach_m`` as there)."""
+        return distances_to_primitives(self.kinds, self.sizes, self.T_base, points, self.pieces or None, reach_m)
 
 
 class RobotShapes(NamedTuple):
@@ -73,13 +82,15 @@ def explained(points: np.ndarray, obstacles: ObstacleSet, margin_m: float) -> np
     """Mask (N,) of the points within ``margin_m`` [m] of an obstacle (a fitted object, a bin wall): the
     cloud checks leave them to the exact checks against that obstacle
     (``common.collision.hand_cloud.explained``)."""
-    return explained_points(points, obstacles.kinds, obstacles.sizes, obstacles.T_base, margin_m)
+    return explained_points(points, obstacles.kinds, obstacles.sizes, obstacles.T_base, margin_m,
+                            obstacles.pieces or None)
 
 
 def build_obstacles(others: list[tuple[str, ObjectModel, np.ndarray]], box: BoxSpec | None, floor_z_m: float,
                     margin_m: float) -> ObstacleSet:
-    """The other fitted objects (id, model, T_base_object) and the bin's walls, grown by ``margin_m``."""
-    obs = [obstacle_from_model(m, T, oid, margin_m) for oid, m, T in others]
+    """The other fitted objects (id, model, T_base_object; a mesh part one obstacle a convex piece) and the
+    bin's walls, grown by ``margin_m``."""
+    obs = [ob for oid, m, T in others for ob in obstacles_from_model(m, T, oid, margin_m)]
     n_obj = len(obs)
     if box is not None:
         walls = bin_walls((box.center_xy_m[0], box.center_xy_m[1], 0.0), box.inner_size_xy_m[0],
@@ -92,10 +103,12 @@ def build_obstacles(others: list[tuple[str, ObjectModel, np.ndarray]], box: BoxS
     objects = []
     for ob in obs:
         T = ob.T_base_obstacle
-        objects.append(fcl.CollisionObject(fcl_geometry(ob.kind, ob.size), fcl.Transform(T[:3, :3], T[:3, 3])))
+        objects.append(fcl.CollisionObject(fcl_geometry(ob.kind, ob.size, ob.piece),
+                                           fcl.Transform(T[:3, :3], T[:3, 3])))
     T_base = np.array([ob.T_base_obstacle for ob in obs]).reshape(-1, 4, 4)
     return ObstacleSet(tuple(ob.name for ob in obs), np.arange(len(obs)) >= n_obj, tuple(objects),
-                       tuple(ob.kind for ob in obs), tuple(tuple(ob.size) for ob in obs), T_base)
+                       tuple(ob.kind for ob in obs), tuple(tuple(ob.size) for ob in obs), T_base,
+                       tuple(ob.piece for ob in obs), np.array([ob.kind != "convex" for ob in obs], dtype=bool))
 
 
 def hand_shapes(hand: HandModel, with_between: bool) -> tuple[RobotShapes, np.ndarray]:
@@ -112,17 +125,23 @@ def hand_shapes(hand: HandModel, with_between: bool) -> tuple[RobotShapes, np.nd
     return RobotShapes(tuple(names), geoms, radii, offsets, sub_r, inner), np.array(centres)
 
 
-def cull_pairs(d: np.ndarray, rad: np.ndarray, inner: np.ndarray) -> tuple[np.ndarray, ...]:
+def cull_pairs(d: np.ndarray, rad: np.ndarray, inner: np.ndarray,
+               exact: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """From the distances ``d`` (N, K, M) [m] of each candidate's shapes' cover spheres (radii ``rad``, and
     ``inner`` of the balls the shapes contain, (N, K) each) to each obstacle: the pairs the covers reach,
     ``ii, kk, mm`` sorted by candidate, shape, obstacle; each candidate's first certain hit, ``cut`` (N,), a
     position in them (their count if none); and ``todo``, the positions of the uncertain pairs before it (the
-    ones fcl must answer)."""
+    ones fcl must answer). ``exact`` (M,) or (K, M): False where ``d`` is only a lower bound (a convex
+    piece): a pair is then certain only when the cover's centre is inside the obstacle (d = 0: a point of
+    the shape in it)."""
     ii, kk, mm = np.nonzero(d <= rad[..., None])
     cut = np.full(len(d), len(ii))
     if len(ii) == 0:
         return ii, kk, mm, cut, ii
-    sure = d[ii, kk, mm] < inner[ii, kk]
+    dd = d[ii, kk, mm]
+    sure = dd < inner[ii, kk]
+    if exact is not None and not exact.all():
+        sure &= (exact[mm] if exact.ndim == 1 else exact[kk, mm]) | (dd <= 0.0)
     pos = np.flatnonzero(sure)
     np.minimum.at(cut, ii[pos], pos)
     return ii, kk, mm, cut, np.flatnonzero(~sure & (np.arange(len(ii)) < cut[ii]))
@@ -150,9 +169,10 @@ def first_hits(T_shapes: np.ndarray, shapes: RobotShapes, obstacles: ObstacleSet
         inner = shapes.sub_inner if shapes.sub_inner is not None else np.zeros(len(rad))
     else:
         S, q, rad, inner = 1, p[:, :, None, :], shapes.radii, np.zeros(len(shapes.radii))
-    d = distances_to_primitives(obstacles.kinds, obstacles.sizes, obstacles.T_base, q.reshape(-1, 3))
+    d = obstacles.distances(q.reshape(-1, 3), float(np.max(rad)))
     d = d.reshape(len(obstacles.names), n, -1, S).min(axis=3).transpose(1, 2, 0)  # (N, K, M)
-    ii, kk, mm, cut, todo = cull_pairs(d, np.broadcast_to(rad, d.shape[:2]), np.broadcast_to(inner, d.shape[:2]))
+    ii, kk, mm, cut, todo = cull_pairs(d, np.broadcast_to(rad, d.shape[:2]), np.broadcast_to(inner, d.shape[:2]),
+                                       obstacles.exact)
     if len(ii) == 0:
         return hit_ob, hit_sh
     movers = [fcl.CollisionObject(g, fcl.Transform()) for g in shapes.geoms]

@@ -99,7 +99,7 @@ def _prepare(tg: Target, cfg: GraspConfig, frame, pre_m: float, check_arm: bool)
     pol = h.cloud_policy()
     near = near[hand_point_indices(near, (tg.model, tg.T_base_object), bare.kinds, bare.sizes, bare.T_base,
                                    tg.table_z_m, pol, target_distance(near, tg.model, tg.T_base_object,
-                                                                      pol.target_margin_m))]
+                                                                      pol.target_margin_m), bare.pieces)]
     return _Scene(len(near), CloudChecker(near, h.cloud_octree_m), obstacles, target_obs,
                   ArmContext(tg, obstacles, cfg, check_arm))
 
