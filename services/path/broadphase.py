@@ -25,26 +25,31 @@ __all__ = ["Broadphase", "Candidates", "part_arrays", "sphere_cover"]
 class _LowestZ:
     """The lowest z [m] of every part (N, P) from its pose T (N, P, 4, 4), exact, vectorised over kinds:
     a box reaches sum_k |R_zk| h_k below its centre, a capsule |R_zz| h + r, a cylinder
-    |R_zz| h + r sqrt(1 - R_zz^2)."""
+    |R_zz| h + r sqrt(1 - R_zz^2); a convex piece (a held mesh part) its lowest vertex."""
 
     def __init__(self, parts: list[Part]):
+        prim = [p.kind != "convex" for p in parts]
         self.half = np.array([p.size if p.kind == "box" else (0.0, 0.0, 0.0) for p in parts])
-        self.h = np.array([p.size[1] if p.kind != "box" else 0.0 for p in parts])
+        self.h = np.array([p.size[1] if p.kind not in ("box", "convex") else 0.0 for p in parts])
         self.r_cap = np.array([p.size[0] if p.kind == "capsule" else 0.0 for p in parts])
         self.r_cyl = np.array([p.size[0] if p.kind == "cylinder" else 0.0 for p in parts])
+        self.convex = [(i, p.piece.vertices.T.copy()) for i, p in enumerate(parts) if not prim[i]]
 
     def __call__(self, T: np.ndarray) -> np.ndarray:
         R2 = np.abs(T[..., 2, :3])
         zz = R2[..., 2]
-        return (T[..., 2, 3] - np.einsum("npk,pk->np", R2, self.half) - zz * self.h - self.r_cap
-                - self.r_cyl * np.sqrt(np.maximum(1.0 - zz * zz, 0.0)))
+        out = (T[..., 2, 3] - np.einsum("npk,pk->np", R2, self.half) - zz * self.h - self.r_cap
+               - self.r_cyl * np.sqrt(np.maximum(1.0 - zz * zz, 0.0)))
+        for i, VT in self.convex:
+            out[..., i] = T[..., i, 2, 3] + (T[..., i, 2, :3] @ VT).min(axis=-1)
+        return out
 
 
 @lru_cache(maxsize=256)
 def sphere_cover(kind: str, size: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Spheres covering a primitive (centres (K, 3) in its frame, radii (K,)) [m]: centres along its long
     axis at spacing s, radius sqrt(cross-section half-diagonal^2 + (s/2)^2), so the union holds it."""
-    if kind == "box":
+    if kind in ("box", "convex"):  # a convex piece: its bounding box's cover (``size`` its half extents)
         ax = int(np.argmax(size))
         half_len = size[ax]
         cross2 = sum(size[i] ** 2 for i in range(3) if i != ax)
@@ -104,7 +109,8 @@ _PART_CACHE: dict[tuple, _PartArrays] = {}
 
 
 def _part_key(p: Part) -> tuple:
-    return p.name, p.link, p.kind, p.size, p.radius_m, p.T_link_part.tobytes()
+    shape = p.piece.vertices.tobytes() if p.piece is not None else b""  # a convex piece by its vertices
+    return p.name, p.link, p.kind, p.size, p.radius_m, p.T_link_part.tobytes(), shape, p.table_slack_m
 
 
 def part_key(parts: list[Part]) -> tuple:
@@ -139,6 +145,8 @@ class Broadphase:
         self.n_env, self.pairs, self.allowed = len(env), pairs, allowed
         self.grid = grid if grid is not None else NearGrid(env)
         self.table_parts, self.table_z = table_parts, table_z
+        slack = np.array([p.table_slack_m for p in parts], dtype=float)
+        self._slack = slack if slack.any() else None  # a thin held piece's (``robot_parts.Part``)
         self.key = part_key(parts)
         pa = part_arrays(parts, self.key)
         self.radii, self.s_local, self.s_r, self.lowest, self.links, self.T_lp, self._W = pa
@@ -160,7 +168,10 @@ class Broadphase:
         return (L.transpose(0, 2, 1, 3).reshape(4 * n, -1) @ self._W).reshape(n, 4, P, 4).transpose(0, 2, 1, 3)
 
     def table(self, T: np.ndarray) -> np.ndarray:
-        return (self.lowest(T) < self.table_z) & self.table_parts
+        low = self.lowest(T)
+        if self._slack is not None:
+            low = low + self._slack
+        return (low < self.table_z) & self.table_parts
 
     def near(self, T: np.ndarray) -> np.ndarray:
         """Level 0: (N, P) whether each part's bounding sphere may touch any item (the coarse grid)."""

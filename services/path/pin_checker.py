@@ -62,14 +62,17 @@ def pin_predicate(parts: list[Part], env: list[EnvItem], allowed: np.ndarray, ta
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = e.tf.getRotation(), e.tf.getTranslation()
         env_ids.append(gm.addGeometryObject(pin.GeometryObject(f"env:{e.name}", 0, pin.SE3(T), geometry(e))))
-    table = gm.addGeometryObject(pin.GeometryObject(
-        "table", 0, pin.SE3.Identity(), coal.Halfspace(np.array([0.0, 0.0, 1.0]), float(table_z_m))))
+    tables: dict[float, int] = {}  # the table plane, lowered by a thin held piece's slack (``Part``)
     for i in range(len(parts)):
         for e, gid in enumerate(env_ids):
             if allowed[i, e]:
                 gm.addCollisionPair(pin.CollisionPair(i, gid))
         if table_parts[i]:
-            gm.addCollisionPair(pin.CollisionPair(i, table))
+            z = float(table_z_m) - parts[i].table_slack_m
+            if z not in tables:
+                tables[z] = gm.addGeometryObject(pin.GeometryObject(
+                    "table", 0, pin.SE3.Identity(), coal.Halfspace(np.array([0.0, 0.0, 1.0]), z)))
+            gm.addCollisionPair(pin.CollisionPair(i, tables[z]))
     if self_collision:
         held = {i for i, p in enumerate(parts) if p.name in held_names}
         for a, b in _self_pairs(parts, held):

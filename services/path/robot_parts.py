@@ -16,13 +16,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from common.collision.primitives import coal_geometry, obstacle_from_model
-from common.parts import ObjectModel
+from common.collision.convex import MIN_INRADIUS_M, shrink_depth
+from common.collision.primitives import coal_geometry, obstacles_from_model
+from common.parts import ConvexPiece, ObjectModel
 from common.robot import ARM_SHAPES, HAND_SHAPES, LINK_NAMES, T_BASE_DH0, Shape, finger_shapes
 from common.robot_chain import dh_fixed
 from common.se3 import inv, make_T, quat_wxyz_to_matrix
 
-__all__ = ["LINK_INDEX", "Part", "held_part", "link_poses", "part_poses", "robot_parts"]
+__all__ = ["LINK_INDEX", "Part", "held_part", "held_parts", "link_poses", "part_poses", "robot_parts"]
 
 LINK_INDEX = {"base_link": 0, **{name: i + 1 for i, name in enumerate(LINK_NAMES)}, "flange": 7}
 _DH_FIXED = np.stack([dh_fixed(i) for i in range(6)])
@@ -31,8 +32,11 @@ _D_BEFORE = np.stack([np.asarray(T_BASE_DH0, dtype=float), *_DH_FIXED[:5]])  # t
 
 class Part(NamedTuple):
     """A collision part: ``kind``/``size`` as ``common.robot.Shape`` (box half extents; capsule/cylinder
-    (radius, half_length) on z); ``link`` its link index; ``T_link_part`` its centre frame in the link;
-    ``radius_m`` its bounding sphere about the centre [m]; ``geom`` the coal geometry."""
+    (radius, half_length) on z) or "convex" (a held mesh part's piece: ``piece`` centred on its bounding box,
+    whose half extents are ``size``); ``link`` its link index; ``T_link_part`` its centre frame in the link;
+    ``radius_m`` its bounding sphere about the centre [m]; ``geom`` the coal geometry; ``table_slack_m``: how
+    far [m] below the table plane the table test lets it reach (a held piece too thin to be shrunk by the whole
+    held shrink is tested against the table as if it had been: by what it was not shrunk)."""
 
     name: str
     link: int
@@ -41,6 +45,8 @@ class Part(NamedTuple):
     T_link_part: np.ndarray
     radius_m: float
     geom: object
+    piece: ConvexPiece | None = None
+    table_slack_m: float = 0.0
 
 
 def _radius(kind: str, size: tuple[float, ...]) -> float:
@@ -69,10 +75,36 @@ def _robot_parts(opening_m: float, include_lrf: bool) -> tuple[Part, ...]:
 
 
 def held_part(model: ObjectModel, T_flange_object: np.ndarray, shrink_m: float, name: str) -> Part:
-    """The grasped object as a part of the flange, shrunk by ``shrink_m`` [m] (never below 1 mm)."""
-    ob = obstacle_from_model(model, np.asarray(T_flange_object, dtype=float), name)
-    size = tuple(max(1e-3, s - shrink_m) for s in ob.size)
-    return Part(name, 7, ob.kind, size, ob.T_base_obstacle, _radius(ob.kind, size), coal_geometry(ob.kind, size))
+    """A grasped primitive (cylinder, square pillar) as a part of the flange, shrunk by ``shrink_m`` [m]
+    (never below 1 mm); a mesh part has several (``held_parts``)."""
+    parts = held_parts(model, T_flange_object, shrink_m, name)
+    if len(parts) != 1:
+        from common.errors import GeometryError
+
+        raise GeometryError(f"held object '{name}' is {len(parts)} convex pieces; use held_parts")
+    return parts[0]
+
+
+def held_parts(model: ObjectModel, T_flange_object: np.ndarray, shrink_m: float, name: str) -> list[Part]:
+    """The grasped object as parts of the flange, all named ``name``: a primitive as itself shrunk by
+    ``shrink_m`` [m] (never below 1 mm a half size), a mesh part as its convex pieces shrunk by ``shrink_m``
+    (exactly, never below an inscribed ball of 1 mm radius: ``common.collision.convex.grown_piece``). A piece
+    thinner than that (a 5 mm leg lying on the table) gets the difference as its ``table_slack_m``: the table
+    sees every piece as shrunk by ``shrink_m``, as it sees a primitive, so a thin part lying on the table can be
+    lifted."""
+    T = np.asarray(T_flange_object, dtype=float)
+    if not model.convex_pieces:
+        ob = obstacles_from_model(model, T, name)[0]
+        size = tuple(max(1e-3, s - shrink_m) for s in ob.size)
+        return [Part(name, 7, ob.kind, size, ob.T_base_obstacle, _radius(ob.kind, size),
+                     coal_geometry(ob.kind, size))]
+    out = []
+    slack = [float(shrink_m) - shrink_depth(p, shrink_m, MIN_INRADIUS_M) for p in model.convex_pieces]
+    for ob, extra in zip(obstacles_from_model(model, T, name, -float(shrink_m)), slack, strict=True):
+        radius = float(np.linalg.norm(ob.piece.vertices, axis=1).max())
+        out.append(Part(name, 7, "convex", ob.size, ob.T_base_obstacle, radius,
+                        coal_geometry("convex", ob.size, ob.piece), ob.piece, extra))
+    return out
 
 
 def link_poses(Q: np.ndarray) -> np.ndarray:

@@ -8,7 +8,8 @@
   the grasp planner's points instead of the cloud (``hand_cloud``: ``common.collision.hand_cloud``, the
   shared policy); the caller checks them exactly along the swept approach (``hand_sweep_free``).
 - ``held``: after closing: the hand with the fingers on the object and the object itself (shrunk by
-  ``held_shrink_m``) attached to the flange, against the other objects, the walls and the table; the hand
+  ``held_shrink_m``; a mesh part as its convex pieces) attached to the flange, against the other objects, the
+  walls and the table; the hand
   and the object see the shared policy's points without the target's (``target_margin_m``), the arm the
   cloud.
 - ``free``: after release: the open hand, the target gone.
@@ -16,7 +17,9 @@
 Octrees are built on first use (``environment.LazyOctree``): a pick whose arm stays clear of a cloud in
 the broad phase never builds it. The target's points are always left out of the octree: while the target
 is an obstacle it is its exact fitted primitive (grown by ``target_margin_m``, so it covers those points).
-Cloud points within ``floor_clearance_m`` of the table are the table, checked as a plane.
+Cloud points within ``floor_clearance_m`` of the table are the table, checked as a plane. A fitted mesh part
+(the target or another) is one obstacle a convex piece, all named by its object id
+(``common.collision.primitives.obstacles_from_model``).
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import numpy as np
 from common.collision.environment import EnvItem, LazyOctree, cloud_item, obstacle_items
 from common.collision.hand_cloud import hand_at, hand_point_indices, swept_counts
 from common.collision.octree import validate_cloud
-from common.collision.primitives import WALL_NAMES, Obstacle, bin_walls, obstacle_from_model
+from common.collision.primitives import WALL_NAMES, Obstacle, bin_walls, obstacles_from_model
 from common.messages.path import PathObject
 from common.messages.sim import BoxSpec
 from common.parts import Catalogue, ObjectModel
@@ -37,7 +40,7 @@ from common.se3 import inv, transform_points
 from services.path.checker import SceneChecker
 from services.path.config import PathConfig
 from services.path.nearfield import NearGrid
-from services.path.robot_parts import held_part, link_poses, robot_parts
+from services.path.robot_parts import held_parts, link_poses, robot_parts
 
 __all__ = ["World", "along_z", "approach_checker", "box_obstacles", "build_world", "closed_opening",
            "free_checker", "hand_sweep_free", "held_checker", "transit_checker"]
@@ -45,13 +48,14 @@ __all__ = ["World", "along_z", "approach_checker", "box_obstacles", "build_world
 
 class World(NamedTuple):
     """The static environment of one request: ``cloud`` (the octree item, or None), ``target`` (its exact
-    primitive, grown), ``others`` (the other objects and the walls), the target's ``model`` and pose,
+    primitives, grown: one, or a mesh part's pieces, all named by its id), ``others`` (the other objects and
+    the walls), the target's ``model``, pose and ``target_id``,
     ``n_target_points`` left out of the cloud; ``hand_points`` (the shared policy's points for the hand),
     ``hand_cloud`` / ``held_cloud`` their octree items (named "hand_cloud", or None) for the approach and
     (without the target's ``target_margin_m``) the lift."""
 
     cloud: EnvItem | None
-    target: EnvItem
+    target: list[EnvItem]
     others: list[EnvItem]
     model: ObjectModel
     T_base_target: np.ndarray
@@ -61,6 +65,7 @@ class World(NamedTuple):
     hand_points: np.ndarray
     hand_cloud: EnvItem | None
     held_cloud: EnvItem | None
+    target_id: str
 
 
 def box_obstacles(box: BoxSpec | None, prefix: str) -> list[Obstacle]:
@@ -88,24 +93,25 @@ def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, ca
     pts, mine = cloud64[above], sd[above] <= cfg.target_margin_m
     rest = pts[~mine]
     item = cloud_item(LazyOctree(rest, cfg.octree_resolution_m), rest) if len(rest) else None
-    obstacles = [obstacle_from_model(catalogue.get(o.model_id), o.T_base_object.to_matrix(), o.object_id,
-                                     cfg.object_margin_m) for o in objects if o.object_id != target_id]
+    obstacles = [ob for o in objects if o.object_id != target_id
+                 for ob in obstacles_from_model(catalogue.get(o.model_id), o.T_base_object.to_matrix(), o.object_id,
+                                                cfg.object_margin_m)]
     obstacles += box_obstacles(bin_box or cfg.bin, "bin") + box_obstacles(cfg.dropoff, "dropoff")
-    tgt = obstacle_items([obstacle_from_model(model, T_target, target_id, cfg.target_margin_m)])[0]
+    tgt = obstacle_items(obstacles_from_model(model, T_target, target_id, cfg.target_margin_m))
     others = obstacle_items(obstacles)
     prims = [ob for ob in obstacles if not ob.name.startswith("dropoff_")]
     hand_idx = hand_point_indices(cloud64, (model, T_target), [o.kind for o in prims], [o.size for o in prims],
                                   np.array([o.T_base_obstacle for o in prims]).reshape(-1, 4, 4), TABLE_Z_M,
-                                  cfg.hand_cloud, target_distance=sd)
+                                  cfg.hand_cloud, target_distance=sd, pieces=[o.piece for o in prims])
     hand_pts = cloud64[hand_idx]
     held_pts = hand_pts[~(sd[hand_idx] <= cfg.target_margin_m)]
     hand_item, held_item = (_named_cloud(p, cfg.hand_octree_m) for p in (hand_pts, held_pts))
     extra = [e for e in (hand_item,) if e is not None]  # the held points are a subset of the hand's
     static = [e for e in others if e.name.startswith("dropoff_")]  # the same walls every request, apart
-    grid = NearGrid(([item] if item is not None else []) + extra + [tgt]
+    grid = NearGrid(([item] if item is not None else []) + extra + tgt
                     + [e for e in others if not e.name.startswith("dropoff_")], floor_z_m=TABLE_Z_M, static=static)
     return World(item, tgt, others, model, T_target, int(mine.sum()), len(rest), grid, hand_pts, hand_item,
-                 held_item)
+                 held_item, target_id)
 
 
 def _named_cloud(points: np.ndarray, resolution_m: float) -> EnvItem | None:
@@ -148,7 +154,7 @@ def along_z(T: np.ndarray, direction: np.ndarray) -> bool:
 
 def _env(world: World, with_target: bool) -> list[EnvItem]:
     env = [world.cloud] if world.cloud is not None else []
-    return env + ([world.target] if with_target else []) + world.others
+    return env + (list(world.target) if with_target else []) + world.others
 
 
 def _checker(parts, env, cfg: PathConfig, skip: tuple[tuple[str, str], ...] = (),
@@ -164,8 +170,8 @@ def approach_checker(world: World, opening_m: float, cfg: PathConfig, hand_exact
     """The target's own points are left out; its exact fitted model (not grown) stays an obstacle for
     every part but the two fingers, which close on it. The hand's parts see the shared policy's points
     (``hand_exact``: none, the caller checks them exactly with ``hand_sweep_free``), the arm the cloud."""
-    exact = obstacle_items([obstacle_from_model(world.model, world.T_base_target, world.target.name)])
-    fingers = tuple((f, world.target.name) for f in ("finger_left", "finger_right"))
+    exact = obstacle_items(obstacles_from_model(world.model, world.T_base_target, world.target_id))
+    fingers = tuple((f, world.target_id) for f in ("finger_left", "finger_right"))
     parts = robot_parts(opening_m)
     skip = fingers + _split_skips(parts, _HAND, () if hand_exact else ("hand_cloud",))
     env = _env(world, False) + ([world.hand_cloud] if world.hand_cloud is not None else []) + exact
@@ -189,9 +195,10 @@ def held_checker(world: World, q_grasp: np.ndarray, opening_m: float, cfg: PathC
     T_obj = world.T_base_target if T_base_object is None else T_base_object
     T_flange = link_poses(np.asarray(q_grasp, dtype=float)[None])[0, 7]
     T_flange_obj = np.linalg.solve(T_flange, T_obj)
-    held = held_part(world.model, T_flange_obj, cfg.held_shrink_m, "held:" + world.target.name)
+    name = "held:" + world.target_id
+    held = held_parts(world.model, T_flange_obj, cfg.held_shrink_m, name)
     gap = min(width_m, opening_m) if width_m is not None else closed_opening(world.model, opening_m)
-    parts = [*robot_parts(gap), held]
-    skip = _split_skips(parts, (*_HAND, held.name), ("hand_cloud",))
+    parts = [*robot_parts(gap), *held]
+    skip = _split_skips(parts, (*_HAND, name), ("hand_cloud",))
     env = _env(world, False) + ([world.held_cloud] if world.held_cloud is not None else [])
     return _checker(parts, env, cfg, skip, world.grid)
