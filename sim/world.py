@@ -3,10 +3,17 @@
 Conventions
 - The MuJoCo world frame IS the robot base frame (z up); the table top is the plane z = ``table.top_z_m``.
 - Each object is a free body whose body frame is the model frame (centred, long axis on z), named by its
-  scene name; its geom is named ``<name>/geom``. Table geom ``table`` (0.75 m above ``floor``); walls ``bin_<side>`` and
-  ``dropoff_<side>`` (near = towards the robot, -x; far = +x; left = +y; right = -y).
+  scene name; its geom is named ``<name>/geom``. A cylinder or a square pillar is that one geom. A mesh part
+  (concave in general) is its true mesh as ``<name>/geom``, which collides with nothing but is what the LRF
+  sees and what gives the body its mass and inertia (the watertight mesh's exact inertia at the objects'
+  density), plus one convex mesh geom a piece of its convex decomposition, ``<name>/piece<k>``, massless, in
+  ``PIECE_GROUP``: those collide, so the part rests and is gripped as its shape, not its hull. Every geom of
+  an object's body is owned by the object (``World.geom_owner``): contacts name it. Table geom ``table``
+  (0.75 m above ``floor``); walls ``bin_<side>`` and ``dropoff_<side>`` (near = towards the robot, -x;
+  far = +x; left = +y; right = -y).
 - Geom groups: 0 environment (table, walls), 1 objects, 2 robot (``common.robot_xml.ROBOT_GEOM_GROUP``),
-  3 the floor 0.75 m below the table top; the LRF casts against groups 0 and 1 only (``RAY_GROUPS``).
+  3 the floor 0.75 m below the table top, 4 the convex pieces of mesh parts; the LRF casts against groups 0
+  and 1 only (``RAY_GROUPS``: what is there to see, never a collision stand-in).
 - Contact settings for a stable parallel-jaw grasp (FIELD-NOTES): elliptic cone, impratio 10, implicitfast,
   condim 6 (torsional and rolling friction) and solref 0.004 1 on objects; sleeping islands enabled.
 """
@@ -24,11 +31,14 @@ from common.robot_xml import ROBOT_GEOM_GROUP
 from common.se3 import make_T, matrix_to_quat_wxyz, quat_wxyz_to_matrix
 from sim.scene import initial_objects
 
-__all__ = ["ENV_GROUP", "FLOOR_GROUP", "OBJECT_GROUP", "RAY_GROUPS", "World", "build_spec", "build_world"]
+__all__ = ["ENV_GROUP", "FLOOR_GROUP", "OBJECT_GROUP", "PIECE_GROUP", "RAY_GROUPS", "World", "build_spec",
+           "build_world"]
 
-ENV_GROUP, OBJECT_GROUP, FLOOR_GROUP = 0, 1, 3
+ENV_GROUP, OBJECT_GROUP, FLOOR_GROUP, PIECE_GROUP = 0, 1, 3, 4
 RAY_GROUPS = np.array([1, 1, 0, 0, 0, 0], dtype=np.uint8)  # what the LRF sees: environment and objects
 assert ROBOT_GEOM_GROUP not in (ENV_GROUP, OBJECT_GROUP), "the LRF must not see the robot"
+assert not RAY_GROUPS[PIECE_GROUP], "the LRF must not see the convex pieces (they stand in for collisions)"
+OBJECT_DENSITY = 1000.0  # [kg/m^3]
 GRASP_SOLREF = (0.004, 1.0)
 FRICTION = (1.0, 0.01, 0.001)  # sliding, torsional, rolling
 TIMESTEP_S = 0.002
@@ -128,17 +138,38 @@ def build_spec(scene: SceneSpec, catalogue: Catalogue) -> tuple[mujoco.MjSpec, l
         body = wb.add_body(name=obj.name, pos=pos, quat=matrix_to_quat_wxyz(obj.T_base_object[:3, :3]))
         body.add_freejoint(name=f"{obj.name}/free")
         kw = dict(name=f"{obj.name}/geom", group=OBJECT_GROUP, condim=6, solref=GRASP_SOLREF,
-                  friction=FRICTION, rgba=(0.2, 0.45, 0.8, 1.0), density=1000.0)
+                  friction=FRICTION, rgba=(0.2, 0.45, 0.8, 1.0), density=OBJECT_DENSITY)
         if g.type == "cylinder":
             body.add_geom(type=_G.mjGEOM_CYLINDER, size=(g.size[0], g.size[1], 0.0), **kw)
         elif g.type == "box":
             body.add_geom(type=_G.mjGEOM_BOX, size=tuple(g.size), **kw)
         else:
-            mesh_name = f"{obj.model_id}_mesh"
-            if spec.mesh(mesh_name) is None:
-                spec.add_mesh(name=mesh_name, file=g.mesh_file)
-            body.add_geom(type=_G.mjGEOM_MESH, meshname=mesh_name, **kw)
+            _add_mesh_part(spec, body, obj.name, obj.model_id, catalogue.get(obj.model_id), kw)
     return spec, objects
+
+
+def _user_mesh(spec: mujoco.MjSpec, name: str, vertices: np.ndarray, faces: np.ndarray,
+               inertia: mujoco.mjtMeshInertia) -> str:
+    """A mesh asset ``name`` from vertices (V, 3) [m] and triangles (F, 3) (once a name: bodies of one model
+    share it); its name."""
+    if spec.mesh(name) is None:
+        spec.add_mesh(name=name, uservert=np.asarray(vertices, dtype=float).ravel().tolist(),
+                      userface=np.asarray(faces, dtype=int).ravel().tolist(), inertia=inertia)
+    return name
+
+
+def _add_mesh_part(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, model_id: str, model, kw: dict) -> None:
+    """A mesh part's geoms (see the module doc): the true mesh (no contacts: contype and conaffinity 0; the
+    mass, with the exact inertia of the closed mesh) and its convex pieces (the contacts, no mass: pieces
+    overlap, so their inertia would count the overlaps twice)."""
+    true_mesh = _user_mesh(spec, f"{model_id}_mesh", model.vertices, model.triangles,
+                           mujoco.mjtMeshInertia.mjMESH_INERTIA_EXACT)
+    body.add_geom(type=_G.mjGEOM_MESH, meshname=true_mesh, contype=0, conaffinity=0, **kw)
+    piece_kw = {**kw, "group": PIECE_GROUP, "density": 0.0, "rgba": (0.9, 0.5, 0.2, 0.5)}
+    for k, piece in enumerate(model.convex_pieces):
+        mesh = _user_mesh(spec, f"{model_id}_piece{k}", piece.vertices, piece.faces,
+                          mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX)
+        body.add_geom(type=_G.mjGEOM_MESH, meshname=mesh, **{**piece_kw, "name": f"{name}/piece{k}"})
 
 
 def _geom_owners(model: mujoco.MjModel, object_names: list[str]) -> list[str]:
