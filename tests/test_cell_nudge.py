@@ -164,3 +164,24 @@ def test_in_the_sim_a_cylinder_beside_a_pillar_rolls_away_from_it():
     assert neighbour_gaps(CYL, T1, [("pil", PIL, P1)])["pil"][0] > 0.02  # room for the fingers
     assert np.linalg.norm(P1[:3, 3] - P0[:3, 3]) < 0.003  # the neighbour stayed
     assert abs(T1[2, 3] - 0.03) < 0.003  # still lying on the floor
+
+
+def test_a_mesh_part_is_never_nudged_and_a_mesh_neighbour_is_its_pieces(tmp_path):
+    """A nudge moves what it knows how to move: an L-angle against a wall gets no plan, and a move planned
+    for a cylinder but handed a mesh part is refused, saying why. As a neighbour, a mesh part is its convex
+    pieces: one beside the corridor leaves it clear, one lying across it blocks it, by name."""
+    from mesh_parts import lying_on_leg, make_catalogue
+
+    L = make_catalogue(tmp_path).get("l_angle")
+    T_l = lying_on_leg(L, (0.54, 0.175, 0.0))
+    assert min(wall_gaps(L, T_l, BIN).values()) < 0.02  # close enough to the left wall for a cylinder's nudge
+    assert plan_nudge(L, T_l, BIN) is None
+    T = _lying(0.54, 0.166, 0.03)
+    plan = plan_nudge(CYL, T, BIN)
+    refused = nudge_move(plan, L, T_l, [], np.zeros((0, 3)), BIN, Q_WAIT, Q_WAIT)
+    assert "not a cylinder or a square pillar" in refused.reason and len(refused.q_rad) == 0
+    beside = ("l1", L, lying_on_leg(L, (0.40, -0.12, 0.0)))
+    assert not nudge_move(plan, CYL, T, [beside], np.zeros((0, 3)), BIN, Q_WAIT, Q_WAIT).reason
+    across = ("l1", L, lying_on_leg(L, (0.54, 0.166 - 0.075, 0.0)))  # where the cylinder rolls to
+    blocked = nudge_move(plan, CYL, T, [across], np.zeros((0, 3)), BIN, Q_WAIT, Q_WAIT)
+    assert "not clear" in blocked.reason and "l1" in blocked.reason

@@ -8,6 +8,12 @@ each).
 A lying cylinder on the floor hemmed in by a neighbour lying beside it (closer than the fingers need) is
 rolled the same way, away from the neighbour, across its own axis.
 
+Only the paper's primitives are nudged: a cylinder rolls and a square pillar tips as computed here; a user
+mesh part does neither predictably, so ``plan_nudge`` gives it no plan and ``nudge_move`` refuses it with a
+reason (``NUDGED_MODELS``). Neighbours and other objects may be any part: a mesh part is its convex pieces
+to the checks (``common.collision.obstacles_from_model``) and its bounding box to the gaps (never larger
+than the true gap).
+
 ``wall_gaps`` measures the gap between an object (fitted model and pose) and each bin wall,
 ``neighbour_gaps`` the gap across a lying cylinder's axis to each neighbour beside it; ``plan_nudge`` gives
 the TCP poses of the move (hand pointing down, X_E along the object's axis) or None when the object is not a
@@ -23,10 +29,27 @@ from typing import NamedTuple
 import numpy as np
 
 from common.messages.sim import BoxSpec
-from common.parts import CylinderModel, ObjectModel
+from common.parts import CylinderModel, ObjectModel, SquarePillarModel
 from common.robot import TCP_DEPTH_M
 
-__all__ = ["NudgeMove", "NudgePlan", "neighbour_gaps", "nudge_move", "plan_nudge", "wall_gaps"]
+__all__ = [
+    "NUDGED_MODELS",
+    "NudgeMove",
+    "NudgePlan",
+    "neighbour_gaps",
+    "nudge_move",
+    "nudgeable",
+    "plan_nudge",
+    "wall_gaps",
+]
+
+NUDGED_MODELS = (CylinderModel, SquarePillarModel)
+"""The models a nudge knows how to move: a cylinder rolls, a square pillar tips."""
+
+
+def nudgeable(model: ObjectModel) -> bool:
+    """Whether ``model`` is one a nudge moves predictably (a cylinder or a square pillar)."""
+    return isinstance(model, NUDGED_MODELS)
 
 _WALL_NORMALS = {"far": (1.0, 0.0), "near": (-1.0, 0.0), "left": (0.0, 1.0), "right": (0.0, -1.0)}
 
@@ -112,7 +135,10 @@ def plan_nudge(model: ObjectModel, T_base_object: np.ndarray, bin_spec: BoxSpec,
     object on the floor (its underside within ``max_raised_m`` of ``table_z_m``) is nudged.
 
     Given ``neighbours`` ((id, model, T_base_object) of the other detections), a cylinder is rolled away from
-    the nearest neighbour beside it instead (``neighbour_gaps``), if the other side is not hemmed in too."""
+    the nearest neighbour beside it instead (``neighbour_gaps``), if the other side is not hemmed in too.
+    None for a model a nudge cannot move predictably (not a cylinder or a square pillar: ``nudgeable``)."""
+    if not nudgeable(model):
+        return None
     R, p = T_base_object[:3, :3], T_base_object[:3, 3]
     if neighbours is None:
         gaps = wall_gaps(model, T_base_object, bin_spec)
@@ -201,7 +227,8 @@ def nudge_move(plan: NudgePlan, model: ObjectModel, T_base_object: np.ndarray,
     the whole robot (open hand) against the cloud (less the target's points), the bin walls and the table; the
     closed hand along the Cartesian part against the cloud, the walls and the other fitted objects; and the
     corridor the object rolls or slides into against the cloud and the other objects. ``others``:
-    (id, model, T_base_object) of the other detections."""
+    (id, model, T_base_object) of the other detections (any part: a mesh part is its convex pieces).
+    A ``model`` that is not a cylinder or a square pillar is refused (``reason``): the moves are theirs."""
     from common.collision import (
         WALL_NAMES,
         RobotChecker,
@@ -210,11 +237,15 @@ def nudge_move(plan: NudgePlan, model: ObjectModel, T_base_object: np.ndarray,
         hand_model,
         hand_vs_obstacles,
         obstacle_from_model,
+        obstacles_from_model,
         points_in_primitive,
         target_points,
     )
 
     empty = np.zeros((0,)), np.zeros((0, 6))
+    if not nudgeable(model):
+        return NudgeMove(*empty, f"model '{model.model_id}' is not a cylinder or a square pillar: only those are "
+                         "nudged")
     cloud = np.asarray(cloud, dtype=float).reshape(-1, 3)
     # the target's own points, its range noise (3 mm sigma, grazing rays) included
     mine = target_points(cloud, model, T_base_object, margin_m=own_m) if len(cloud) else np.zeros(0, bool)
@@ -222,7 +253,7 @@ def nudge_move(plan: NudgePlan, model: ObjectModel, T_base_object: np.ndarray,
     walls = bin_walls((*bin_spec.center_xy_m, 0.0), bin_spec.inner_size_xy_m[0], bin_spec.inner_size_xy_m[1],
                       bin_spec.wall_height_m, bin_spec.wall_thickness_m, table_z_m)
     walls = [w for w in walls if w.name in {WALL_NAMES[side] for side in bin_spec.walls}]  # the bin's own
-    obstacles = [obstacle_from_model(m, T, oid, margin_m) for oid, m, T in others]
+    obstacles = [ob for oid, m, T in others for ob in obstacles_from_model(m, T, oid, margin_m)]
     # the object's way is checked against the walls too, but the one it leaves
     in_the_way = obstacles + [w for w in walls if w.name != WALL_NAMES.get(plan.wall)]
     # the corridor: the object at its start and shifted on to where it should stop, plus a margin
@@ -284,13 +315,13 @@ def nudge_move(plan: NudgePlan, model: ObjectModel, T_base_object: np.ndarray,
 
 
 def _overlap(a, b) -> bool:
-    """Whether two primitives (``Obstacle``) intersect (fcl, exact)."""
+    """Whether two primitives (``Obstacle``, convex pieces too) intersect (fcl, exact)."""
     import fcl
 
     from common.collision.primitives import fcl_geometry
 
     def obj(o):
-        return fcl.CollisionObject(fcl_geometry(o.kind, o.size),
+        return fcl.CollisionObject(fcl_geometry(o.kind, o.size, o.piece),
                                    fcl.Transform(o.T_base_obstacle[:3, :3], o.T_base_obstacle[:3, 3]))
 
     return bool(fcl.collide(obj(a), obj(b), fcl.CollisionRequest(), fcl.CollisionResult()))
