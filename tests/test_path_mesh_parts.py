@@ -141,3 +141,21 @@ def test_a_thin_l_angle_lying_on_the_table_is_lifted_past_a_pin_in_its_concavity
     # the transit context: the open hand coming down onto the target meets its grown pieces, by its id
     hit = transit_checker(world, 0.1, cfg).check(q_grasp)
     assert hit.collides and "l1" in {h.other for h in hit.hits}
+
+
+def test_a_pick_of_an_l_angle_by_its_upright_leg_plans_end_to_end(cat):
+    """``plan_path`` with a mesh target and its measured points: the approach past the lying leg, the lift
+    and the place are planned (the target's pieces, its points, the held pieces all in play)."""
+    from common.messages.path import PathGrasp, PathRequest
+    from services.path.core import plan_path
+
+    L = cat.get("l_angle")
+    objs, G = _scene(cat, None)
+    T = objs[0].T_base_object.to_matrix()
+    pts, _ = L.sample_surface(0.003, 0)
+    cloud = (pts @ T[:3, :3].T + T[:3, 3]).astype(np.float32)
+    grasp = PathGrasp(T_base_tcp=Pose.from_matrix(G), opening_m=0.03, object_width_m=L_THICKNESS_M)
+    rep = plan_path(PathRequest(grasps=[grasp], q_current_rad=tuple(Q_WAIT), cloud=cloud, objects=objs,
+                                target_id="l1"), PathConfig(), cat)
+    assert rep.ok, (rep.reason, rep.rejections)
+    assert {"approach", "lift"} <= {s.name for s in rep.segments}

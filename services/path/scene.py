@@ -8,10 +8,9 @@
   the grasp planner's points instead of the cloud (``hand_cloud``: ``common.collision.hand_cloud``, the
   shared policy); the caller checks them exactly along the swept approach (``hand_sweep_free``).
 - ``held``: after closing: the hand with the fingers on the object and the object itself (shrunk by
-  ``held_shrink_m``; a mesh part as its convex pieces) attached to the flange, against the other objects, the
-  walls and the table; the hand
-  and the object see the shared policy's points without the target's (``target_margin_m``), the arm the
-  cloud.
+  ``held_shrink_m``; a mesh part as its convex pieces) attached to the flange, against the other objects,
+  the walls and the table; the hand and the object see the shared policy's points without the target's
+  (``target_margin_m``), the arm the cloud.
 - ``free``: after release: the open hand, the target gone.
 
 Octrees are built on first use (``environment.LazyOctree``): a pick whose arm stays clear of a cloud in
