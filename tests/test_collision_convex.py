@@ -172,3 +172,22 @@ def test_the_exact_hand_and_robot_checks_take_convex_pieces(l_angle):
     res = checker.check(tcp_ik(T1, Q_WAIT))
     assert res.collides and ("palm", "l1") in {(h.part, h.other) for h in res.hits}
     assert not checker.check(tcp_ik(T0, Q_WAIT)).collides
+
+
+def test_the_culls_distances_to_convex_pieces_are_lower_bounds_and_tight_within_reach(l_angle):
+    from common.collision.hand_cloud import distances_to_primitives
+
+    T = make_T(rot_z(0.2) @ rot_x(1.1), np.array([0.5, 0.0, 0.05]))
+    obs = obstacles_from_model(l_angle, T, "l1", 0.003)
+    p = T[:3, 3] + _RNG.uniform(-0.12, 0.12, (3000, 3))
+    d = distances_to_primitives([o.kind for o in obs], [o.size for o in obs],
+                                np.array([o.T_base_obstacle for o in obs]), p, [o.piece for o in obs], 0.03)
+    for o, row in zip(obs, d, strict=True):
+        local = (p - o.T_base_obstacle[:3, 3]) @ o.T_base_obstacle[:3, :3]
+        exact = distance(o.piece, local)
+        assert (row <= exact + 1e-9).all()  # never more than the distance: a cull drops nothing it could touch
+        assert np.array_equal(row == 0, exact == 0)  # inside: 0, and only there
+        near = exact <= 0.02  # within reach: the larger of the planes' bound and the box's distance
+        box = np.linalg.norm(np.maximum(np.abs(local[near]) - np.asarray(o.size), 0.0), axis=1)
+        assert np.allclose(row[near], np.maximum(distance_bound(o.piece, local[near]), box))
+        assert (row[~near] > 0.0).all()

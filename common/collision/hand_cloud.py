@@ -119,22 +119,31 @@ def distance_to_primitive(kind: str, size: tuple[float, ...], T_base: np.ndarray
 def distances_to_primitives(kinds, sizes, T_base: np.ndarray, p: np.ndarray, pieces=None,
                             reach_m: float = np.inf) -> np.ndarray:
     """Distance (M, N) [m] of points ``p`` (N, 3) from each of M primitives (``distance_to_primitive``), one
-    broadcast per kind. A "convex" one (``pieces[i]``) gets a lower bound, not its distance: its planes'
-    bound (``convex.distance_bound``) for the points within ``reach_m`` of its box, the distance to its box
-    (the piece lies inside it) beyond. A caller that drops what lies farther than it can reach drops nothing
-    it could touch; a caller that must know a point is within a distance may trust only 0 (inside)."""
+    broadcast per kind. A "convex" one (``pieces[i]``) gets a lower bound, not its distance: the distance to
+    the sphere round its box, to its box for the points within ``reach_m`` of the sphere, and for those
+    within ``reach_m`` of the box the larger of that and its planes' bound (``convex.distance_bound``): the
+    piece lies inside all three. A caller that drops what lies farther than it can reach drops nothing it
+    could touch; a caller that must know a point is within a distance may trust only 0 (inside)."""
     p = np.asarray(p, dtype=float).reshape(-1, 3)
     out = np.empty((len(kinds), len(p)))
     for kind in set(kinds):
         m = np.array([i for i, k in enumerate(kinds) if k == kind])
         T = T_base[m]
         if kind == "convex":
-            for i in m:
-                local = (p - T_base[i, :3, 3]) @ T_base[i, :3, :3]
-                d = np.linalg.norm(np.maximum(np.abs(local) - np.asarray(sizes[i]), 0.0), axis=1)
-                close = np.flatnonzero(d <= reach_m)
-                d[close] = np.maximum(d[close], distance_bound(pieces[i], local[close]))
-                out[i] = d
+            # the spheres first, in one product (|p|^2 - 2 p.c + |c|^2): most points are far from most pieces
+            c = T[:, :3, 3]
+            d2 = (p * p).sum(axis=1)[None] - 2.0 * (c @ p.T) + (c * c).sum(axis=1)[:, None]
+            rb = np.linalg.norm(np.array([sizes[i] for i in m], dtype=float), axis=1)
+            sphere = np.maximum(np.sqrt(np.maximum(d2, 0.0)) - rb[:, None] - 1e-9, 0.0)  # (rounding: stay below)
+            out[m] = sphere
+            for j, i in enumerate(m):
+                close = np.flatnonzero(sphere[j] <= reach_m)
+                if len(close):
+                    local = (p[close] - T_base[i, :3, 3]) @ T_base[i, :3, :3]
+                    box = np.linalg.norm(np.maximum(np.abs(local) - np.asarray(sizes[i]), 0.0), axis=1)
+                    near = np.flatnonzero(box <= reach_m)
+                    box[near] = np.maximum(box[near], distance_bound(pieces[i], local[near]))
+                    out[i, close] = box
             continue
         local = np.matmul(p[None] - T[:, None, :3, 3], T[:, :3, :3])  # (m, N, 3)
         sz = np.array([sizes[i] for i in m], dtype=float)
