@@ -79,8 +79,11 @@ def test_the_held_l_angle_passes_a_pin_in_its_concavity(cat):
         p = spot.copy()
         p[2] = 0.0
         pin = obstacle_items([Obstacle("pin", "cylinder", (0.003, 0.15), T_obj0 @ make_T(t=p))])
-        res = SceneChecker(held, pin, -1.0, self_collision=False).check_many(Q)
+        chk = SceneChecker(held, pin, -1.0, self_collision=False)
+        res = chk.check_many(Q)
         assert res.collides == blocked, res
+        collides = chk.predicate()  # the sampling fallback's C++ predicate: the same answers
+        assert [collides(q) for q in Q[::5]] == [chk.check(q).collides for q in Q[::5]]
         if blocked:
             assert {(h.part, h.other) for h in res.result.hits} == {("held:l1", "pin")}
         else:  # the bounding box the held L was before, shrunk by the same 4 mm: it hits the pin
