@@ -3,6 +3,9 @@
 The paper's scene (Hikizu et al. 2016, section 3): three cylinders r 30 mm, L 150 mm at x ~ 540 mm in front
 of the robot. Two lie parallel on the table, their axes along the base x axis, 50 mm apart surface to surface
 (wider than a finger, so each can be picked once the top one is gone); the third lies across them.
+
+The paper's experiment as published (``paper_experiment_scene``, for ``binpick paper``): the same three
+cylinders placed at the poses of its Tables 1-2 (``common.paper_data``), as near as physics allows.
 """
 
 from __future__ import annotations
@@ -14,17 +17,21 @@ import numpy as np
 
 from common.errors import ConfigError
 from common.messages.base import Pose
-from common.messages.sim import BoxSpec, ObjectSpec, PileSpec, SceneSpec
+from common.messages.sim import BoxSpec, LRFSpec, ObjectSpec, PileSpec, SceneSpec
+from common.paper_data import SETUP, TARGETS
 from common.parts import Catalogue
-from common.se3 import make_T, quat_wxyz_to_matrix, rot_y, rot_z
+from common.se3 import make_T, quat_wxyz_to_matrix, rot_x, rot_y, rot_z
 
 __all__ = [
     "CYLINDER",
+    "PAPER_EXPERIMENT_NAMES",
+    "PAPER_NOISE_MM",
     "PILLAR",
     "InitialObject",
     "check_models",
     "initial_objects",
     "load_scene",
+    "paper_experiment_scene",
     "paper_scene",
     "random_pile_scene",
     "save_scene",
@@ -53,6 +60,32 @@ def paper_scene(x_m: float = 0.54, top_yaw_deg: float = 20.0, seed: int = 0) -> 
         ObjectSpec(name="cyl_top", model_id=CYLINDER, T_base_object=_pose(across, (x_m, 0.0, z_top))),
     )
     return SceneSpec(name="paper", seed=seed, objects=objects)
+
+
+# the paper's targets by where they lie: the first across the two others, the second at +y (left of the robot,
+# nearer it), the third at -y
+PAPER_EXPERIMENT_NAMES = {"first": "cyl_top", "second": "cyl_left", "third": "cyl_right"}
+PAPER_NOISE_MM = SETUP.lrf_precision_mm / 3  # the LRF's +-10 mm read as 3 sigma (99.7 % of ranges within it)
+
+
+def paper_experiment_scene(noise_mm: float = PAPER_NOISE_MM, seed: int = 0) -> SceneSpec:
+    """The paper's experiment (section 3, Fig. 12, Tables 1-2): three cylinders r 30 mm, L 150 mm at the
+    published x, y and axis yaw, each lying (the published axes are within 6 deg of horizontal, its
+    recognition error): two on the table, the first target across them, released a hair above contact so
+    that physics settles them (the settled poses are the truth). No bin, as in the paper; range noise
+    sigma ``noise_mm`` [mm] (default: the paper's class, +-10 mm read as 3 sigma)."""
+    if not 0 <= noise_mm <= 100:
+        raise ConfigError(f"range noise {noise_mm} mm is out of range; valid: 0 to 100 mm")
+    objects = []
+    for key, name in PAPER_EXPERIMENT_NAMES.items():
+        p = TARGETS[key]
+        R = rot_z(math.radians(p.th_z_deg)) @ rot_y(math.radians(p.th_y_deg)) @ rot_x(math.radians(p.th_x_deg))
+        yaw = math.atan2(R[1, 2], R[0, 2])  # the published axis, made horizontal
+        z = 3 * _R + 3e-4 if p.lying_on == "two cylinders" else _R + 1e-4
+        objects.append(ObjectSpec(name=name, model_id=CYLINDER, T_base_object=_pose(
+            rot_z(yaw) @ rot_y(math.pi / 2), (p.x_mm / 1000, p.y_mm / 1000, z))))
+    return SceneSpec(name="paper_experiment", seed=seed, objects=tuple(objects),
+                     lrf=LRFSpec(sigma_m=noise_mm / 1000))
 
 
 def random_pile_scene(n: int, seed: int, with_bin: bool = True) -> SceneSpec:

@@ -75,3 +75,43 @@ def test_unknown_model_is_named():
     raw["objects"][1]["model_id"] = "teapot"
     reason = check_models(SceneSpec.model_validate(raw), load_catalogue())
     assert reason.startswith("scene.objects.1.model_id") and "teapot" in reason and CYLINDER in reason
+
+
+def test_paper_experiment_scene_settles_at_the_published_poses():
+    import math
+
+    from common.messages.sim import ResetRequest
+    from common.paper_data import TARGETS
+    from sim.core import SimCore
+    from sim.scene import PAPER_EXPERIMENT_NAMES, PAPER_NOISE_MM, paper_experiment_scene
+
+    scene = paper_experiment_scene()
+    assert abs(scene.lrf.sigma_m - PAPER_NOISE_MM / 1000) < 1e-12 and scene.bin is None
+    reply = SimCore().reset(ResetRequest(scene=scene))
+    assert reply.ok and reply.settled
+    got = {o.name: o.T_base_object.to_matrix() for o in reply.objects}
+    for key, name in PAPER_EXPERIMENT_NAMES.items():
+        p, T = TARGETS[key], got[name]
+        assert np.hypot(T[0, 3] * 1e3 - p.x_mm, T[1, 3] * 1e3 - p.y_mm) < 2.0, name
+        assert abs(T[2, 2]) < 0.01, name  # lying
+        rest = 0.09 if p.lying_on == "two cylinders" else 0.03
+        assert abs(T[2, 3] - rest) < 0.002, name
+        yaw = math.degrees(math.atan2(T[1, 2], T[0, 2]))
+        want = math.degrees(math.atan2(*_paper_axis_yx(p)))
+        assert abs((yaw - want + 90) % 180 - 90) < 1.0, name
+
+
+def _paper_axis_yx(p) -> tuple[float, float]:
+    import math
+
+    from common.se3 import rot_x, rot_y, rot_z
+
+    R = rot_z(math.radians(p.th_z_deg)) @ rot_y(math.radians(p.th_y_deg)) @ rot_x(math.radians(p.th_x_deg))
+    return R[1, 2], R[0, 2]
+
+
+def test_paper_experiment_scene_refuses_a_bad_noise():
+    from sim.scene import paper_experiment_scene
+
+    with pytest.raises(ConfigError, match="valid: 0 to 100 mm"):
+        paper_experiment_scene(noise_mm=-1)
