@@ -10,6 +10,7 @@ from common.messages.base import Float32Array, Part, Pose, Reply, Request
 
 __all__ = [
     "Detection",
+    "Fit",
     "HypothesisCounts",
     "RecognizeReply",
     "RecognizeRequest",
@@ -38,6 +39,19 @@ class Detection(Part):
     see_through: float = Field(ge=0, le=1, description="share of evidence from rays that pass through it")
 
 
+class Fit(Part):
+    """One start of the paper's multi-start ICP where it ended (section 3.1: the 36 converged results of which
+    Fig. 14 shows examples), for evaluating its results against a truth. ``T_base_object`` is the fitted pose
+    as it came out (not canonicalised)."""
+
+    model_id: str
+    T_base_object: Pose
+    e_mm: float = Field(ge=0, description="the paper's error e (Eq. 1) at the end of the fit [mm]")
+    n_model_points: int = Field(ge=0, description="N of Eq. 1: model points facing a viewpoint (Eq. 2)")
+    converged: bool = Field(description="e stopped changing within the iteration budget")
+    under_threshold: bool = Field(description="converged with e below the threshold")
+
+
 class RecognizeRequest(Request):
     """Find instances of the given models in the merged scans."""
 
@@ -54,6 +68,12 @@ class RecognizeRequest(Request):
         None, description="crop box lower corner [m], base frame, for this request (the cell's workspace, e.g. the "
         "bin); with crop_max_m it replaces the service's configured box; None: the configured one")
     crop_max_m: tuple[float, float, float] | None = Field(None, description="crop box upper corner [m], base")
+    report_fits: bool = Field(False, description="paper mode: also return every start's fit (``fits``), for "
+                              "evaluating the multi-start against a truth (Fig. 14)")
+    paper_seeding: Literal["random", "axis"] = Field(
+        "random", description="paper mode's starts: 'random', the paper's (random poses at random measured "
+        "points); 'axis', the robust mode's axis seeds with the paper's ICP, Eqs. 1-2 and threshold (what the "
+        "seeding alone changes)")
     prior: list[Detection] = Field(
         default_factory=list, description="warm start: the previous scan's detections of the same scene (e.g. "
         "the last cycle's, before a pick). Each pose is tried first, for every requested model, and verified "
@@ -85,6 +105,8 @@ class RecognizeReply(Reply):
 
     detections: list[Detection] = Field(default_factory=list)
     counts: HypothesisCounts = Field(default_factory=HypothesisCounts)
+    fits: list[Fit] = Field(default_factory=list, description="paper mode with report_fits: every start's fit "
+                            "with a finite e, in start order")
     timings: StageTimings = Field(default_factory=StageTimings)
     n_points_in: int = Field(0, ge=0, description="points received (all scans)")
     n_points_used: int = Field(0, ge=0, description="points kept after preprocessing")

@@ -16,6 +16,7 @@ from common.errors import GeometryError
 from common.messages.base import Pose
 from common.messages.recognition import (
     Detection,
+    Fit,
     HypothesisCounts,
     RecognizeReply,
     RecognizeRequest,
@@ -102,7 +103,8 @@ def recognize(req: RecognizeRequest, cfg: RecognitionConfig) -> RecognizeReply:
         return _fail(f"only {len(scene.points)} points left after preprocessing", req, n_points_in=n_in,
                      n_points_used=len(scene.full_points), mode=mode)
     if mode == "paper":
-        out = search_paper(scene, models, clouds, cfg.search, req.max_objects, seed, cfg.preprocess.normal_radius_m)
+        out = search_paper(scene, models, clouds, cfg.search, req.max_objects, seed, cfg.preprocess.normal_radius_m,
+                           req.paper_seeding)
     else:
         prior = [(d.model_id, d.T_base_object.to_matrix()) for d in req.prior]
         out = search_robust(scene, models, clouds, cfg.search, req.max_objects, seed,
@@ -118,8 +120,11 @@ def recognize(req: RecognizeRequest, cfg: RecognitionConfig) -> RecognizeReply:
             model_id=c.model_id, T_base_object=Pose.from_matrix(m.canonical_pose(c.T)), e_mm=e_mm,
             n_model_points=int(vis.sum()), inlier_fraction=float((d < cfg.search.inlier_dist_m).mean())
             if len(d) else 0.0, n_explained=len(c.explained), see_through=float(c.see_through)))
+    fits = [Fit(model_id=f.model_id, T_base_object=Pose.from_matrix(f.T), e_mm=f.e_mm, n_model_points=f.n_used,
+                converged=f.converged, under_threshold=f.under_threshold)
+            for f in getattr(out, "fits", [])] if req.report_fits else []
     timings = StageTimings(preprocess_s=t_pre, total_s=time.perf_counter() - t_start, **out.times)
     return RecognizeReply(request_id=req.request_id, detections=dets, timings=timings, mode=mode,
                           counts=HypothesisCounts(tried=out.tried, converged=out.converged,
-                                                  under_threshold=out.under_threshold),
+                                                  under_threshold=out.under_threshold), fits=fits,
                           n_points_in=n_in, n_points_used=len(scene.full_points))
