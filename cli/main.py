@@ -41,11 +41,13 @@ def build_parser() -> argparse.ArgumentParser:
     info.set_defaults(func=cmd_info)
 
     from cli.demo import add_demo_parser
+    from cli.paper import add_paper_parser
     from cli.replay import add_replay_parser
     from cli.scanset import add_scanset_parser
     from cli.scene import add_scene_parser
     from cli.view import add_view_parser
     add_demo_parser(sub)
+    add_paper_parser(sub)
     add_scene_parser(sub)
     add_scanset_parser(sub)
     add_replay_parser(sub)

@@ -40,6 +40,7 @@ class Fig14(NamedTuple):
     on_lower: int = 5  # of those 11, on the lower objects (Fig. 14(b))
     local_minima: int = 25  # "all except for those results": 36 - 6 - 5
     local_minima_under_threshold: int = 0  # implied: every result under the threshold was on an object
+    on_object_over_threshold: int = 0  # implied: every result over it was a miss
     e_matched_upper_mm: float = 7.2  # Fig. 14(a), an example
     e_matched_lower_mm: float = 9.6  # Fig. 14(b), an example
     e_unmatched_mm: float = 12.3  # Fig. 14(c), an example of a local minimum
