@@ -26,7 +26,7 @@ from common.messages.infra import RecorderStatus, StatusRequest
 from common.messages.recognition import RecognizeReply, RecognizeRequest
 from common.messages.sim import ExecuteReply, ResetReply, ScanReply
 from common.supervisor import Supervisor
-from sim.scene import CYLINDER, PAPER_NOISE_MM
+from sim.scene import CYLINDER, PAPER_NOISE_MM, paper_experiment_scene
 
 __all__ = ["add_paper_parser", "cmd_paper"]
 
@@ -45,6 +45,8 @@ def add_paper_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--noise-mm", type=float, default=PAPER_NOISE_MM,
                    help=f"LRF range noise sigma [mm] (default {PAPER_NOISE_MM:.2f}: the paper's +-10 mm as 3 sigma)")
     p.add_argument("--seed", type=int, default=0, help="seeds the range noise and the recognition")
+    p.add_argument("--lines-per-view", type=int, default=None,
+                   help="scan lines per view sweep, the scan's density (default: the LRF's, 80)")
     p.add_argument("--recordings", default="recordings", help="directory for the MCAP, .rrd and pictures")
     p.add_argument("--timeout", type=float, default=90.0, help="wait for the services to come up [s]")
     p.add_argument("--session-timeout", type=float, default=600.0, help="bound on the cell's session [s]")
@@ -104,15 +106,13 @@ def _recognize(bus, scan: ScanReply, method: str, first: bool, seed: int, crop) 
     return rep
 
 
-def _session(args, methods: tuple[str, ...], picking: str):
+def _session(args, scene, methods: tuple[str, ...], picking: str):
     """Run the stack: the cell's session, then every scan recognised again by each method."""
     from common.bus import Bus
     from services.cell.config import CellConfig
     from services.cell.paper_eval import Cycle
     from services.cell.session import workspace
-    from sim.scene import paper_experiment_scene
 
-    scene = paper_experiment_scene(args.noise_mm, args.seed)
     cell = {"model_ids": [CYLINDER]}
     configs = {"cell": cell, "recognition": {"seed": args.seed, "mode": "paper" if picking == "paper" else "robust"}}
     crop = workspace(CellConfig(**cell), None)
@@ -162,13 +162,13 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from services.cell.paper_eval import evaluate, jsonable
     from services.cell.paper_tables import render_paper
 
-    if not 0 <= args.noise_mm <= 100:
-        raise BinpickError(f"--noise-mm {args.noise_mm} is out of range; valid: 0 to 100 mm")
     t0 = time.perf_counter()
+    scene = paper_experiment_scene(args.noise_mm, args.seed, args.lines_per_view)  # bad values: one line, no stack
     methods = _METHODS[args.method]
     picking = "paper" if args.method == "paper" else "improved"
-    run, scans, cycles, taps, mcap = _session(args, methods, picking)
+    run, scans, cycles, taps, mcap = _session(args, scene, methods, picking)
     figures = evaluate(cycles, run, list(methods), args.noise_mm, args.seed, len(scans[0].points), picking)
+    figures["setup"]["lines_per_view"] = scene.lrf.lines_per_view
     figures["recording"] = str(mcap)
     if not args.no_view:
         figures["views"] = write_views(Path(mcap), scans[0], cycles[0], run, taps.states, methods,

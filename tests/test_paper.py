@@ -47,3 +47,11 @@ def test_paper_json_holds_the_published_figures_beside_ours_and_3_of_3_picked(tm
     assert f["views"]["fig14_view"].endswith("_fig14.rrd") and "pictures" not in f["views"]
     assert wall < 120, f"binpick paper took {wall:.0f} s"
 
+
+
+def test_a_bad_flag_is_one_line_before_any_process_starts(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "cli.main", "paper", "--noise-mm", "-1", "--run-dir",
+                          str(tmp_path / "run")], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr.strip() == "binpick: range noise -1.0 mm is out of range; valid: 0 to 100 mm"
+    assert not (tmp_path / "run").exists()

@@ -115,3 +115,11 @@ def test_paper_experiment_scene_refuses_a_bad_noise():
 
     with pytest.raises(ConfigError, match="valid: 0 to 100 mm"):
         paper_experiment_scene(noise_mm=-1)
+
+
+def test_paper_experiment_scene_density():
+    from sim.scene import paper_experiment_scene
+
+    assert paper_experiment_scene(lines_per_view=20).lrf.lines_per_view == 20
+    with pytest.raises(ConfigError, match="valid: 1 to 2000"):
+        paper_experiment_scene(lines_per_view=0)

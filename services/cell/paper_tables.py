@@ -99,7 +99,8 @@ def render_paper(f: dict) -> str:
     s = f["setup"]
     head = [
         "binpick paper: Hikizu, Mikami and Seki (2016), section 3, rerun in simulation",
-        f"  range noise sigma {s['noise_mm']:.2f} mm ({s['noise_reading']}), seed {s['seed']}",
+        f"  range noise sigma {s['noise_mm']:.2f} mm ({s['noise_reading']}), seed {s['seed']}"
+        + (f", {s['lines_per_view']} scan lines per view" if s.get("lines_per_view") else ""),
         f"  points: published about {f['paper']['setup']['points']}; ours {s['points_in']} measured from "
         f"{', '.join(f['paper']['setup']['views'])}, {s['points_used']} kept after the crop and the table",
         f"  the paper's frame: our base frame with z {s['paper_table_z_mm']:+.1f} mm (its table top, fitted to "
