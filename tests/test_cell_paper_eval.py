@@ -80,7 +80,8 @@ def test_evaluate_sets_each_method_beside_the_published_figures():
         (3, 2, 1, 1, 1)
     assert fig["e_unmatched_mm"] == 12.0 and fig["counted"] == "every start's fit"
     imp = f["ours"]["improved"]["fig14"]
-    assert (imp["on_upper"], imp["on_lower"], imp["local_minima"]) == (1, 2, 0)
+    assert (imp["converged"], imp["under_threshold"], imp["on_upper"], imp["on_lower"], imp["local_minima"]) == \
+        (3, 3, 1, 2, 0)
     # each re-recognition's target as the cell chooses it: upper first, then nearest the robot
     rows = {r["target"]: r for r in f["ours"]["paper"]["targets"]}
     assert rows["first"]["object"] == "cyl_top" and abs(rows["first"]["t_err_mm"] - 2.0) < 1e-6

@@ -105,8 +105,9 @@ def _fig14(rep: RecognizeReply, truth: dict[str, np.ndarray], threshold_mm: floa
         return min((x for x, q in zip(e, role, strict=True) if q == r), default=float("nan"))
 
     under = [x < threshold_mm for x in e]
-    return {**out, "counted": "its detections (its fits are not reported)", "converged": rep.counts.converged,
-            "under_threshold": rep.counts.under_threshold,
+    return {**out, "counted": "its detections (its fits are not reported)", "converged": len(placed),
+            "under_threshold": sum(under), "fits_converged": rep.counts.converged,
+            "fits_under_threshold": rep.counts.under_threshold,
             "on_upper": sum(r == "upper" and u for r, u in zip(role, under, strict=True)),
             "on_lower": sum(r == "lower" and u for r, u in zip(role, under, strict=True)),
             "local_minima": role.count("local_minimum"),
