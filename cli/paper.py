@@ -146,8 +146,12 @@ def _session(args, scene, methods: tuple[str, ...], picking: str):
     return run, scans, cycles, taps, status.path
 
 
+_T0 = time.monotonic()
+
+
 def _say(text: str) -> None:
-    print(text, file=sys.stderr, flush=True)
+    """A progress line on stderr, with the time since the command started."""
+    print(f"{time.monotonic() - _T0:6.1f} s  {text}", file=sys.stderr, flush=True)
 
 
 def _progress(ev: CellEvent) -> None:
@@ -172,7 +176,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     figures["recording"] = str(mcap)
     if not args.no_view:
         figures["views"] = write_views(Path(mcap), scans[0], cycles[0], run, taps.states, methods,
-                                       png=not args.no_png)
+                                       png=not args.no_png, say=_say)
     figures["wall_s"] = time.perf_counter() - t0
     out = jsonable(figures)
     if args.json:
@@ -181,6 +185,6 @@ def cmd_paper(args: argparse.Namespace) -> int:
         print(render_paper(out))
         print(f"\nrecording: {mcap}")
         for k, v in out.get("views", {}).items():
-            print(f"{k}: {v}")
+            print(f"{k}: " + ("\n  ".join(["", *v]) if isinstance(v, list) else v))
         print(f"wall time: {out['wall_s']:.0f} s")
     return 0 if run.picked == run.objects_in_scene and run.objects_in_scene else 1

@@ -73,12 +73,13 @@ def _snap(rrd: str, out_dir: Path, moments: list[tuple[str, int]], end_name: str
 
 
 def write_views(mcap: Path, scan0: ScanReply, cycle0, run: RunReply, states: list, methods: tuple[str, ...],
-                png: bool = True) -> dict:
-    """Write the views beside the MCAP; returns their paths (and why the pictures are missing, if they are)."""
+                png: bool = True, say=lambda text: print(text, file=sys.stderr, flush=True)) -> dict:
+    """Write the views beside the MCAP; returns their paths (and why the pictures are missing, if they are).
+    ``say(text)`` reports progress."""
     from common.view import convert
     from common.view.figures import write_figure
 
-    print("  writing the Rerun views", file=sys.stderr, flush=True)
+    say("  writing the Rerun views")
     st = convert(mcap)
     pts = np.asarray(scan0.points)
     # the pile: above the table band, within 0.2 m of the paper's x = 540 mm, y = 0
@@ -90,7 +91,7 @@ def write_views(mcap: Path, scan0: ScanReply, cycle0, run: RunReply, states: lis
     if not png:
         return out
     out_dir = mcap.with_name(mcap.stem + "_figures")
-    print(f"  saving Figs. 14-17 as PNGs in {out_dir} (headless Rerun viewer)", file=sys.stderr, flush=True)
+    say(f"  saving Figs. 14-17 as PNGs in {out_dir} (headless Rerun viewer)")
     try:
         shots = _snap(str(fig_rrd), out_dir, fig_moments, None)
         shots += _snap(st.path, out_dir, _pick_moments(run, states), "session_end")
