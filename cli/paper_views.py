@@ -57,6 +57,8 @@ def _pick_moments(run: RunReply, states: list) -> list[tuple[str, int]]:
 
 
 def _snap(rrd: str, out_dir: Path, moments: list[tuple[str, int]], end_name: str | None) -> list[str]:
+    """Shots of ``rrd`` at ``moments`` and at its end (named ``end_name``; None: not kept), as
+    ``out_dir/<name>.png``."""
     from common.view import snapshot
 
     shots = snapshot(rrd, out_dir, moments, max_shots=len(moments) + 1)
@@ -93,7 +95,8 @@ def write_views(mcap: Path, scan0: ScanReply, cycle0, run: RunReply, states: lis
     out_dir = mcap.with_name(mcap.stem + "_figures")
     say(f"  saving Figs. 14-17 as PNGs in {out_dir} (headless Rerun viewer)")
     try:
-        shots = _snap(str(fig_rrd), out_dir, fig_moments, None)
+        # the last panel is what the figure shows at its end: the end shot is that panel (one shot fewer)
+        shots = _snap(str(fig_rrd), out_dir, fig_moments[:-1], fig_moments[-1][0]) if fig_moments else []
         shots += _snap(st.path, out_dir, _pick_moments(run, states), "session_end")
         out["pictures"] = shots
     except BinpickError as exc:  # the tables stand without the pictures; say why they are missing
