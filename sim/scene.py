@@ -62,38 +62,6 @@ def paper_scene(x_m: float = 0.54, top_yaw_deg: float = 20.0, seed: int = 0) -> 
     return SceneSpec(name="paper", seed=seed, objects=objects)
 
 
-# the paper's targets by where they lie: the first across the two others, the second at +y (left of the robot,
-# nearer it), the third at -y
-PAPER_EXPERIMENT_NAMES = {"first": "cyl_top", "second": "cyl_left", "third": "cyl_right"}
-PAPER_NOISE_MM = SETUP.lrf_precision_mm / 3  # the LRF's +-10 mm read as 3 sigma (99.7 % of ranges within it)
-
-
-def paper_experiment_scene(noise_mm: float = PAPER_NOISE_MM, seed: int = 0, lines_per_view: int | None = None
-                           ) -> SceneSpec:
-    """The paper's experiment (section 3, Fig. 12, Tables 1-2): three cylinders r 30 mm, L 150 mm at the
-    published x, y and axis yaw, each lying (the published axes are within 6 deg of horizontal, its
-    recognition error): two on the table, the first target across them, released a hair above contact so
-    that physics settles them (the settled poses are the truth). No bin, as in the paper; range noise
-    sigma ``noise_mm`` [mm] (default: the paper's class, +-10 mm read as 3 sigma); ``lines_per_view``: scan
-    lines per view sweep (None: the LRF default), the scan's density."""
-    if not 0 <= noise_mm <= 100:
-        raise ConfigError(f"range noise {noise_mm} mm is out of range; valid: 0 to 100 mm")
-    objects = []
-    for key, name in PAPER_EXPERIMENT_NAMES.items():
-        p = TARGETS[key]
-        R = rot_z(math.radians(p.th_z_deg)) @ rot_y(math.radians(p.th_y_deg)) @ rot_x(math.radians(p.th_x_deg))
-        yaw = math.atan2(R[1, 2], R[0, 2])  # the published axis, made horizontal
-        z = 3 * _R + 3e-4 if p.lying_on == "two cylinders" else _R + 1e-4
-        objects.append(ObjectSpec(name=name, model_id=CYLINDER, T_base_object=_pose(
-            rot_z(yaw) @ rot_y(math.pi / 2), (p.x_mm / 1000, p.y_mm / 1000, z))))
-    lrf = LRFSpec(sigma_m=noise_mm / 1000)
-    if lines_per_view is not None:
-        if not 1 <= lines_per_view <= 2000:
-            raise ConfigError(f"{lines_per_view} scan lines per view is out of range; valid: 1 to 2000")
-        lrf = lrf.model_copy(update={"lines_per_view": lines_per_view})
-    return SceneSpec(name="paper_experiment", seed=seed, objects=tuple(objects), lrf=lrf)
-
-
 def random_pile_scene(n: int, seed: int, with_bin: bool = True) -> SceneSpec:
     """A random pile of n objects, a seeded mix of cylinders and square pillars, in a bin by default."""
     if not 1 <= n <= 200:
@@ -182,3 +150,35 @@ def initial_objects(scene: SceneSpec, catalogue: Catalogue) -> list[InitialObjec
         taken.add(name)
         out.append(InitialObject(name, mid, make_T(R, np.array([xy[0], xy[1], z0])), in_pile=True))
     return out
+
+
+# the paper's targets by where they lie: the first across the two others, the second at +y (left of the robot,
+# nearer it), the third at -y
+PAPER_EXPERIMENT_NAMES = {"first": "cyl_top", "second": "cyl_left", "third": "cyl_right"}
+PAPER_NOISE_MM = SETUP.lrf_precision_mm / 3  # the LRF's +-10 mm read as 3 sigma (99.7 % of ranges within it)
+
+
+def paper_experiment_scene(noise_mm: float = PAPER_NOISE_MM, seed: int = 0, lines_per_view: int | None = None
+                           ) -> SceneSpec:
+    """The paper's experiment (section 3, Fig. 12, Tables 1-2): three cylinders r 30 mm, L 150 mm at the
+    published x, y and axis yaw, each lying (the published axes are within 6 deg of horizontal, its
+    recognition error): two on the table, the first target across them, released a hair above contact so
+    that physics settles them (the settled poses are the truth). No bin, as in the paper; range noise
+    sigma ``noise_mm`` [mm] (default: the paper's class, +-10 mm read as 3 sigma); ``lines_per_view``: scan
+    lines per view sweep (None: the LRF default), the scan's density."""
+    if not 0 <= noise_mm <= 100:
+        raise ConfigError(f"range noise {noise_mm} mm is out of range; valid: 0 to 100 mm")
+    objects = []
+    for key, name in PAPER_EXPERIMENT_NAMES.items():
+        p = TARGETS[key]
+        R = rot_z(math.radians(p.th_z_deg)) @ rot_y(math.radians(p.th_y_deg)) @ rot_x(math.radians(p.th_x_deg))
+        yaw = math.atan2(R[1, 2], R[0, 2])  # the published axis, made horizontal
+        z = 3 * _R + 3e-4 if p.lying_on == "two cylinders" else _R + 1e-4
+        objects.append(ObjectSpec(name=name, model_id=CYLINDER, T_base_object=_pose(
+            rot_z(yaw) @ rot_y(math.pi / 2), (p.x_mm / 1000, p.y_mm / 1000, z))))
+    lrf = LRFSpec(sigma_m=noise_mm / 1000)
+    if lines_per_view is not None:
+        if not 1 <= lines_per_view <= 2000:
+            raise ConfigError(f"{lines_per_view} scan lines per view is out of range; valid: 1 to 2000")
+        lrf = lrf.model_copy(update={"lines_per_view": lines_per_view})
+    return SceneSpec(name="paper_experiment", seed=seed, objects=tuple(objects), lrf=lrf)
