@@ -66,7 +66,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     sup.start(spec)
     reply: RunReply | None = None
     try:
-        with Bus(bus_for(args), "demo") as bus:
+        with Bus(bus_for(args, "operator"), "demo") as bus:
             alive = wait_stack_alive(bus, sup, spec.services, args.timeout)
             print(status_table(sup, alive), file=sys.stderr)
             status = bus.call("recorder/status", StatusRequest(), RecorderStatus, timeout_s=10)

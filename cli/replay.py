@@ -28,7 +28,7 @@ def add_replay_parser(sub: argparse._SubParsersAction) -> None:
 def cmd_replay(args: argparse.Namespace) -> int:
     from common.bus import Bus
 
-    with Bus(bus_for(args), "replay") as bus:
+    with Bus(bus_for(args, "operator"), "replay") as bus:
         if not args.drive:
             n = republish(bus, args.file, args.speed, args.keys,
                           progress=lambda k: print(f"  {k} messages", file=sys.stderr, flush=True))

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from common.bus_config import BusConfig
-from common.supervisor import SERVICES, StackSpec, Supervisor
+from common.supervisor import SERVICES, StackSpec, Supervisor, stack_info
 
 __all__ = ["add_stack_arguments", "cmd_down", "cmd_status", "cmd_up", "spec_from_args", "status_table",
            "wait_stack_alive"]
@@ -20,17 +20,23 @@ def add_stack_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run-dir", default=str(DEFAULT_RUN_DIR), help="supervisord config, socket and logs")
     p.add_argument("--port", type=int, default=7447, help="router port on 127.0.0.1")
     p.add_argument("--namespace", default="", help="key namespace for this stack")
+    p.add_argument("--tls", action="store_true", help="the router on tls/127.0.0.1:<port> with certificates "
+                   "generated into the run dir (when starting a stack; clients follow the running stack)")
 
 
 def spec_from_args(args: argparse.Namespace, services: tuple[str, ...] | None = None,
                    session: str = "session") -> StackSpec:
     return StackSpec(run_dir=Path(args.run_dir), port=args.port, namespace=args.namespace,
                      services=services or tuple(SERVICES), session=session,
-                     recordings=Path(getattr(args, "recordings", "recordings")))
+                     recordings=Path(getattr(args, "recordings", "recordings")), tls=bool(getattr(args, "tls", False)))
 
 
-def bus_for(args: argparse.Namespace) -> BusConfig:
-    return BusConfig.client(f"tcp/127.0.0.1:{args.port}", namespace=args.namespace)
+def bus_for(args: argparse.Namespace, identity: str = "readonly") -> BusConfig:
+    """A client of the stack in ``args.run_dir`` as ``identity`` (``readonly`` for looking, ``operator`` for
+    driving the cell), with the stack's credentials; TLS if the running stack was started with it."""
+    tls = bool(getattr(args, "tls", False)) or bool(stack_info(args.run_dir).get("tls"))
+    return BusConfig.client(f"{'tls' if tls else 'tcp'}/127.0.0.1:{args.port}", namespace=args.namespace,
+                            security_dir=Path(args.run_dir) / "security", identity=identity)
 
 
 def wait_stack_alive(bus, sup: Supervisor, names: tuple[str, ...], timeout_s: float, out=sys.stderr

@@ -55,6 +55,17 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _credentials(root: Path) -> Path:
+    """The stack's identities plus the echo server and this client, generated as ``binpick up`` does: the
+    benchmark measures the bus as it runs, authenticated and under the router's access control."""
+    from common.security import Grant, ensure_credentials, service_grant, stack_policy
+
+    policy = stack_policy().with_grants(
+        service_grant("benchecho"),
+        Grant(identity="bench", serves=("bench",), queries=("benchecho/*", "recorder/status")))
+    return ensure_credentials(root, policy).root
+
+
 def _stats_ms(samples: list[float]) -> dict:
     a = np.asarray(samples) * 1e3
     return {"median_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)), "n": len(a)}
@@ -71,16 +82,18 @@ def run(args: argparse.Namespace) -> dict:
     port = _free_port()
     router = f"tcp/127.0.0.1:{port}"
     ns = "bench" + uuid.uuid4().hex[:8]
-    env = {"BINPICK_ROUTER": router, "BINPICK_NAMESPACE": ns}
     out_dir = Path(tempfile.mkdtemp(prefix="binpick-bench-bus-"))
+    security = _credentials(out_dir / "security")
+    env = {"BINPICK_ROUTER": router, "BINPICK_NAMESPACE": ns, "BINPICK_SECURITY_DIR": str(security)}
     (out_dir / "rec.json").write_text(json.dumps({"output_dir": str(out_dir), "session": "benchbus"}))
     procs = [_start("services.router", "--listen", router, env=env)]
     try:
         procs.append(_start("common.bench_bus", "--serve", env=env))
         procs.append(_start("services.recorder", "--config", str(out_dir / "rec.json"), env=env))
-        with Bus(BusConfig.client(router, namespace=ns), "bench") as bus:
+        with Bus(BusConfig.client(router, namespace=ns, security_dir=security, identity="bench"), "bench") as bus:
             bus.wait_alive(["benchecho", "recorder"], 60)
-            figures = {"transport": "client -> router -> client, loopback, separate processes"}
+            figures = {"transport": "client -> router -> client, loopback, separate processes, "
+                                    "authenticated, router access control on"}
             small = BenchPing()
             for _ in range(50):
                 bus.call("benchecho/echo", small, BenchPong, 5)

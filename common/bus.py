@@ -22,8 +22,11 @@ from common.errors import BusError, CallTimeout
 from common.messages import REGISTRY, wire_name
 from common.messages.base import Message, Reply, Request
 from common.rpc import PREFIX, decode_reply, full_key, handle_request, split_service_key, tap_keys
+from common.security.credentials import Credentials
+from common.security.policy import render_acl
+from common.security.tls import tls_files
 
-__all__ = ["ALIVE_PREFIX", "Bus", "RawSample", "inspect_zenoh_config", "zenoh_config"]
+__all__ = ["ALIVE_PREFIX", "Bus", "RawSample", "RawSession", "inspect_zenoh_config", "zenoh_config"]
 
 log = logging.getLogger(__name__)
 M = TypeVar("M", bound=Message)
@@ -32,24 +35,52 @@ _BLOCK = zenoh.CongestionControl.BLOCK
 
 
 def zenoh_config(cfg: BusConfig) -> zenoh.Config:
-    """The Zenoh config for ``cfg``: its JSON5 base file, then the resolved endpoints; multicast always off."""
+    """The Zenoh config for ``cfg``: its JSON5 base file, then the resolved endpoints, the credentials (and for
+    a router its users file and access control, rendered for the namespace), TLS for ``tls/`` endpoints;
+    multicast always off."""
     try:
         zc = zenoh.Config.from_file(str(cfg.base_file()))
     except Exception as exc:
         raise BusError(f"cannot read Zenoh config '{cfg.base_file()}': {exc}") from exc
     zc.insert_json5("mode", json.dumps(cfg.mode))
     zc.insert_json5("scouting/multicast/enabled", "false")
+    tls = cfg.tls
     if cfg.keep_file_endpoints:
         info = inspect_zenoh_config(str(cfg.base_file()))
         for ep in info["listen"] + info["connect"]:
             check_endpoint(ep, cfg.allow_remote)
+        tls = any(ep.startswith("tls/") for ep in info["listen"] + info["connect"])
     else:
-        listen = list(cfg.listen) or (["tcp/127.0.0.1:0"] if cfg.mode == "peer" else [])
-        zc.insert_json5("listen/endpoints", json.dumps(listen))
+        zc.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
         zc.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
     if cfg.namespace:
         zc.insert_json5("namespace", json.dumps(cfg.namespace))
+    _secure(zc, cfg, tls)
     return zc
+
+
+def _secure(zc: zenoh.Config, cfg: BusConfig, tls: bool) -> None:
+    """Authentication, access control (router) and TLS: always on, there is no open mode."""
+    cred = Credentials(cfg.security_dir)
+    usrpwd: dict[str, str] = {}
+    if cfg.mode == "router":
+        cred.check_private(cred.users_file)
+        usrpwd["dictionary_file"] = str(cred.users_file)
+        zc.insert_json5("access_control", json.dumps(render_acl(cred.policy(), cfg.namespace)))
+        if cred.identity_file("router").exists():  # to join other routers (multi-host)
+            usrpwd.update(cred.identity("router")._asdict())
+    else:
+        usrpwd.update(cred.identity(cfg.identity)._asdict())
+    zc.insert_json5("transport/auth/usrpwd", json.dumps(usrpwd))
+    if tls:
+        files = tls_files(cred.tls_dir)
+        for f in (files.ca, *((files.cert, files.key) if cfg.mode == "router" else ())):
+            cred.check_private(f)
+        link = {"root_ca_certificate": str(files.ca), "verify_name_on_connect": True}
+        if cfg.mode == "router":
+            link.update(listen_certificate=str(files.cert), listen_private_key=str(files.key),
+                        connect_certificate=str(files.cert), connect_private_key=str(files.key))
+        zc.insert_json5("transport/link/tls", json.dumps(link))
 
 
 def inspect_zenoh_config(path: str) -> dict[str, Any]:
@@ -92,8 +123,10 @@ class Bus:
         try:
             self._session = zenoh.open(zenoh_config(cfg))
         except zenoh.ZError as exc:
-            raise BusError(f"cannot join the bus as {cfg.mode} (connect {list(cfg.connect)}, listen "
-                           f"{list(cfg.listen)}): {exc}. Is the router running? (`binpick up`)") from exc
+            who = f" as '{cfg.identity}'" if cfg.identity else ""
+            raise BusError(f"cannot join the bus as {cfg.mode}{who} (connect {list(cfg.connect)}, listen "
+                           f"{list(cfg.listen)}): {exc}. Is the router running (`binpick up`), and were the "
+                           f"credentials in {cfg.security_dir} rotated since it started?") from exc
         self._lock = threading.Lock()
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._queriers: dict[tuple[str, float], zenoh.Querier] = {}
@@ -282,6 +315,66 @@ class Bus:
 
         self._keep.append(self._session.liveliness().declare_subscriber(
             ALIVE_PREFIX + "**", on_sample, history=history))
+
+
+class RawSession:
+    """A Zenoh session as any local process could open one: the given user and password or none, no binpick
+    contract, no checks of its own. What it may do is what the router's access control lets through; the
+    security tests use it to show each denial (``tests/test_security_acl.py``)."""
+
+    def __init__(self, endpoint: str, namespace: str = "", user: str | None = None, password: str | None = None,
+                 ca_file: str | None = None, connect_timeout_ms: int = 3000):
+        check_endpoint(endpoint)
+        zc = zenoh.Config()
+        zc.insert_json5("mode", json.dumps("client"))
+        zc.insert_json5("scouting/multicast/enabled", "false")
+        zc.insert_json5("connect/endpoints", json.dumps([endpoint]))
+        zc.insert_json5("connect/timeout_ms", str(connect_timeout_ms))
+        if namespace:
+            zc.insert_json5("namespace", json.dumps(namespace))
+        if user is not None:
+            zc.insert_json5("transport/auth/usrpwd", json.dumps({"user": user, "password": password or ""}))
+        if ca_file:
+            zc.insert_json5("transport/link/tls", json.dumps({"root_ca_certificate": ca_file}))
+        try:
+            self._s = zenoh.open(zc)
+        except zenoh.ZError as exc:
+            raise BusError(f"cannot open a session on {endpoint} as {user or 'nobody'}: {exc}") from exc
+        self._keep: list[Any] = []
+
+    def put(self, key: str, payload: bytes, schema: str = "") -> None:
+        enc = zenoh.Encoding.APPLICATION_JSON.with_schema(schema) if schema else zenoh.Encoding.APPLICATION_JSON
+        self._s.put(full_key(key), payload, encoding=enc, congestion_control=_BLOCK)
+
+    def get(self, key: str, payload: bytes = b"{}", timeout_s: float = 1.0) -> list[tuple[bool, bytes]]:
+        """Every reply as (ok, payload) ([] when nothing answered, e.g. denied)."""
+        return [(r.ok is not None, (r.ok or r.err).payload.to_bytes())
+                for r in self._s.get(full_key(key), payload=payload, timeout=timeout_s)]
+
+    def serve(self, key: str, payload: bytes) -> None:
+        """Declare a queryable on ``key`` answering ``payload`` to everything (a forger)."""
+        k = full_key(key)
+        self._keep.append(self._s.declare_queryable(k, lambda q: q.reply(k, payload)))
+
+    def token(self, key: str) -> None:
+        self._keep.append(self._s.liveliness().declare_token(full_key(key)))
+
+    def subscribe(self, key: str, callback: Callable[[str, bytes], None]) -> None:
+        self._keep.append(self._s.declare_subscriber(
+            full_key(key), lambda s: callback(str(s.key_expr), s.payload.to_bytes())))
+
+    def alive(self, timeout_s: float = 1.0) -> list[str]:
+        return sorted(str(r.ok.key_expr).rsplit("alive/", 1)[-1]
+                      for r in self._s.liveliness().get(ALIVE_PREFIX + "**", timeout=timeout_s) if r.ok)
+
+    def close(self) -> None:
+        self._s.close()
+
+    def __enter__(self) -> RawSession:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def schema_class(name: str) -> type[Message] | None:

@@ -2,13 +2,16 @@
 
 Resolution order (later wins): the mode's JSON5 file in ``common/zenoh/`` (or ``--zenoh-config FILE``),
 ``BINPICK_ROUTER`` / ``BINPICK_NAMESPACE`` / ``BINPICK_MAX_PAYLOAD_BYTES`` from the environment, then flags.
-Endpoints other than ``tcp/127.0.0.1:<port>`` are refused unless ``allow_remote`` is set (multi-host
-deployments in ``docker/`` set ``BINPICK_ALLOW_REMOTE=1``); multicast scouting is always forced off.
+Endpoints other than loopback ones (``tcp/`` or ``tls/`` on 127.0.0.0/8, ::1, localhost) are refused unless
+``allow_remote`` is set (multi-host deployments in ``docker/`` set ``BINPICK_ALLOW_REMOTE=1``); multicast
+scouting is always forced off. Every session authenticates: ``BINPICK_SECURITY_DIR`` (the stack's credentials)
+and ``BINPICK_IDENTITY`` (who it is) come from the environment, never from the command line.
 """
 
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import os
 import re
 from pathlib import Path
@@ -22,18 +25,64 @@ __all__ = ["DEFAULT_ROUTER", "ZENOH_CONFIG_DIR", "BusConfig", "add_bus_arguments
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 ZENOH_CONFIG_DIR = Path(__file__).parent / "zenoh"
-_LOOPBACK = re.compile(r"^tcp/(127\.\d{1,3}\.\d{1,3}\.\d{1,3}|localhost):\d{1,5}$")
+_PROTOCOLS = ("tcp", "tls")
+_HOST_LABEL = re.compile(r"^[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?$")
+_NUMERIC_LABEL = re.compile(r"^(0[xX][0-9A-Fa-f]*|[0-9]+)$")
+_ENDPOINT = re.compile(r"^(?P<proto>[a-z]+)/(?:\[(?P<v6>[^\]]+)\]|(?P<host>[^:/\[\]#?]+)):(?P<port>[0-9]{1,5})$")
+
+
+def _host_kind(host: str) -> str:
+    """``"loopback"``, ``"wildcard"`` (unspecified or multicast: every interface, or not one host), ``"address"``
+    (a specific non-loopback IP), ``"name"`` (a DNS name) or ``"bad"`` (numeric forms that ``inet_aton`` would
+    read as an address: ``0``, ``127.1``, ``0x7f.0.0.1``, ``0177.0.0.1``, ``2130706433``)."""
+    try:
+        ip = ipaddress.ip_address(host)
+    except ValueError:
+        labels = host.rstrip(".").split(".")
+        if host.lower() == "localhost":
+            return "loopback"
+        if any(_NUMERIC_LABEL.match(lb) for lb in labels) and all(
+                _NUMERIC_LABEL.match(lb) for lb in labels):
+            return "bad"
+        if not all(_HOST_LABEL.match(lb) for lb in labels) or len(host) > 253:
+            return "bad"
+        return "name"
+    if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
+        ip = ip.ipv4_mapped
+    if ip.is_unspecified or ip.is_multicast:
+        return "wildcard"
+    return "loopback" if ip.is_loopback else "address"
 
 
 def check_endpoint(endpoint: str, allow_remote: bool = False) -> str:
-    """Return ``endpoint`` if it is allowed, else raise ``ConfigError`` saying what is allowed."""
-    if _LOOPBACK.match(endpoint):
+    """Return ``endpoint`` if it is allowed, else raise ``ConfigError`` saying what is allowed.
+
+    Parsed, not pattern-matched: ``<tcp|tls>/<host>:<port>`` where host is an IP address (IPv6 in brackets)
+    or a DNS name. Loopback addresses (127.0.0.0/8, ::1, localhost) always; a specific address or a host
+    name only with ``allow_remote`` (a deployment that names its interfaces); the unspecified address
+    (every interface: ``0.0.0.0``, ``::``, ``::0``), multicast, and numeric spellings that are not plain
+    dotted quads (``0``, ``127.1``, hex, octal) never.
+    """
+    m = _ENDPOINT.match(endpoint)
+    allowed = ("use tcp/127.0.0.1:<port> or tls/127.0.0.1:<port> (set BINPICK_ALLOW_REMOTE=1 for a deployment "
+               "that names its hosts or interfaces)")
+    if m is None or m["proto"] not in _PROTOCOLS or int(m["port"]) > 65535:
+        raise ConfigError(f"endpoint '{endpoint}' is not allowed: not <{'|'.join(_PROTOCOLS)}>/<host>:<port>; "
+                          + allowed)
+    host = m["v6"] if m["v6"] is not None else m["host"]
+    if m["v6"] is not None:
+        try:
+            ipaddress.IPv6Address(host)
+        except ValueError:
+            raise ConfigError(f"endpoint '{endpoint}' is not allowed: '[{host}]' is not an IPv6 address; "
+                              + allowed) from None
+    kind = _host_kind(host)
+    if kind == "loopback" or (allow_remote and kind in ("address", "name")):
         return endpoint
-    if allow_remote and re.match(r"^(tcp|tls|quic)/[^/]+:\d{1,5}$", endpoint) and not re.search(
-            r"0\.0\.0\.0|\[::\]", endpoint):
-        return endpoint
-    raise ConfigError(f"endpoint '{endpoint}' is not allowed: use tcp/127.0.0.1:<port> "
-                      "(set BINPICK_ALLOW_REMOTE=1 for named hosts in a multi-host deployment)")
+    why = {"wildcard": "it names every interface (or a multicast group), not one host",
+           "bad": f"'{host}' is neither a dotted-quad address nor a host name",
+           "address": f"{host} is not a loopback address", "name": f"'{host}' is not a loopback name"}[kind]
+    raise ConfigError(f"endpoint '{endpoint}' is not allowed: {why}; " + allowed)
 
 
 class BusConfig(BaseModel):
@@ -41,7 +90,7 @@ class BusConfig(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    mode: Literal["client", "peer", "router"] = "client"
+    mode: Literal["client", "router"] = "client"
     connect: tuple[str, ...] = (DEFAULT_ROUTER,)
     listen: tuple[str, ...] = ()
     namespace: str = Field(default="", description="prefix for every key; isolates parallel cells or tests")
@@ -50,6 +99,10 @@ class BusConfig(BaseModel):
     allow_remote: bool = False
     keep_file_endpoints: bool = Field(default=False, description="use the endpoints of ``zenoh_config`` as "
                                       "written (multi-host router files) instead of connect/listen")
+    security_dir: Path | None = Field(default=None, description="the stack's credentials "
+                                      "(``common.security.credentials``): required, there is no open bus")
+    identity: str = Field(default="", description="who this session is (a name in the security dir's "
+                          "policy); a router uses its users file and policy and, to join other routers, 'router'")
 
     @field_validator("namespace")
     @classmethod
@@ -63,12 +116,24 @@ class BusConfig(BaseModel):
             check_endpoint(ep, self.allow_remote)
         if self.mode == "router" and not self.listen:
             raise ConfigError("a router needs a listen endpoint, e.g. tcp/127.0.0.1:7447")
+        if self.security_dir is None:
+            raise ConfigError("no credentials: every session authenticates to the router. `binpick up` generates "
+                              "them into <run dir>/security; processes find them through BINPICK_SECURITY_DIR "
+                              "and BINPICK_IDENTITY")
+        if self.mode == "client" and not self.identity:
+            raise ConfigError(f"no identity for this session (credentials in {self.security_dir}): set "
+                              "BINPICK_IDENTITY or pass identity=")
+
+    @property
+    def tls(self) -> bool:
+        """Whether any endpoint is a TLS one (then the security dir's ``tls/`` certificates are used)."""
+        return any(ep.startswith("tls/") for ep in (*self.connect, *self.listen))
 
     def base_file(self) -> Path:
         return self.zenoh_config or ZENOH_CONFIG_DIR / f"{self.mode}.json5"
 
     @classmethod
-    def router(cls, endpoint: str = DEFAULT_ROUTER, **kw: object) -> BusConfig:
+    def router(cls, endpoint: str = DEFAULT_ROUTER, **kw: object) -> BusConfig:  # security_dir= required
         return cls(mode="router", listen=(endpoint,), connect=(), **kw)
 
     @classmethod
@@ -87,6 +152,10 @@ class BusConfig(BaseModel):
             values["namespace"] = env["BINPICK_NAMESPACE"]
         if "BINPICK_MAX_PAYLOAD_BYTES" in env:
             values["max_payload_bytes"] = int(env["BINPICK_MAX_PAYLOAD_BYTES"])
+        if env.get("BINPICK_SECURITY_DIR"):
+            values["security_dir"] = Path(env["BINPICK_SECURITY_DIR"])
+        if env.get("BINPICK_IDENTITY"):
+            values["identity"] = env["BINPICK_IDENTITY"]
         if env.get("BINPICK_ALLOW_REMOTE", "") in ("1", "true", "yes"):
             values["allow_remote"] = True
         if args is not None:

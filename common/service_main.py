@@ -109,7 +109,7 @@ def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[
                         format=f"%(asctime)s {name} %(levelname)s %(name)s: %(message)s")
     try:
         cfg = load_config(cfg_type, args.config)
-        bus_cfg = BusConfig.resolve(args)
+        bus_cfg = BusConfig.resolve(args, identity=name)
     except ConfigError as exc:
         log.error("%s", exc)
         return 2

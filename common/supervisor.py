@@ -17,7 +17,7 @@ from supervisor.xmlrpc import SupervisorTransport
 
 from common.errors import BinpickError
 
-__all__ = ["SERVICES", "ProcessInfo", "StackSpec", "Supervisor"]
+__all__ = ["SERVICES", "ProcessInfo", "StackSpec", "Supervisor", "prepare_security", "stack_info"]
 
 # name -> python module. Order is start order (supervisord priority).
 SERVICES: dict[str, str] = {
@@ -39,10 +39,16 @@ class StackSpec(NamedTuple):
     session: str = "session"
     recordings: Path = Path("recordings")
     configs: dict[str, dict] | None = None  # per-service config overrides (JSON-able)
+    tls: bool = False  # the router listens on tls/127.0.0.1:<port> with the run dir's certificates
 
     @property
     def router(self) -> str:
-        return f"tcp/127.0.0.1:{self.port}"
+        return f"{'tls' if self.tls else 'tcp'}/127.0.0.1:{self.port}"
+
+    @property
+    def security_dir(self) -> Path:
+        """The stack's credentials (``common.security.credentials``), generated at the first start."""
+        return Path(self.run_dir) / "security"
 
 
 class ProcessInfo(NamedTuple):
@@ -66,7 +72,9 @@ def _program(spec: StackSpec, name: str, priority: int) -> str:
         path = spec.run_dir / f"{name}.json"
         path.write_text(json.dumps(cfg, indent=2))
         args += ["--config", str(path)]
+    # who each process is and where its credentials are: in the environment, never on the command line
     env = {"BINPICK_ROUTER": spec.router, "BINPICK_NAMESPACE": spec.namespace,
+           "BINPICK_SECURITY_DIR": str(spec.security_dir.resolve()), "BINPICK_IDENTITY": name,
            "PYTHONUNBUFFERED": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     env_s = ",".join(f'{k}="{v}"' for k, v in env.items())
     logs = spec.run_dir / "logs"
@@ -117,6 +125,26 @@ def render_config(spec: StackSpec) -> str:
     return head + "\n" + "\n".join(body)
 
 
+def prepare_security(spec: StackSpec) -> None:
+    """Credentials for every identity (generated at the first start, reused after) and, for a TLS stack,
+    certificates for 127.0.0.1 and localhost (generated once, reused after)."""
+    from common.security import ensure_credentials
+    from common.security.tls import generate_tls, tls_files
+
+    cred = ensure_credentials(spec.security_dir)
+    if spec.tls and not tls_files(cred.tls_dir).cert.exists():
+        generate_tls(cred.tls_dir)
+
+
+def stack_info(run_dir: str | Path) -> dict:
+    """What the stack in ``run_dir`` was started with (port, namespace, tls, router); {} if never started."""
+    path = Path(run_dir) / "stack.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
 class Supervisor:
     """Start, query and stop the supervisord of one run directory."""
 
@@ -140,8 +168,13 @@ class Supervisor:
     def start(self, spec: StackSpec, timeout_s: float = 20.0) -> None:
         if self.running():
             raise BinpickError(f"a stack is already running in {self.run_dir}; `binpick down` first")
+        self.run_dir.mkdir(parents=True, exist_ok=True, mode=0o700)
+        os.chmod(self.run_dir, 0o700)  # logs, socket and credentials: the owner's only
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         spec = spec._replace(run_dir=self.run_dir)
+        prepare_security(spec)
+        (self.run_dir / "stack.json").write_text(json.dumps(
+            {"port": spec.port, "namespace": spec.namespace, "tls": spec.tls, "router": spec.router}))
         self.conf.write_text(render_config(spec))
         exe = Path(sys.executable).with_name("supervisord")
         cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "supervisor.supervisord"]

@@ -1,4 +1,5 @@
-"""Shared fixtures: a Zenoh router on a free loopback port, buses in a unique namespace per test."""
+"""Shared fixtures: a Zenoh router on a free loopback port with access control (as ``binpick up`` starts it),
+credentials generated per test, buses in a unique namespace per test."""
 
 from __future__ import annotations
 
@@ -31,28 +32,62 @@ def namespace() -> str:
     return "t" + uuid.uuid4().hex[:10]
 
 
+def policy_for_tests():
+    """The stack's grants plus the test-only identities: ``srv`` serves the contract tests' keys, ``cli``
+    calls them, ``pub`` publishes bursts and asks the recorder's status."""
+    from common.security import Grant, stack_policy
+
+    return stack_policy().with_grants(
+        Grant(identity="srv", serves=("srv", "echo", "thing", "stream")),
+        Grant(identity="cli", queries=("echo/*", "nobody/*"), subscribes=("**",)),
+        Grant(identity="pub", serves=("pub", "burst", "crash", "probe"), queries=("recorder/status",)),
+    )
+
+
+def make_credentials(root: Path) -> Path:
+    """Credentials for every identity of ``policy_for_tests`` in ``root`` (what ``binpick up`` generates)."""
+    from common.security import ensure_credentials
+
+    return ensure_credentials(root, policy_for_tests()).root
+
+
 @pytest.fixture
-def router(port):
-    """An in-process Zenoh router on tcp/127.0.0.1:<free port>; yields its endpoint."""
+def security(tmp_path_factory) -> Path:
+    """This test's credentials directory."""
+    return make_credentials(tmp_path_factory.mktemp("cred") / "security")
+
+
+@pytest.fixture
+def router(port, security, namespace):
+    """An in-process Zenoh router on tcp/127.0.0.1:<free port> with authentication and access control for the
+    test's namespace (as a stack's router gets its namespace); yields its endpoint."""
     from common.bus import Bus
     from common.bus_config import BusConfig
 
     ep = f"tcp/127.0.0.1:{port}"
-    bus = Bus(BusConfig.router(ep), "router")
+    bus = Bus(BusConfig.router(ep, security_dir=security, namespace=namespace), "router")
     yield ep
     bus.close()
 
 
 @pytest.fixture
-def make_bus(router, namespace):
-    """Factory of client buses joined to the test's router and namespace; all closed at teardown."""
+def service_env(router, namespace, security) -> dict:
+    """The environment a service process needs to join the test's router (its identity is its name)."""
+    return {"BINPICK_ROUTER": router, "BINPICK_NAMESPACE": namespace, "BINPICK_SECURITY_DIR": str(security)}
+
+
+@pytest.fixture
+def make_bus(router, namespace, security):
+    """Factory of client buses joined to the test's router and namespace as identity ``name`` (or
+    ``identity=``); all closed at teardown."""
     from common.bus import Bus
     from common.bus_config import BusConfig
 
     made = []
 
-    def make(name: str = "client", **kw):
-        bus = Bus(BusConfig.client(router, namespace=namespace, **kw), name)
+    def make(name: str, identity: str | None = None, **kw):
+        bus = Bus(BusConfig.client(router, namespace=namespace, security_dir=security,
+                                   identity=identity or name, **kw), name)
         made.append(bus)
         return bus
 

@@ -28,7 +28,8 @@ def test_killed_service_is_restarted_and_the_pile_still_cleared(tmp_path, victim
     sup.start(spec)
     killed: list[int] = []
     try:
-        with Bus(BusConfig.client(spec.router, namespace=spec.namespace), "test") as bus:
+        with Bus(BusConfig.client(spec.router, namespace=spec.namespace, security_dir=spec.security_dir,
+                                  identity="operator"), "test") as bus:
             bus.wait_alive(list(spec.services), timeout_s=120)
             first_pick = threading.Event()
 

@@ -25,7 +25,7 @@ def grasp_bus(request):
         server, client = MemoryBus(hub, "grasp"), MemoryBus(hub, "client")
     else:
         make_bus = request.getfixturevalue("make_bus")
-        server, client = make_bus("grasp"), make_bus("client")
+        server, client = make_bus("grasp"), make_bus("cell")
     register(server, GraspConfig())
     server.announce("grasp")
     client.wait_alive(["grasp"], timeout_s=10)
@@ -61,14 +61,14 @@ def test_bad_input_is_answered_and_the_service_keeps_serving(grasp_bus):
     assert client.call(KEY, good, GraspReply, timeout_s=30).ok  # still serving
 
 
-def test_python_m_services_grasp_serves_and_stops_cleanly(router, namespace, make_bus):
+def test_python_m_services_grasp_serves_and_stops_cleanly(router, namespace, make_bus, service_env):
     import signal
 
     from conftest import run_module
 
-    proc = run_module("services.grasp", "--router", router, "--namespace", namespace)
+    proc = run_module("services.grasp", "--router", router, "--namespace", namespace, env=service_env)
     try:
-        client = make_bus("client")
+        client = make_bus("cell")
         client.wait_alive(["grasp"], timeout_s=60)
         rep = client.call(KEY, request("t", [TARGET]), GraspReply, timeout_s=60)
         assert rep.ok and rep.grasps

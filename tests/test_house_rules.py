@@ -40,7 +40,7 @@ def _zenoh_configs():
 
 
 def test_there_are_zenoh_configs():
-    assert {p.name for p in _zenoh_configs()} >= {"client.json5", "router.json5", "peer.json5"}
+    assert {p.name for p in _zenoh_configs()} >= {"client.json5", "router.json5"}
 
 
 @pytest.mark.parametrize("path", _zenoh_configs(), ids=lambda p: str(p.relative_to(REPO)))
@@ -69,15 +69,44 @@ def test_no_config_text_enables_multicast_or_wildcard_listen():
 _ANY_V4, _ANY_V6 = "tcp/" + ".".join("0" * 4) + ":7447", "tcp/" + "[::]" + ":7447"
 
 
-@pytest.mark.parametrize("ep", [_ANY_V4, _ANY_V6, "tcp/192.168.1.4:7447", "udp/127.0.0.1:1"])
+@pytest.mark.parametrize("ep", [_ANY_V4, _ANY_V6, "tcp/192.168.1.4:7447", "udp/127.0.0.1:1", "tcp/0:7447",
+                                "tcp/[::0]:7447", "tcp/[0:0::0]:7447", "tcp/[::ffff:0.0.0.0]:7447",
+                                "tcp/0x7f.0.0.1:7447", "tcp/0177.0.0.1:7447", "tcp/127.1:7447",
+                                "tcp/2130706433:7447", "tcp/224.0.0.1:7447", "tcp/127.0.0.1:99999",
+                                "tcp/127.0.0.1:7447#iface=eth0", "tcp/router:7447", "tcp/[::2]:7447"])
 def test_non_loopback_endpoints_are_refused(ep):
     with pytest.raises(ConfigError, match="not allowed"):
-        BusConfig.client(ep)
+        check_endpoint(ep)
+
+
+@pytest.mark.parametrize("ep", ["tcp/127.0.0.1:7447", "tls/127.0.0.1:7447", "tcp/127.3.2.1:1", "tcp/[::1]:7447",
+                                "tcp/localhost:7447", "tcp/[::ffff:127.0.0.1]:7447"])
+def test_loopback_endpoints_are_allowed(ep):
+    assert check_endpoint(ep) == ep
+
+
+@pytest.mark.parametrize("ep, ok", [("tcp/router:7447", True), ("tls/cell-host-a:7447", True),
+                                    ("tcp/10.1.2.3:7447", True), (_ANY_V4, False), ("tcp/[::0]:7447", False),
+                                    ("tcp/0:7447", False), ("tcp/0x0a.0.0.1:7447", False),
+                                    ("tcp/224.0.0.1:7447", False)])
+def test_a_deployment_names_its_hosts_but_never_every_interface(ep, ok):
+    if ok:
+        assert check_endpoint(ep, allow_remote=True) == ep
+    else:
+        with pytest.raises(ConfigError, match="not allowed"):
+            check_endpoint(ep, allow_remote=True)
+
+
+def test_a_session_without_credentials_is_refused_before_it_opens():
+    with pytest.raises(ConfigError, match="no credentials"):
+        BusConfig.client("tcp/127.0.0.1:7447")
 
 
 def test_env_and_flags_override_in_order():
     import argparse
 
     cfg = BusConfig.resolve(argparse.Namespace(router="tcp/127.0.0.1:9000", namespace=None, zenoh_config=None),
-                            env={"BINPICK_ROUTER": "tcp/127.0.0.1:8000", "BINPICK_NAMESPACE": "cellA"})
+                            env={"BINPICK_ROUTER": "tcp/127.0.0.1:8000", "BINPICK_NAMESPACE": "cellA",
+                                 "BINPICK_SECURITY_DIR": "/run/x", "BINPICK_IDENTITY": "sim"}, identity="cell")
     assert cfg.connect == ("tcp/127.0.0.1:9000",) and cfg.namespace == "cellA"
+    assert cfg.security_dir == Path("/run/x") and cfg.identity == "sim"

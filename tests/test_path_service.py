@@ -31,7 +31,7 @@ def path_bus(request):
         server, client = MemoryBus(hub, "path"), MemoryBus(hub, "client")
     else:
         make_bus = request.getfixturevalue("make_bus")
-        server, client = make_bus("path"), make_bus("client")
+        server, client = make_bus("path"), make_bus("cell")
     register(server, PathConfig())
     server.announce("path")
     client.wait_alive(["path"], timeout_s=10)

@@ -25,7 +25,7 @@ def rec_bus(request):
         server, client = MemoryBus(hub, "recognition"), MemoryBus(hub, "client")
     else:
         make_bus = request.getfixturevalue("make_bus")
-        server, client = make_bus("recognition"), make_bus("client")
+        server, client = make_bus("recognition"), make_bus("operator")  # calls recognition and reads the taps
     register(server, RecognitionConfig())
     server.announce("recognition")
     client.wait_alive(["recognition"], timeout_s=10)
@@ -79,7 +79,7 @@ def test_bad_clouds_get_reasons_and_the_service_keeps_serving(transport, request
         server, client = MemoryBus(hub, "recognition"), MemoryBus(hub, "client")
     else:
         make_bus = request.getfixturevalue("make_bus")
-        server, client = make_bus("recognition"), make_bus("client")
+        server, client = make_bus("recognition"), make_bus("cell")
     register(server, RecognitionConfig(preprocess=PreprocessConfig(max_points=2000)))
     server.announce("recognition")
     client.wait_alive(["recognition"], timeout_s=10)

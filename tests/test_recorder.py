@@ -101,11 +101,11 @@ def test_burst_is_recorded_whole_and_valid(make_bus, tmp_path, router):
     assert (n_logs, n_clouds) == (10_000, 50)
 
 
-def test_sigkill_loses_at_most_the_last_seconds(make_bus, router, namespace, tmp_path):
+def test_sigkill_loses_at_most_the_last_seconds(make_bus, service_env, tmp_path):
     cfg = tmp_path / "recorder.json"
     cfg.write_text(json.dumps({"output_dir": str(tmp_path), "session": "killed", "flush_s": 0.5}))
     proc = run_module("services.recorder", "--config", str(cfg),
-                      env={"BINPICK_ROUTER": router, "BINPICK_NAMESPACE": namespace})
+                      env=service_env)
     try:
         pub = make_bus("pub")
         pub.wait_alive(["recorder"], 20)

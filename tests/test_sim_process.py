@@ -20,10 +20,10 @@ from sim.core import SimCore
 from sim.scripted import pick_request, tcp_ik, top_down_grasp_pose
 
 
-def test_python_m_sim_serves_and_stops_cleanly(router, namespace, make_bus):
-    proc = run_module("sim", "--router", router, "--namespace", namespace)
+def test_python_m_sim_serves_and_stops_cleanly(router, namespace, make_bus, service_env):
+    proc = run_module("sim", "--router", router, "--namespace", namespace, env=service_env)
     try:
-        client = make_bus("client")
+        client = make_bus("cell")
         client.wait_alive(["sim"], timeout_s=60)
         assert client.call("sim/reset", ResetRequest(), ResetReply, timeout_s=30).ok
         rep = client.call("sim/scan", ScanRequest(viewpoints=("up",)), ScanReply, timeout_s=30)

@@ -50,7 +50,7 @@ def sim_bus(request):
         server, client = MemoryBus(hub, "sim"), MemoryBus(hub, "client")
     else:
         make_bus = request.getfixturevalue("make_bus")
-        server, client = make_bus("sim"), make_bus("client")
+        server, client = make_bus("sim"), make_bus("cell")
     register(server, SimConfig())
     server.announce("sim")
     client.wait_alive(["sim"], timeout_s=10)

@@ -64,7 +64,8 @@ def run(args: argparse.Namespace) -> dict:
     replies: list[RunReply] = []
     wall: list[float] = []
     try:
-        with Bus(BusConfig.client(spec.router, namespace=spec.namespace), "bench") as bus:
+        with Bus(BusConfig.client(spec.router, namespace=spec.namespace, security_dir=spec.security_dir,
+                                  identity="operator"), "bench") as bus:
             bus.wait_alive(list(spec.services), timeout_s=120)
             for i in range(args.piles):
                 scene = random_pile_scene(args.objects, args.seed + i)

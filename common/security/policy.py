@@ -1,0 +1,153 @@
+"""Who may do what on the bus: one grant per identity, rendered into Zenoh's own access control for the router.
+
+The router authenticates every session by user name and password (``transport/auth/usrpwd``) and applies the
+rendered ``access_control`` with ``default_permission: deny``: a message passes only if a rule of its sender's
+(or receiver's) identity allows it and no rule denies it. Keys are relative to ``binpick/`` and get the stack's
+namespace in front, as they travel on the wire (Zenoh's ``namespace`` option prefixes every key).
+
+What the stack's grants say (``stack_policy``):
+- a service (sim, recognition, grasp, path, cell, recorder, router) alone declares the queryables under
+  ``<service>/**`` and replies there, and alone puts on ``<service>/**`` (its streams), ``tap/<service>/**``,
+  ``log/<service>``, ``config/<service>`` and the liveliness token ``alive/<service>``;
+- only the cell queries ``sim/*`` (moves the arm, resets the world, clears a protective stop), and it queries
+  recognition, grasp and path;
+- the recorder subscribes to everything and queries ``*/config``;
+- ``operator`` (the CLI commands that drive the cell: demo, run, bench, replay --drive) queries ``cell/*``,
+  recognition, grasp, path and ``recorder/status``, and reads the streams;
+- ``readonly`` (status, live views) reads the streams and liveliness and nothing else;
+- nobody but the recorder reads ``config/*`` or the taps of ``*/config`` (each process's argv).
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+__all__ = ["SERVICE_IDENTITIES", "Grant", "Policy", "render_acl", "service_grant", "stack_policy"]
+
+SERVICE_IDENTITIES = ("router", "recorder", "sim", "recognition", "grasp", "path", "cell")
+_NAME = re.compile(r"^[a-z][a-z0-9_]{0,31}$")
+_HIDDEN = ("config/**", "tap/*/config/**")  # each process's argv and config: the recorder's only
+_ALL_MESSAGES = ("put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
+                 "liveliness_token", "liveliness_query", "declare_liveliness_subscriber")
+
+
+class Grant(BaseModel):
+    """What one identity may do. Key expressions are relative to ``binpick/``."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    identity: str
+    serves: tuple[str, ...] = Field((), description="services whose queryables, streams, taps, log, config "
+                                    "and liveliness token this identity alone owns")
+    queries: tuple[str, ...] = Field((), description="key expressions it may query")
+    denied_queries: tuple[str, ...] = Field((), description="key expressions it may not query (wins)")
+    subscribes: tuple[str, ...] = Field((), description="key expressions it may receive puts on")
+    hidden: tuple[str, ...] = Field((), description="keys within ``subscribes`` it never receives (wins)")
+    publishes: tuple[str, ...] = Field((), description="more key expressions it may put on")
+    liveliness: bool = Field(True, description="may read liveliness tokens (get and subscribe)")
+    everything: bool = Field(False, description="every message both ways: a router joining this one")
+
+    @field_validator("identity")
+    @classmethod
+    def _identity(cls, v: str) -> str:
+        if not _NAME.match(v):
+            raise ValueError(f"identity must match {_NAME.pattern}, got '{v}'")
+        return v
+
+
+class Policy(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    grants: tuple[Grant, ...]
+
+    def identities(self) -> tuple[str, ...]:
+        return tuple(g.identity for g in self.grants)
+
+    def with_grants(self, *grants: Grant) -> Policy:
+        """This policy with ``grants`` added (replacing any of the same identity)."""
+        names = {g.identity for g in grants}
+        return Policy(grants=tuple(g for g in self.grants if g.identity not in names) + grants)
+
+
+def service_grant(name: str, **more: Any) -> Grant:
+    """A service that only does its own work (answers its queryables, publishes its streams)."""
+    return Grant(identity=name, serves=(name,), **more)
+
+
+def stack_policy() -> Policy:
+    """The grants of a binpick stack (see the module doc)."""
+    planners = ("recognition/*", "grasp/*", "path/*")
+    return Policy(grants=(
+        Grant(identity="router", serves=("router",), everything=True),
+        service_grant("recorder", subscribes=("**",), queries=("*/config",)),
+        service_grant("sim"),
+        service_grant("recognition"),
+        service_grant("grasp"),
+        service_grant("path"),
+        service_grant("cell", queries=("sim/*", *planners), subscribes=("sim/joint_state", "sim/truth")),
+        Grant(identity="operator", queries=("cell/*", "recorder/status", *planners),
+              denied_queries=("*/config",), subscribes=("**",), hidden=_HIDDEN),
+        Grant(identity="readonly", subscribes=("**",), hidden=_HIDDEN),
+    ))
+
+
+def _rule(rid: str, messages: tuple[str, ...], flow: str, keys: list[str], permission: str = "allow") -> dict:
+    return {"id": rid, "messages": list(messages), "flows": [flow], "key_exprs": keys, "permission": permission}
+
+
+def _rules_of(g: Grant, k) -> list[dict]:
+    if g.everything:
+        return [_rule("all-in", _ALL_MESSAGES, "ingress", [k("**")]),
+                _rule("all-out", _ALL_MESSAGES, "egress", [k("**")])]
+    out: list[dict] = []
+    own = [k(f"{s}/**") for s in g.serves]
+    if own:
+        out += [_rule("serve", ("declare_queryable", "reply"), "ingress", own),
+                _rule("answer", ("query",), "egress", own),
+                _rule("token", ("liveliness_token",), "ingress", [k(f"alive/{s}") for s in g.serves])]
+    puts = own + [k(p) for s in g.serves for p in (f"tap/{s}/**", f"log/{s}", f"config/{s}")]
+    puts += [k(p) for p in g.publishes]
+    if puts:
+        # a declared publisher sends only when it knows of a matching subscriber; a subscription's key (the
+        # recorder's ``binpick/**``) must be included in the rule's, so this one names the whole tree
+        out += [_rule("put", ("put",), "ingress", puts),
+                _rule("see-subscribers", ("declare_subscriber",), "egress", [k("**")])]
+    if g.queries:
+        out += [_rule("query", ("query",), "ingress", [k(q) for q in g.queries]),
+                _rule("replies", ("reply", "declare_queryable"), "egress", [k(q) for q in g.queries])]
+    if g.denied_queries:
+        out.append(_rule("no-query", ("query",), "ingress", [k(q) for q in g.denied_queries], "deny"))
+    if g.subscribes:
+        out += [_rule("subscribe", ("declare_subscriber",), "ingress", [k(s) for s in g.subscribes]),
+                _rule("receive", ("put",), "egress", [k(s) for s in g.subscribes])]
+    if g.hidden:
+        out.append(_rule("hidden", ("put",), "egress", [k(h) for h in g.hidden], "deny"))
+    if g.liveliness:
+        out += [_rule("alive-read", ("liveliness_query", "declare_liveliness_subscriber"), "ingress",
+                      [k("alive/**")]),
+                _rule("alive-see", ("liveliness_token", "reply"), "egress", [k("alive/**")])]
+    return out
+
+
+def render_acl(policy: Policy, namespace: str = "") -> dict:
+    """The router's ``access_control`` section for ``policy``, keys as they travel with ``namespace``."""
+    prefix = f"{namespace}/binpick/" if namespace else "binpick/"
+
+    def k(rel: str) -> str:
+        return prefix + rel
+
+    rules, subjects, policies = [], [], []
+    for g in policy.grants:
+        ids = []
+        for r in _rules_of(g, k):
+            r["id"] = f"{g.identity}:{r['id']}"
+            rules.append(r)
+            ids.append(r["id"])
+        subjects.append({"id": g.identity, "usernames": [g.identity]})
+        if ids:
+            policies.append({"id": g.identity, "rules": ids, "subjects": [g.identity]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}
