@@ -19,7 +19,10 @@ import numpy as np
 
 from common.errors import BinpickError
 from common.messages.base import Pose
+from common.messages.limits import joint_motion_problem, joint_range_problem
 from common.messages.sim import (
+    ClearStopReply,
+    ClearStopRequest,
     ContactReport,
     ExecuteReply,
     ExecuteRequest,
@@ -54,6 +57,11 @@ def _pose(T: np.ndarray) -> Pose:
     q = matrix_to_quat_wxyz(T[:3, :3])
     return Pose.model_construct(position_m=tuple(float(x) for x in T[:3, 3]),
                                 quat_wxyz=tuple(float(x) for x in q))
+
+
+def _finite_or(x: float, fallback: float) -> float:
+    """``x`` if finite, else ``fallback`` (a reply never carries NaN: after a divergence the state is reset)."""
+    return float(x) if np.isfinite(x) else fallback
 
 
 def settle(world: World, max_s: float, lin_tol: float, ang_tol: float, calm_s: float) -> tuple[bool, float]:
@@ -124,6 +132,7 @@ class SimCore:
         self._renderer = None
         self._rng = np.random.default_rng(0)
         self._last_truth: np.ndarray | None = None
+        self._stop = ""  # the protective stop in effect ("" none): every motion is refused until it is cleared
         scene = load_scene(self.cfg.scene_file) if self.cfg.scene_file else None
         reply = self.reset(ResetRequest(scene=scene))
         if not reply.ok:
@@ -175,6 +184,7 @@ class SimCore:
             ok, t = settle(world, scene.settle_max_s, c.settle_lin_tol_m_s, c.settle_ang_tol_rad_s,
                            c.settle_calm_s)
             self.world = world
+            self._stop = ""  # a new world: the arm stands at the waiting posture
             self._rng = np.random.default_rng([scene.seed, 2])
             if self._renderer is not None:
                 self._renderer.close()
@@ -218,33 +228,61 @@ class SimCore:
             self._publish_truth()
 
     def execute(self, req: ExecuteRequest) -> ExecuteReply:
+        """Run the trajectory, or refuse it with the arm unmoved: a protective stop in effect, a start away from
+        the current joints, an unknown target, or a trajectory the arm cannot follow (checked here as well as by
+        the schema: an in-process caller can skip the schema). A motion that stops latches a protective stop."""
         with self.lock:
             w = self.world
+            if self._stop:
+                return self._refused(f"protective stop in effect ({self._stop}); the arm does not move until the "
+                                     "cell clears it (sim/clear_stop)")
             if req.target is not None and req.target not in w.object_names:
-                return ExecuteReply(ok=False, reason=f"unknown target '{req.target}'; objects: "
-                                    f"{', '.join(w.object_names)}")
-            target = req.target if req.target is not None else self._match_target(req.target_pose)
+                return self._refused(f"unknown target '{req.target}'; objects: {', '.join(w.object_names)}")
+            times = np.asarray(req.times_s, dtype=float)
             q = np.asarray(req.q_rad, dtype=float)
+            problem = (None if len(times) == len(q) and np.all(np.diff(times) > 0) and np.isfinite(times).all()
+                       else "times_s: must be finite, increase strictly and match q_rad's rows")
+            problem = problem or joint_range_problem(q, "q_rad") or joint_motion_problem(times, q)
+            if problem:
+                return self._refused(f"cannot execute: {problem}")
+            target = req.target if req.target is not None else self._match_target(req.target_pose)
             off = float(np.abs(q[0] - w.robot.q).max())
             if off > self.cfg.start_tolerance_rad:
-                return ExecuteReply(ok=False, reason=f"trajectory starts {off:.3f} rad from the current joints "
-                                    f"{np.round(w.robot.q, 3).tolist()} (tolerance "
-                                    f"{self.cfg.start_tolerance_rad} rad)")
-            traj = Trajectory(np.asarray(req.times_s, dtype=float), q,
-                              tuple((e.time_s, e.command == "close", e.width_m) for e in req.gripper))
+                return self._refused(f"trajectory starts {off:.3f} rad from the current joints "
+                                     f"{np.round(w.robot.q, 3).tolist()} (tolerance {self.cfg.start_tolerance_rad} "
+                                     "rad)")
+            traj = Trajectory(times, q, tuple((e.time_s, e.command == "close", e.width_m) for e in req.gripper))
             out = run_trajectory(w, traj, target, req.settle_s, self.cfg.max_tracking_error_rad,
                                  on_tick=self._tick, tick_period_s=self.cfg.joint_state_period_s,
                                  pace=self.cfg.pace)
+            if not out.completed:
+                self._stop = out.reason
+                log.warning("protective stop latched: %s", out.reason)
             self._publish_truth()
             contacts = tuple(ContactReport(robot_part=p, other=o, first_time_s=v[0], max_depth_m=v[1])
                              for (p, o), v in sorted(out.contacts.pairs.items(), key=lambda kv: kv[1][0]))
             return ExecuteReply(ok=out.completed, reason=out.reason, completed=out.completed,
-                                duration_s=out.duration_s, tracking_error_max_rad=out.tracking_error_max_rad,
-                                target=target,
-                                tracking_error_final_rad=out.tracking_error_final_rad, contacts=contacts,
-                                held=out.held, lifted_m=out.lifted_m, q_final_rad=tuple(w.robot.q),
-                                gripper_opening_m=w.robot.gripper_opening_m, objects=self.objects(),
-                                wall_time_s=out.wall_time_s)
+                                stopped=bool(self._stop), duration_s=out.duration_s,
+                                tracking_error_max_rad=out.tracking_error_max_rad, target=target,
+                                tracking_error_final_rad=_finite_or(out.tracking_error_final_rad, 1e3),
+                                contacts=contacts, held=out.held, lifted_m=_finite_or(out.lifted_m, 0.0),
+                                q_final_rad=tuple(_finite_or(x, 0.0) for x in w.robot.q),
+                                gripper_opening_m=_finite_or(w.robot.gripper_opening_m, 0.0),
+                                objects=self.objects(), wall_time_s=out.wall_time_s)
+
+    def _refused(self, reason: str) -> ExecuteReply:
+        """Not executed: the arm where it is, ``completed=False`` and the reason."""
+        a = self.world.robot
+        return ExecuteReply(ok=False, reason=reason, completed=False, stopped=bool(self._stop),
+                            q_final_rad=tuple(a.q), gripper_opening_m=a.gripper_opening_m, objects=self.objects())
+
+    def clear_stop(self, req: ClearStopRequest) -> ClearStopReply:
+        """Clear the protective stop in effect (the cell's call, after it has decided how to move away)."""
+        with self.lock:
+            was, self._stop = self._stop, ""
+        if was:
+            log.info("protective stop cleared (%s): %s", req.reason, was)
+        return ClearStopReply(cleared=bool(was), stop_reason=was)
 
     def _match_target(self, pose: Pose | None) -> str | None:
         """The object whose centre is nearest ``pose``'s position, within the match tolerance; else None."""

@@ -3,8 +3,9 @@
 The servo target is the linear interpolation of the waypoints at the physics time since the start (held at the
 first waypoint before it, at the last after it, for ``settle_s`` more). A gripper "close" commands a zero gap
 (the force limit sets the squeeze), "open" its width (the finger gap [m], capped at the widest; None: the
-widest). A tracking error above ``max_tracking_error_rad`` is a
-protective stop: the servos hold where the arm is and the trajectory is not completed. Contacts of any robot
+widest). A tracking error above ``max_tracking_error_rad`` (or not a number) is a
+protective stop: the servos hold where the arm is and the trajectory is not completed; so is physics that
+diverged (MuJoCo's bad-acceleration warning: it resets the state), which ends the run at once. Contacts of any robot
 geom with anything but the target are collected by name; at the end an object touched by both fingers is
 "held", and its rise since the start is "lifted".
 """
@@ -115,6 +116,7 @@ def run_trajectory(world: World, traj: Trajectory, target: str | None = None, se
     tick_every = max(1, round(tick_period_s / dt))
     t_start, wall0 = d.time, time.perf_counter()
     hold_q: np.ndarray | None = None
+    bad_qacc = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
     for k in range(n_steps):
         t = k * dt
         while ev < len(events) and events[ev][0] <= t:
@@ -123,10 +125,15 @@ def run_trajectory(world: World, traj: Trajectory, target: str | None = None, se
         q_cmd = traj.at(t) if hold_q is None else hold_q
         arm.command(q_cmd)
         mujoco.mj_step(m, d)
+        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > bad_qacc:
+            # MuJoCo reset the state after the physics diverged: the motion did not happen as commanded
+            completed = False
+            reason = f"protective stop at t = {t:.3f} s: the physics diverged (MuJoCo reset the state)"
+            break
         err = float(np.abs(arm.q - q_cmd).max())
         if hold_q is None:
-            err_max = max(err_max, err)
-            if err > max_tracking_error_rad:
+            err_max = max(err_max, err) if np.isfinite(err) else err_max
+            if not err <= max_tracking_error_rad:  # NaN counts as a stop, not as within tolerance
                 completed = False
                 reason = f"protective stop at t = {t:.3f} s: tracking error {err:.3f} rad > " \
                          f"{max_tracking_error_rad} rad"

@@ -1,4 +1,5 @@
-"""Wiring of the sim onto the bus: RPC ``sim/reset``, ``sim/scan``, ``sim/execute``, ``sim/render``; streams
+"""Wiring of the sim onto the bus: RPC ``sim/reset``, ``sim/scan``, ``sim/execute``, ``sim/render``,
+``sim/clear_stop`` (the router lets only the cell call reset, execute and clear_stop, and any sim key); streams
 ``sim/joint_state`` (during motion, every ``joint_state_period_s`` of physics time) and ``sim/truth`` (object
 poses whenever they change; for evaluation and viewing only)."""
 
@@ -6,7 +7,7 @@ from __future__ import annotations
 
 import logging
 
-from common.messages.sim import ExecuteRequest, RenderRequest, ResetRequest, ScanRequest
+from common.messages.sim import ClearStopRequest, ExecuteRequest, RenderRequest, ResetRequest, ScanRequest
 from sim.config import SimConfig
 from sim.core import SimCore
 
@@ -23,6 +24,7 @@ def register(bus, cfg: SimConfig) -> SimCore:
     bus.serve("sim/scan", ScanRequest, core.scan)
     bus.serve("sim/execute", ExecuteRequest, core.execute)
     bus.serve("sim/render", RenderRequest, core.render)
+    bus.serve("sim/clear_stop", ClearStopRequest, core.clear_stop)
     core.publish_state()
     log.info("sim serving: %d objects in scene '%s', viewpoints %s", len(core.world.object_names),
              core.world.scene.name, ", ".join(core.scanner.viewpoints))

@@ -69,7 +69,14 @@ def test_bad_input_is_ok_false_with_reason(case):
         cfg = RecognitionConfig(preprocess=PreprocessConfig(max_points=100))
     elif case == "mismatch":
         org = org[:10]
-    rep = recognize(_request(pts, org, ids), cfg)
+    if case in ("nan", "inf"):  # the schema refuses them; the core still checks what skips the schema
+        with pytest.raises(ValueError, match="non-finite"):
+            _request(pts, org, ids)
+        req = RecognizeRequest.model_construct(scans=[Scan.model_construct(points=pts, origins=org)],
+                                               model_ids=ids)
+    else:
+        req = _request(pts, org, ids)
+    rep = recognize(req, cfg)
     assert not rep.ok
     words = {"empty": "empty", "nan": "NaN", "inf": "infinite", "unknown": "no_such_model",
              "oversize": "limit", "mismatch": "origins"}

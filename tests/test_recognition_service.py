@@ -94,11 +94,16 @@ def test_bad_clouds_get_reasons_and_the_service_keeps_serving(transport, request
     nan, inf = pts.copy(), org.copy()
     nan[5, 2], inf[9, 0] = np.nan, np.inf
     big = rng.uniform(-0.1, 0.1, (2500, 3)).astype(np.float32)
-    cases = {"empty": ask(pts[:0], org[:0]), "NaN": ask(nan, org), "infinite": ask(pts, inf),
-             "no_such_model": ask(pts, org, ["no_such_model"]),
+    cases = {"empty": ask(pts[:0], org[:0]), "no_such_model": ask(pts, org, ["no_such_model"]),
              "limit": ask(big, np.tile(np.float32([0, 0, 0.6]), (2500, 1)))}
     for word, rep in cases.items():
         assert not rep.ok and word in rep.reason, (word, rep.reason)
+    # non-finite numbers never reach the service's code: the schema refuses them, naming the field
+    for p, o, field in ((nan, org, "scans.0.points"), (pts, inf, "scans.0.origins")):
+        bad = RecognizeRequest.model_construct(scans=[Scan.model_construct(points=p, origins=o)],
+                                               model_ids=["cylinder_r30_l150"])
+        ok, body = client.call_raw(KEY, bad.model_dump_json().encode(), timeout_s=30)
+        assert not ok and field in body.decode() and "non-finite" in body.decode(), body[:300]
     # a lying cylinder's seen surface: served, and found
     from common.parts import CylinderModel
 

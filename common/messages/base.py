@@ -67,6 +67,11 @@ class _Float32ArrayType:
             if arr.ndim != 2 or arr.shape[1] != self.cols:
                 raise ValueError(f"expected an (N, {self.cols}) array, got shape {list(arr.shape)}")
         arr = np.ascontiguousarray(arr, dtype=np.float32)
+        finite = np.isfinite(arr)
+        if not finite.all():
+            where = np.argwhere(~finite)[0].tolist()
+            raise ValueError(f"float32 array holds {int((~finite).sum())} non-finite values (NaN or Inf), the "
+                             f"first at index {where}")
         arr.setflags(write=False)
         return arr
 
@@ -107,15 +112,16 @@ def Float32Array(cols: int | None = None) -> Any:
 
 
 class Part(BaseModel):
-    """A nested value of a message (no stamp of its own): frozen, no unknown fields."""
+    """A nested value of a message (no stamp of its own): frozen, no unknown fields, no NaN or Inf."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
+    model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True, allow_inf_nan=False)
 
 
 class Message(BaseModel):
-    """Root of every message on the bus: frozen, no unknown fields, stamped."""
+    """Root of every message on the bus: frozen, no unknown fields, no NaN or Inf (a float field refuses them,
+    as ``Float32Array`` does), stamped."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
+    model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True, allow_inf_nan=False)
 
     stamp_ns: int = Field(default_factory=now_ns, ge=0, description="creation time [ns since the Unix epoch]")
 
@@ -140,7 +146,7 @@ class Pose(BaseModel):
     ``T_a_b`` named fields map coordinates in frame b into frame a.
     """
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     quat_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)

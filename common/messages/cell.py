@@ -16,7 +16,7 @@ from common.messages.sim import SceneSpec
 __all__ = ["CellEvent", "PhaseTimes", "PickRecord", "RunReply", "RunRequest"]
 
 EventKind = Literal["session_start", "cycle_start", "phase", "target", "retry", "service_wait", "pick_result",
-                    "nudge", "cycle_end", "session_end"]
+                    "nudge", "protective_stop", "cycle_end", "session_end"]
 PhaseName = Literal["reset", "scan", "recognize", "grasp", "path", "pick", "place", "nudge"]
 
 

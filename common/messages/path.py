@@ -19,6 +19,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from common.messages.base import Float32Array, Part, Pose, Reply, Request
+from common.messages.limits import JointsRad
 from common.messages.sim import BoxSpec, GripperEvent
 
 __all__ = [
@@ -113,8 +114,8 @@ class PathRequest(Request):
     ``T_base_place`` / ``q_wait_rad`` replace the service's configured ones when given."""
 
     grasps: list[PathGrasp] = Field(min_length=1, max_length=64)
-    q_current_rad: Q6
-    q_wait_rad: Q6 | None = Field(None, description="waiting posture; None: the configured one")
+    q_current_rad: JointsRad
+    q_wait_rad: JointsRad | None = Field(None, description="waiting posture; None: the configured one")
     cloud: Float32Array(3) = Field(default_factory=_no_points, description="(N, 3) scene points [m], base")
     objects: list[PathObject] = Field(default_factory=list, description="fitted objects, target included")
     target_id: str = Field(min_length=1, description="object_id of the object to pick")

@@ -16,6 +16,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from common.messages.base import Float32Array, Message, Part, Pose, Reply, Request
+from common.messages.limits import MAX_WAYPOINTS, JointsRad, joint_motion_problem, joint_range_problem
 from common.robot import LRF as _LRF
 
 _STEP_RAD = _LRF.fov_rad / (_LRF.n_rays - 1)  # the sensor's angular step [rad]
@@ -23,6 +24,8 @@ _WINDOW_RAYS_DEFAULT = 226  # steps in the default measurement window (~80 deg)
 
 __all__ = [
     "BoxSpec",
+    "ClearStopReply",
+    "ClearStopRequest",
     "ContactReport",
     "ExecuteReply",
     "ExecuteRequest",
@@ -200,15 +203,15 @@ class JointSweep(Part):
     """A scan sweep given in joint space: the arm moves linearly from q_start_rad to q_end_rad."""
 
     name: str = "custom"
-    q_start_rad: Q6
-    q_end_rad: Q6
+    q_start_rad: JointsRad
+    q_end_rad: JointsRad
 
 
 class ScanRequest(Request):
     """Scan the named viewpoints (configured in the sim, e.g. front/up/left/right) and/or explicit sweeps."""
 
-    viewpoints: tuple[str, ...] = ("front", "up", "left", "right")
-    sweeps: tuple[JointSweep, ...] = ()
+    viewpoints: tuple[str, ...] = Field(("front", "up", "left", "right"), max_length=64)
+    sweeps: tuple[JointSweep, ...] = Field((), max_length=64)
 
 
 class ScanReply(Reply):
@@ -241,11 +244,16 @@ class GripperEvent(Part):
 
 
 class ExecuteRequest(Request):
-    """A timed joint trajectory (linear between waypoints) with gripper events, tracked in physics."""
+    """A timed joint trajectory (linear between waypoints) with gripper events, tracked in physics.
 
-    times_s: tuple[float, ...] = Field(min_length=1, description="waypoint times from the start [s]")
+    Refused by the schema (an error reply naming the field): non-finite numbers, waypoints outside the joint
+    ranges, joint velocity or acceleration over the UR5e's limits between waypoints
+    (``common.messages.limits``), more than ``MAX_WAYPOINTS`` waypoints, gripper events after the end."""
+
+    times_s: tuple[float, ...] = Field(min_length=1, max_length=MAX_WAYPOINTS,
+                                       description="waypoint times from the start [s]")
     q_rad: Float32Array(6) = Field(description="(N, 6) joint waypoints [rad]")
-    gripper: tuple[GripperEvent, ...] = ()
+    gripper: tuple[GripperEvent, ...] = Field((), max_length=1000)
     target: str | None = Field(None, description="object meant to be touched; its contacts are not reported")
     target_pose: Pose | None = Field(None, description="where the caller believes the object meant to be touched "
                                      "is (e.g. a detection) when it cannot name it: the hardware takes the object "
@@ -262,7 +270,21 @@ class ExecuteRequest(Request):
             raise ValueError("times_s must start >= 0 and increase strictly")
         if t[-1] > 600:
             raise ValueError(f"times_s ends at {t[-1]} s; at most 600 s")
+        late = [e.time_s for e in self.gripper if e.time_s > t[-1] + self.settle_s]
+        if late:
+            raise ValueError(f"gripper: an event at {late[0]} s is after the trajectory's end "
+                             f"({t[-1] + self.settle_s} s with settle_s)")
+        problem = joint_range_problem(self.q_rad, "q_rad") or joint_motion_problem(np.asarray(t), self.q_rad)
+        if problem:
+            raise ValueError(problem)
         return self
+
+    @field_validator("q_rad")
+    @classmethod
+    def _rows(cls, v: np.ndarray) -> np.ndarray:
+        if not 1 <= len(v) <= MAX_WAYPOINTS:
+            raise ValueError(f"q_rad has {len(v)} waypoints; 1 to {MAX_WAYPOINTS}")
+        return v
 
 
 class ContactReport(Part):
@@ -273,7 +295,12 @@ class ContactReport(Part):
 
 
 class ExecuteReply(Reply):
+    """``completed`` only when the whole motion ran within the tracking tolerance. ``stopped``: a protective
+    stop is in effect (this motion stopped, or an earlier one did): the sim refuses every motion until the cell
+    clears it (``sim/clear_stop``) or resets the world."""
+
     completed: bool = False
+    stopped: bool = Field(False, description="a protective stop is in effect after this request")
     duration_s: float = Field(0.0, description="physics time executed [s]")
     tracking_error_max_rad: float = 0.0
     tracking_error_final_rad: float = 0.0
@@ -286,6 +313,17 @@ class ExecuteReply(Reply):
     gripper_opening_m: float = 0.0
     objects: tuple[ObjectState, ...] = ()
     wall_time_s: float = 0.0
+
+
+class ClearStopRequest(Request):
+    """Clear a protective stop (only the cell may: the router's access control), saying why it is safe."""
+
+    reason: str = Field(min_length=1, max_length=500, description="why the arm may move again (recorded)")
+
+
+class ClearStopReply(Reply):
+    cleared: bool = Field(False, description="a stop was in effect and is cleared")
+    stop_reason: str = Field("", description="what had stopped the arm")
 
 
 class JointState(Message):

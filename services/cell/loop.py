@@ -179,6 +179,8 @@ def _pick_and_place(s: Session, plan: PathReply, det: Detection, times: PhaseTim
     # the hardware matched the detection to one of its objects (or not); later parts name what it holds
     mine = pick.held or pick.target
     if not (pick.ok and pick.held is not None and pick.lifted_m >= s.cfg.min_lift_m):
+        if pick.stopped:
+            s.clear_stop("backing off through the rest of the plan after a stopped pick")
         for part in (parts.transfer, parts.release):
             back, _ = s.execute("place", with_target(part, mine))
             replies.append(back)
@@ -189,7 +191,11 @@ def _pick_and_place(s: Session, plan: PathReply, det: Detection, times: PhaseTim
         return _Executed("not_held" if pick.ok else "execute_failed", pick.reason or what, replies, times)
     transfer, t_transfer = s.execute("place", with_target(parts.transfer, mine))
     still = transfer.ok and transfer.completed and transfer.held == pick.held
+    if transfer.stopped:
+        s.clear_stop("releasing after a stopped transfer")
     release, t_release = s.execute("place", with_target(parts.release, mine))
+    if release.stopped:
+        s.clear_stop("a stopped release: the next cycle starts from where the arm is")
     replies += [transfer, release]
     times = times.model_copy(update={"place_s": t_transfer + t_release})
     if not still:

@@ -72,6 +72,7 @@ def _back_out(s: Session, q: np.ndarray) -> None:
     from common.kinematics import tcp_pose
     from services.cell.nudge import ik_near
 
+    s.clear_stop("backing out of a stopped nudge: straight up, then to the waiting posture")
     s.q_now = tuple(float(x) for x in q)
     T = tcp_pose(q)
     T[2, 3] += 0.08

@@ -15,7 +15,7 @@ from common.messages.cell import CellEvent, PickRecord, RunRequest
 from common.messages.grasp import GraspObject, GraspOptions, GraspReply, GraspRequest
 from common.messages.path import PathGrasp, PathObject, PathReply, PathRequest
 from common.messages.recognition import Detection, RecognizeReply, RecognizeRequest, Scan
-from common.messages.sim import ExecuteReply, ScanReply, ScanRequest
+from common.messages.sim import ClearStopReply, ClearStopRequest, ExecuteReply, ScanReply, ScanRequest
 from services.cell.calls import ResilientCaller
 from services.cell.config import CellConfig
 
@@ -122,6 +122,14 @@ class Session:
     def execute(self, phase: str, req) -> tuple[ExecuteReply, float]:
         out, dt = self.timed(phase, lambda: self.calls.call("sim/execute", req, ExecuteReply,
                                                             self.cfg.timeouts.execute_s))
-        if out.ok:
+        if out.ok or out.stopped:
             self.q_now = tuple(out.q_final_rad)
         return out, dt
+
+    def clear_stop(self, why: str) -> None:
+        """Clear the hardware's protective stop before a recovery move (a stop holds until the cell clears it:
+        every motion is refused meanwhile)."""
+        rep = self.calls.call("sim/clear_stop", ClearStopRequest(reason=why), ClearStopReply,
+                              self.cfg.timeouts.execute_s)
+        if rep.cleared:
+            self.emit("protective_stop", ok=True, message=f"cleared ({why}): {rep.stop_reason}")
