@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+import queue
 import threading
 import time
 from collections.abc import Callable
@@ -21,6 +22,7 @@ from common.bus_config import BusConfig, check_endpoint
 from common.errors import BusError, CallTimeout
 from common.messages import REGISTRY, wire_name
 from common.messages.base import Message, Reply, Request
+from common.messages.infra import ErrorReply
 from common.rpc import PREFIX, decode_reply, full_key, handle_request, split_service_key, tap_keys
 from common.security.credentials import Credentials
 from common.security.policy import render_acl
@@ -32,6 +34,28 @@ log = logging.getLogger(__name__)
 M = TypeVar("M", bound=Message)
 ALIVE_PREFIX = PREFIX + "alive/"
 _BLOCK = zenoh.CongestionControl.BLOCK
+_DROP = zenoh.CongestionControl.DROP
+
+
+def _wake(q: queue.Queue) -> None:
+    """Tell a worker to stop: its queue may be full, so make room for the ``None`` it waits for."""
+    while True:
+        try:
+            q.put_nowait(None)
+            return
+        except queue.Full:
+            try:
+                q.get_nowait()
+            except queue.Empty:
+                pass
+
+
+def _request_id_of(query: zenoh.Query) -> str:
+    try:
+        rid = json.loads(query.payload.to_bytes()).get("request_id", "") if query.payload is not None else ""
+        return rid if isinstance(rid, str) and len(rid) <= 128 else ""
+    except (ValueError, AttributeError):
+        return ""
 
 
 def zenoh_config(cfg: BusConfig) -> zenoh.Config:
@@ -132,6 +156,7 @@ class Bus:
         self._queriers: dict[tuple[str, float], zenoh.Querier] = {}
         self._keep: list[Any] = []  # declared entities live as long as the bus
         self._threads: list[threading.Thread] = []
+        self._stops: list[Callable[[], None]] = []
         self._closing = threading.Event()
 
     # -- lifecycle ---------------------------------------------------------------------------------------
@@ -150,6 +175,8 @@ class Bus:
                 ent.undeclare()
             except Exception:  # already gone with the session
                 pass
+        for stop in self._stops:
+            stop()
         self._session.close()
         for t in self._threads:
             t.join(timeout=2.0)
@@ -209,19 +236,31 @@ class Bus:
 
     # -- RPC ---------------------------------------------------------------------------------------------
     def serve(self, key: str, request_type: type[Request], handler: Callable[[Any], Reply],
-              capacity: int = 64) -> None:
-        """Answer queries on ``key`` one at a time in a worker thread; taps every request and reply."""
+              capacity: int = 16) -> None:
+        """Answer queries on ``key`` one at a time in a worker thread of its own; taps every request and reply.
+
+        Back-pressure: at most ``capacity`` queries wait for the worker. Zenoh's callback only queues a query
+        (it never blocks, so a flood on one key does not hold up the session's other keys); when the queue is
+        full the caller gets an immediate ``busy`` error reply (tapped, dropped rather than blocking if the
+        network is congested)."""
         key = full_key(key)
         split_service_key(key)
         taps = tap_keys(key)
-        queryable = self._session.declare_queryable(key, zenoh.handlers.FifoChannel(capacity))
+        work_queue: queue.Queue = queue.Queue(maxsize=capacity)
+
+        def on_query(query: zenoh.Query) -> None:
+            try:
+                work_queue.put_nowait(query)
+            except queue.Full:
+                self._busy(query, key, taps["error"], capacity)
+
+        queryable = self._session.declare_queryable(key, on_query)
         self._keep.append(queryable)
 
         def work() -> None:
-            while not self._closing.is_set():
-                try:
-                    query = queryable.recv()
-                except Exception:  # the queryable was undeclared: the bus is closing
+            while True:
+                query = work_queue.get()
+                if query is None:
                     return
                 payload = query.payload.to_bytes() if query.payload is not None else b""
                 out = handle_request(key, payload, request_type, handler, self.cfg.max_payload_bytes,
@@ -243,6 +282,20 @@ class Bus:
         t = threading.Thread(target=work, name=f"serve:{key}", daemon=True)
         t.start()
         self._threads.append(t)
+        self._stops.append(lambda: _wake(work_queue))
+
+    def _busy(self, query: zenoh.Query, key: str, tap: str, capacity: int) -> None:
+        """The immediate answer to a query that found its key's queue full (runs on zenoh's callback thread:
+        nothing here may block)."""
+        err = ErrorReply(key=key, kind="busy", error=f"{key} is busy: {capacity} requests are waiting; "
+                         "try again later", request_id=_request_id_of(query))
+        body = err.model_dump_json().encode()
+        try:
+            query.reply_err(body, encoding=_encoding(ErrorReply))
+            query.drop()
+            self._session.put(tap, body, encoding=_encoding(ErrorReply), congestion_control=_DROP)
+        except Exception:  # the caller is gone, or the session closing
+            pass
 
     def _querier(self, key: str, timeout_s: float) -> zenoh.Querier:
         with self._lock:
@@ -350,6 +403,12 @@ class RawSession:
         """Every reply as (ok, payload) ([] when nothing answered, e.g. denied)."""
         return [(r.ok is not None, (r.ok or r.err).payload.to_bytes())
                 for r in self._s.get(full_key(key), payload=payload, timeout=timeout_s)]
+
+    def flood(self, key: str, payload: bytes, n: int, timeout_s: float = 30.0) -> list[list[tuple[bool, bytes]]]:
+        """Send ``n`` queries at once (none waits for another), then collect every one's replies."""
+        k = full_key(key)
+        handles = [self._s.get(k, payload=payload, timeout=timeout_s) for _ in range(n)]
+        return [[(r.ok is not None, (r.ok or r.err).payload.to_bytes()) for r in h] for h in handles]
 
     def serve(self, key: str, payload: bytes) -> None:
         """Declare a queryable on ``key`` answering ``payload`` to everything (a forger)."""

@@ -20,10 +20,12 @@ def register(bus, cfg: SimConfig) -> SimCore:
     """Build the core (loads the start scene, publishes its truth) and serve its RPCs on ``bus``."""
     core = SimCore(cfg, on_joint_state=lambda m: bus.publish("sim/joint_state", m),
                    on_truth=lambda m: bus.publish("sim/truth", m))
-    bus.serve("sim/reset", ResetRequest, core.reset)
-    bus.serve("sim/scan", ScanRequest, core.scan)
-    bus.serve("sim/execute", ExecuteRequest, core.execute)
-    bus.serve("sim/render", RenderRequest, core.render)
+    # one physical world: its requests run one at a time, so a deep queue would only be a long wait; four
+    # waiting is more than the cell ever sends, and a flood gets "busy" at once
+    bus.serve("sim/reset", ResetRequest, core.reset, capacity=4)
+    bus.serve("sim/scan", ScanRequest, core.scan, capacity=4)
+    bus.serve("sim/execute", ExecuteRequest, core.execute, capacity=4)
+    bus.serve("sim/render", RenderRequest, core.render, capacity=4)
     bus.serve("sim/clear_stop", ClearStopRequest, core.clear_stop)
     core.publish_state()
     log.info("sim serving: %d objects in scene '%s', viewpoints %s", len(core.world.object_names),

@@ -20,7 +20,9 @@ class ErrorReply(Message):
 
     request_id: str = ""
     key: str
-    kind: Literal["malformed", "invalid", "oversized", "handler", "unknown"]
+    kind: Literal["malformed", "invalid", "oversized", "handler", "busy", "unknown"] = Field(
+        description="malformed: not JSON; invalid: not the request's schema; oversized: over the size limit; "
+        "handler: the handler crashed; busy: the key's work queue was full (try again later)")
     error: str
 
 
