@@ -152,12 +152,13 @@ class Bus:
                            f"{list(cfg.listen)}): {exc}. Is the router running (`binpick up`), and were the "
                            f"credentials in {cfg.security_dir} rotated since it started?") from exc
         self._lock = threading.Lock()
-        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._publishers: dict[tuple[str, str], zenoh.Publisher] = {}  # (key, schema): a key may carry several
         self._queriers: dict[tuple[str, float], zenoh.Querier] = {}
         self._keep: list[Any] = []  # declared entities live as long as the bus
         self._threads: list[threading.Thread] = []
         self._stops: list[Callable[[], None]] = []
         self._closing = threading.Event()
+        self._published: dict[str, int] = {}  # key -> samples put (the lossless-shutdown count)
 
     # -- lifecycle ---------------------------------------------------------------------------------------
     def __enter__(self) -> Bus:
@@ -183,33 +184,59 @@ class Bus:
 
     # -- pub/sub -----------------------------------------------------------------------------------------
     def _publisher(self, key: str, cls: type[Message]) -> zenoh.Publisher:
+        ck = (key, cls.__name__)
         with self._lock:
-            pub = self._publishers.get(key)
+            pub = self._publishers.get(ck)
             if pub is None:
                 pub = self._session.declare_publisher(key, encoding=_encoding(cls), congestion_control=_BLOCK)
-                self._publishers[key] = pub
+                self._publishers[ck] = pub
                 self._keep.append(pub)
             return pub
 
+    def _count(self, key: str) -> None:
+        with self._lock:
+            self._published[key] = self._published.get(key, 0) + 1
+
+    def published(self) -> dict[str, int]:
+        """Samples this bus has put so far, by key (namespace not included, as the recorder stores keys)."""
+        with self._lock:
+            return dict(self._published)
+
+    def wait_subscriber(self, key: str, cls: type[Message], timeout_s: float) -> bool:
+        """Block until some subscriber matches ``key`` (e.g. the recorder's ``binpick/**``), at most
+        ``timeout_s``; whether one does."""
+        pub = self._publisher(full_key(key), cls)
+        deadline = time.monotonic() + timeout_s
+        while not pub.matching_status.matching:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
     def publish(self, key: str, msg: Message) -> None:
         """Publish a typed message on ``key`` (relative keys get the ``binpick/`` prefix)."""
-        self._publisher(full_key(key), type(msg)).put(msg.model_dump_json().encode())
+        key = full_key(key)
+        self._publisher(key, type(msg)).put(msg.model_dump_json().encode())
+        self._count(key)
 
     def _put_raw(self, key: str, cls: type[Message], payload: bytes) -> None:
         self._publisher(key, cls).put(payload)
+        self._count(key)
 
     def publish_raw(self, key: str, schema_name: str, payload: bytes) -> None:
         """Publish recorded bytes as they were (replay); the schema name goes into the encoding."""
         key = full_key(key)
+        ck = (key, "raw:" + schema_name)
         with self._lock:
-            pub = self._publishers.get(key)
+            pub = self._publishers.get(ck)
             if pub is None:
                 enc = zenoh.Encoding.APPLICATION_JSON.with_schema(schema_name) if schema_name else \
                     zenoh.Encoding.APPLICATION_JSON
                 pub = self._session.declare_publisher(key, encoding=enc, congestion_control=_BLOCK)
-                self._publishers[key] = pub
+                self._publishers[ck] = pub
                 self._keep.append(pub)
         pub.put(payload)
+        self._count(key)
 
     def subscribe(self, key: str, cls: type[M], callback: Callable[[M], None]) -> None:
         """Call ``callback(message)`` for each valid sample on ``key`` (wildcards allowed)."""
@@ -294,6 +321,7 @@ class Bus:
             query.reply_err(body, encoding=_encoding(ErrorReply))
             query.drop()
             self._session.put(tap, body, encoding=_encoding(ErrorReply), congestion_control=_DROP)
+            self._count(tap)
         except Exception:  # the caller is gone, or the session closing
             pass
 

@@ -20,7 +20,7 @@ from pydantic import BaseModel
 
 from common.bus_config import BusConfig, add_bus_arguments
 from common.errors import ConfigError
-from common.messages.infra import LogRecord, ServiceConfig, ServiceStarted, StatusRequest
+from common.messages.infra import LogRecord, ServiceConfig, ServiceStarted, ServiceStopped, StatusRequest
 
 __all__ = ["BusLogHandler", "StopEvent", "load_config", "main_parser", "run_service", "stop_event"]
 
@@ -115,6 +115,10 @@ def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[
         return 2
     stop = stop_event()
     with Bus(bus_cfg, name) as bus:
+        # in a stack with a recorder, publish nothing before it listens (nothing is lost at start-up either)
+        await_s = float(os.environ.get("BINPICK_AWAIT_RECORDER_S", "0") or 0)
+        if await_s > 0 and not bus.wait_subscriber(f"config/{name}", ServiceStarted, await_s):
+            log.warning("no recorder listening after %.0f s; starting anyway", await_s)
         handler = BusLogHandler(bus, name)
         logging.getLogger().addHandler(handler)
         log.info("%s config: %s", name, cfg.model_dump_json())
@@ -132,6 +136,8 @@ def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[
         if callable(on_stop):
             on_stop()
         logging.getLogger().removeHandler(handler)
+        # last: what it published, so the recording can be checked for losses (closing the bus flushes it)
+        bus.publish(f"config/{name}", ServiceStopped(service=name, pid=os.getpid(), published=bus.published()))
     return 0
 
 

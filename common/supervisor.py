@@ -75,6 +75,7 @@ def _program(spec: StackSpec, name: str, priority: int) -> str:
     # who each process is and where its credentials are: in the environment, never on the command line
     env = {"BINPICK_ROUTER": spec.router, "BINPICK_NAMESPACE": spec.namespace,
            "BINPICK_SECURITY_DIR": str(spec.security_dir.resolve()), "BINPICK_IDENTITY": name,
+           "BINPICK_AWAIT_RECORDER_S": "30" if "recorder" in spec.services and name != "recorder" else "0",
            "PYTHONUNBUFFERED": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     env_s = ",".join(f'{k}="{v}"' for k, v in env.items())
     logs = spec.run_dir / "logs"
@@ -200,15 +201,37 @@ class Supervisor:
         rpc.stopProcess(name, True)
         rpc.startProcess(name, True)
 
+    def _stop_in_order(self, rpc, timeout_s: float) -> None:
+        """Lossless: the services first (together), then the recorder once they are gone (it drains what they
+        published and records their liveliness ending, then finishes its file), the router last."""
+        names = [p["name"] for p in rpc.getAllProcessInfo()]
+        last = [n for n in ("recorder", "router") if n in names]
+        first = [n for n in names if n not in last]
+        for n in first:
+            try:
+                rpc.stopProcess(n, False)
+            except xmlrpc.client.Fault:  # not running
+                pass
+        deadline = time.monotonic() + timeout_s
+        while any(rpc.getProcessInfo(n)["statename"] in ("RUNNING", "STARTING", "STOPPING", "BACKOFF")
+                  for n in first) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        for n in last:
+            try:
+                rpc.stopProcess(n, True)
+            except xmlrpc.client.Fault:
+                pass
+
     def stop(self, timeout_s: float = 30.0) -> None:
-        """Stop every program (SIGTERM, so the recorder finishes its file), then supervisord itself."""
+        """Stop every program (SIGTERM) in order, services before the recorder before the router, so the
+        recording holds everything they published; then supervisord itself."""
         if not self.running():
             return
         pid_file = self.run_dir / "supervisord.pid"
         pid = int(pid_file.read_text()) if pid_file.exists() else 0
         rpc = self._rpc()
         try:
-            rpc.stopAllProcesses(True)
+            self._stop_in_order(rpc, timeout_s)
         except xmlrpc.client.Fault:
             pass
         try:

@@ -44,6 +44,30 @@ def test_demo_clears_the_paper_scene_without_touching_non_targets(demo):
 
 
 @pytest.mark.slow
+def test_the_demos_stop_loses_nothing(demo):
+    """Every service says at its stop how many samples it put on each key; the recording holds exactly that
+    many (from start-up to the stop: 0 lost), and each service's liveliness ending."""
+    _, _, mcaps, _ = demo
+    s = read_summary(mcaps[0])
+    services = ("sim", "recognition", "grasp", "path", "cell")
+    stopped = {m.json()["service"]: m.json() for m in iter_messages(mcaps[0], topics=[
+        f"binpick/config/{n}" for n in services]) if m.schema_name == "binpick.ServiceStopped"}
+    assert set(stopped) == set(services)
+    published = recorded = 0
+    for name, msg in stopped.items():
+        for key, n in msg["published"].items():
+            extra = 1 if key == f"binpick/config/{name}" else 0  # the ServiceStopped itself
+            got = s.counts.get(key, 0) - extra
+            assert got == n, f"{name} published {n} on {key}, the recording holds {got}"
+            published, recorded = published + n, recorded + got
+    assert published > 1000 and recorded == published
+    ends = {m.json()["service"] for m in iter_messages(mcaps[0]) if m.topic.startswith("binpick/alive/")
+            and m.json().get("alive") is False}
+    assert set(services) <= ends, ends
+    assert s.metadata["recorder_stats"]["dropped"] == "0"
+
+
+@pytest.mark.slow
 def test_demo_recording_holds_every_exchange(demo):
     _, _, mcaps, _ = demo
     s = read_summary(mcaps[0])

@@ -9,7 +9,7 @@ from pydantic import Field
 from common.messages.base import Message, Reply, Request
 
 __all__ = ["ErrorReply", "LivelinessChange", "LogRecord", "RecorderStatus", "ServiceConfig", "ServiceStarted",
-           "StatusRequest"]
+           "ServiceStopped", "StatusRequest"]
 
 
 class ErrorReply(Message):
@@ -50,6 +50,15 @@ class ServiceStarted(Message):
     pid: int = Field(ge=0)
     config_json: str = Field(description="the service's resolved config as JSON")
     argv: list[str] = Field(default_factory=list)
+
+
+class ServiceStopped(Message):
+    """Published last by every service on ``binpick/config/<service>`` as it stops: how many samples it put on
+    each key before this one, so a recording can be checked for losses (``binpick down`` drains: none)."""
+
+    service: str
+    pid: int = Field(ge=0)
+    published: dict[str, int] = Field(default_factory=dict, description="key -> samples put before this one")
 
 
 class StatusRequest(Request):

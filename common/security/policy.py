@@ -11,7 +11,7 @@ What the stack's grants say (``stack_policy``):
   ``log/<service>``, ``config/<service>`` and the liveliness token ``alive/<service>``;
 - only the cell queries ``sim/*`` (moves the arm, resets the world, clears a protective stop), and it queries
   recognition, grasp and path;
-- the recorder subscribes to everything and queries ``*/config``;
+- the recorder subscribes to everything and queries ``*/config`` (and ``router/drain``, its barrier at shutdown);
 - ``operator`` (the CLI commands that drive the cell: demo, run, bench, replay --drive) queries ``cell/*``,
   recognition, grasp, path and ``recorder/status``, and reads the streams;
 - ``readonly`` (status, live views) reads the streams and liveliness and nothing else;
@@ -82,7 +82,7 @@ def stack_policy() -> Policy:
     planners = ("recognition/*", "grasp/*", "path/*")
     return Policy(grants=(
         Grant(identity="router", serves=("router",), everything=True),
-        service_grant("recorder", subscribes=("**",), queries=("*/config",)),
+        service_grant("recorder", subscribes=("**",), queries=("*/config", "router/drain")),
         service_grant("sim"),
         service_grant("recognition"),
         service_grant("grasp"),

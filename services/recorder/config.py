@@ -20,3 +20,5 @@ class RecorderConfig(BaseModel):
     flush_s: float = Field(default=1.0, gt=0, le=10, description="longest time between chunk flushes [s]; "
                                                                    "bounds what a crash loses")
     queue_size: int = Field(default=500_000, gt=0, description="samples buffered before drops [count]")
+    drain_s: float = Field(default=5.0, ge=0, le=60, description="at stop, longest wait for the other services' "
+                           "liveliness to end before the file closes [s]")

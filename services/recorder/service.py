@@ -10,12 +10,14 @@ import socket
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from common.errors import BusError
 from common.messages import wire_name
+from common.messages.base import Reply
 from common.messages.infra import LivelinessChange, RecorderStatus, ServiceConfig, StatusRequest
 from services.recorder.config import RecorderConfig
 from services.recorder.writer import McapSessionWriter
@@ -44,6 +46,21 @@ def session_path(cfg: RecorderConfig, now: dt.datetime | None = None) -> Path:
     return Path(cfg.output_dir) / f"{now.strftime('%Y%m%dT%H%M%SZ')}_{cfg.session}.mcap"
 
 
+def drain(bus: Any, alive_now: set[str], timeout_s: float) -> None:
+    """Before the file closes: wait (bounded) until the services stopped before the recorder (``binpick
+    down`` stops it after them) have left (their last samples precede their liveliness ending), then a round
+    trip through the router twice: its reply comes after what it had already forwarded here."""
+    deadline = time.monotonic() + timeout_s
+    while alive_now - {"router", "recorder"} and time.monotonic() < deadline:
+        time.sleep(0.02)
+    for _ in range(2):
+        try:
+            bus.call("router/drain", StatusRequest(), Reply, timeout_s=2)
+        except BusError:
+            break
+    time.sleep(0.05)
+
+
 def register(bus: Any, cfg: RecorderConfig) -> Callable[[], None]:
     path = session_path(cfg)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -59,8 +76,10 @@ def register(bus: Any, cfg: RecorderConfig) -> Callable[[], None]:
     bus.subscribe_raw(cfg.keys, lambda s: writer.put(s.key, s.schema, s.payload, s.stamp_ns))
 
     asks: queue.Queue[str | None] = queue.Queue()
+    alive_now: set[str] = set()
 
     def on_alive(service: str, alive: bool) -> None:
+        (alive_now.add if alive else alive_now.discard)(service)
         msg = LivelinessChange(service=service, alive=alive)
         writer.put(f"binpick/alive/{service}", wire_name(LivelinessChange), msg.model_dump_json().encode())
         if alive and service not in ("router", "recorder"):
@@ -87,6 +106,7 @@ def register(bus: Any, cfg: RecorderConfig) -> Callable[[], None]:
 
     def finish() -> None:
         asks.put(None)
+        drain(bus, alive_now, cfg.drain_s)
         st = writer.close()
         log.info("recording finished: %s (%d messages, %d dropped)", path, st.written, st.dropped)
 

@@ -11,6 +11,8 @@ import sys
 
 from common.bus_config import DEFAULT_ROUTER, BusConfig
 from common.errors import ConfigError
+from common.messages.base import Reply
+from common.messages.infra import StatusRequest
 from common.service_main import stop_event
 
 log = logging.getLogger("services.router")
@@ -40,6 +42,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     stop = stop_event()
     with Bus(cfg, "router") as bus:
+        # the recorder's barrier at shutdown: a reply from here follows what the router already forwarded
+        bus.serve("router/drain", StatusRequest, lambda _r: Reply())
         bus.announce("router")
         log.info("router listening on %s", ", ".join(cfg.listen))
         stop.wait()
