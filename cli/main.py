@@ -40,12 +40,14 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--json", action="store_true")
     info.set_defaults(func=cmd_info)
 
+    from cli.credentials import add_credentials_parser
     from cli.demo import add_demo_parser
     from cli.replay import add_replay_parser
     from cli.scanset import add_scanset_parser
     from cli.scene import add_scene_parser
     from cli.view import add_view_parser
     add_demo_parser(sub)
+    add_credentials_parser(sub)
     add_scene_parser(sub)
     add_scanset_parser(sub)
     add_replay_parser(sub)
