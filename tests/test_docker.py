@@ -1,4 +1,5 @@
-"""Docker cannot run here: parse the compose file and check every command it names is a real entry point."""
+"""Docker cannot run here: parse the compose file and check every command it names is a real entry point
+(tests/test_deployment.py runs its configuration on loopback)."""
 
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ def test_compose_runs_every_supervised_service_and_routes_to_the_router():
     assert set(SERVICES) <= set(services), f"compose lacks {set(SERVICES) - set(services)}"
     for name, svc in services.items():
         if name != "router":
-            assert svc["environment"]["BINPICK_ROUTER"] == "tcp/router:7447"
+            assert svc["environment"]["BINPICK_ROUTER"] == "tls/router:7447"
             assert "router" in svc["depends_on"]
 
 

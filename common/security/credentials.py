@@ -24,7 +24,7 @@ from common.errors import ConfigError
 from common.security.files import check_private, private_dir, write_private
 from common.security.policy import Policy, stack_policy
 
-__all__ = ["Credentials", "Identity", "ensure_credentials", "rotate_credentials"]
+__all__ = ["Credentials", "Identity", "ensure_credentials", "export_identity", "rotate_credentials"]
 
 
 class Identity(NamedTuple):
@@ -128,3 +128,22 @@ def rotate_credentials(root: str | Path) -> Credentials:
 
         generate_tls(cred.tls_dir, hosts=tuple(json.loads((cred.tls_dir / "hosts.json").read_text())))
     return cred
+
+
+def export_identity(cred: Credentials, identity: str, out: str | Path) -> Credentials:
+    """A security directory holding only what ``identity``'s process needs, for a deployment that gives each
+    container its own (the CA certificate to trust; the router also gets the users file, the policy and its
+    certificate and key). Another container's password is never in it."""
+    dst = Credentials(private_dir(Path(out)))
+    files = [cred.identity_file(identity)]
+    if identity == "router":
+        files += [cred.users_file, cred.policy_file]
+    for f in files:
+        check_private(f)
+        write_private(dst.root / f.name, f.read_bytes())
+    tls = ["ca.pem"] + (["router.pem", "router.key"] if identity == "router" else [])
+    if (cred.tls_dir / "ca.pem").exists():
+        private_dir(dst.tls_dir)
+        for name in tls:
+            write_private(dst.tls_dir / name, (cred.tls_dir / name).read_bytes())
+    return dst

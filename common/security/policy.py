@@ -25,6 +25,8 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+ROUTER_CN = "binpick-router"  # common.security.tls signs the router certificate with this common name
+
 __all__ = ["SERVICE_IDENTITIES", "Grant", "Policy", "render_acl", "service_grant", "stack_policy"]
 
 SERVICE_IDENTITIES = ("router", "recorder", "sim", "recognition", "grasp", "path", "cell")
@@ -147,7 +149,13 @@ def render_acl(policy: Policy, namespace: str = "") -> dict:
             rules.append(r)
             ids.append(r["id"])
         subjects.append({"id": g.identity, "usernames": [g.identity]})
+        names = [g.identity]
+        if g.everything:
+            # a router this one joins authenticates it by password; the other way (this router connects to
+            # another) the one seen is the listener, known by its certificate (TLS between hosts)
+            subjects.append({"id": f"{g.identity}-cert", "cert_common_names": [ROUTER_CN]})
+            names.append(f"{g.identity}-cert")
         if ids:
-            policies.append({"id": g.identity, "rules": ids, "subjects": [g.identity]})
+            policies.append({"id": g.identity, "rules": ids, "subjects": names})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}

@@ -21,8 +21,9 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from common.security.files import private_dir, write_private
+from common.security.policy import ROUTER_CN
 
-__all__ = ["DEFAULT_TLS_HOSTS", "TlsFiles", "generate_tls", "tls_files"]
+__all__ = ["DEFAULT_TLS_HOSTS", "ROUTER_CN", "TlsFiles", "generate_tls", "tls_files"]
 
 DEFAULT_TLS_HOSTS = ("127.0.0.1", "localhost")
 _VALID = dt.timedelta(days=365)
@@ -70,7 +71,7 @@ def generate_tls(directory: str | Path, hosts: tuple[str, ...] = DEFAULT_TLS_HOS
                                        crl_sign=True, encipher_only=False, decipher_only=False), critical=True)
           .sign(ca_key, hashes.SHA256()))
     key = ec.generate_private_key(ec.SECP256R1())
-    cert = (x509.CertificateBuilder().subject_name(_name(hosts[0])).issuer_name(ca.subject)
+    cert = (x509.CertificateBuilder().subject_name(_name(ROUTER_CN)).issuer_name(ca.subject)
             .public_key(key.public_key()).serial_number(x509.random_serial_number())
             .not_valid_before(now).not_valid_after(now + _VALID)
             .add_extension(_san(tuple(hosts)), critical=False)

@@ -45,7 +45,14 @@ def main(argv: list[str] | None = None) -> int:
         # the recorder's barrier at shutdown: a reply from here follows what the router already forwarded
         bus.serve("router/drain", StatusRequest, lambda _r: Reply())
         bus.announce("router")
-        log.info("router listening on %s", ", ".join(cfg.listen))
+        if cfg.keep_file_endpoints:
+            from common.bus import inspect_zenoh_config
+
+            eps = inspect_zenoh_config(str(cfg.base_file()))
+            log.info("router listening on %s, joining %s (from %s)", ", ".join(eps["listen"]),
+                     ", ".join(eps["connect"]) or "none", cfg.base_file())
+        else:
+            log.info("router listening on %s", ", ".join(cfg.listen))
         stop.wait()
     return 0
 
