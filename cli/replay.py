@@ -1,4 +1,7 @@
-"""``binpick replay FILE [--speed X] [--keys REGEX]`` and ``binpick replay FILE --drive SERVICE``."""
+"""``binpick replay FILE --drive SERVICE``: re-drive one live service with its recorded requests, as the operator.
+
+Republishing a whole recording (``common.replay.republish``) is refused on a stack: every key has one owner
+that alone may write it (docs/SECURITY.md)."""
 
 from __future__ import annotations
 
@@ -7,7 +10,8 @@ import json
 import sys
 
 from cli.stack import add_stack_arguments, bus_for
-from common.replay import drive_service, republish
+from common.errors import BinpickError
+from common.replay import drive_service
 
 __all__ = ["add_replay_parser", "cmd_replay"]
 
@@ -28,12 +32,13 @@ def add_replay_parser(sub: argparse._SubParsersAction) -> None:
 def cmd_replay(args: argparse.Namespace) -> int:
     from common.bus import Bus
 
+    if not args.drive:
+        # every recorded key has one owner that alone may write it (docs/SECURITY.md): a republished sample would
+        # be a foreign writer, and the router drops it
+        raise BinpickError("republishing a recording would write as its services, which the stack's access "
+                           "control allows only them; look at it with `binpick view FILE`, or re-run one "
+                           "service on its recorded requests with `binpick replay FILE --drive SERVICE`")
     with Bus(bus_for(args, "operator"), "replay") as bus:
-        if not args.drive:
-            n = republish(bus, args.file, args.speed, args.keys,
-                          progress=lambda k: print(f"  {k} messages", file=sys.stderr, flush=True))
-            print(f"republished {n} messages from {args.file}")
-            return 0
         bus.wait_alive([args.drive], timeout_s=30)
         results = list(drive_service(bus, args.file, args.drive, args.timeout,
                                      progress=lambda i, n: print(f"  {i}/{n}", file=sys.stderr, flush=True)))
