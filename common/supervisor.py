@@ -17,7 +17,8 @@ from supervisor.xmlrpc import SupervisorTransport
 
 from common.errors import BinpickError
 
-__all__ = ["SERVICES", "ProcessInfo", "StackSpec", "Supervisor", "prepare_security", "stack_info"]
+__all__ = ["CATALOGUE_FIELD", "SERVICES", "ProcessInfo", "StackSpec", "Supervisor", "prepare_security",
+           "stack_info"]
 
 # name -> python module. Order is start order (supervisord priority).
 SERVICES: dict[str, str] = {
@@ -31,6 +32,11 @@ SERVICES: dict[str, str] = {
 }
 
 
+# the config field each service reads its parts catalogue from
+CATALOGUE_FIELD = {"sim": "catalogue", "recognition": "catalogue_path", "grasp": "catalogue",
+                   "path": "catalogue_file", "cell": "catalogue"}
+
+
 class StackSpec(NamedTuple):
     run_dir: Path
     port: int = 7447
@@ -40,6 +46,8 @@ class StackSpec(NamedTuple):
     recordings: Path = Path("recordings")
     configs: dict[str, dict] | None = None  # per-service config overrides (JSON-able)
     tls: bool = False  # the router listens on tls/127.0.0.1:<port> with the run dir's certificates
+    catalogue: Path | None = None  # the parts catalogue every service reads (absolute; None: built in)
+    models: tuple[str, ...] | None = None  # the parts the cell looks for (None: its configured ones)
 
     @property
     def router(self) -> str:
@@ -65,6 +73,10 @@ def _program(spec: StackSpec, name: str, priority: int) -> str:
     if name == "router":
         args += ["--listen", spec.router]
     cfg = dict((spec.configs or {}).get(name, {}))
+    if spec.catalogue is not None and name in CATALOGUE_FIELD:  # one catalogue for every service
+        cfg.setdefault(CATALOGUE_FIELD[name], str(Path(spec.catalogue).resolve()))
+    if spec.models and name == "cell":
+        cfg.setdefault("model_ids", list(spec.models))
     if name == "recorder":
         cfg.setdefault("output_dir", str(Path(spec.recordings).resolve()))
         cfg.setdefault("session", spec.session)
