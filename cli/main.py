@@ -41,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--json", action="store_true")
     info.set_defaults(func=cmd_info)
 
+    from cli.credentials import add_credentials_parser
     from cli.demo import add_demo_parser
     from cli.paper import add_paper_parser
     from cli.replay import add_replay_parser
@@ -49,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     from cli.view import add_view_parser
     add_demo_parser(sub)
     add_paper_parser(sub)
+    add_credentials_parser(sub)
     add_scene_parser(sub)
     add_scanset_parser(sub)
     add_replay_parser(sub)

@@ -17,7 +17,8 @@ from supervisor.xmlrpc import SupervisorTransport
 
 from common.errors import BinpickError
 
-__all__ = ["CATALOGUE_FIELD", "SERVICES", "ProcessInfo", "StackSpec", "Supervisor"]
+__all__ = ["CATALOGUE_FIELD", "SERVICES", "ProcessInfo", "StackSpec", "Supervisor", "prepare_security",
+           "stack_info"]
 
 # name -> python module. Order is start order (supervisord priority).
 SERVICES: dict[str, str] = {
@@ -44,12 +45,18 @@ class StackSpec(NamedTuple):
     session: str = "session"
     recordings: Path = Path("recordings")
     configs: dict[str, dict] | None = None  # per-service config overrides (JSON-able)
+    tls: bool = False  # the router listens on tls/127.0.0.1:<port> with the run dir's certificates
     catalogue: Path | None = None  # the parts catalogue every service reads (absolute; None: built in)
     models: tuple[str, ...] | None = None  # the parts the cell looks for (None: its configured ones)
 
     @property
     def router(self) -> str:
-        return f"tcp/127.0.0.1:{self.port}"
+        return f"{'tls' if self.tls else 'tcp'}/127.0.0.1:{self.port}"
+
+    @property
+    def security_dir(self) -> Path:
+        """The stack's credentials (``common.security.credentials``), generated at the first start."""
+        return Path(self.run_dir) / "security"
 
 
 class ProcessInfo(NamedTuple):
@@ -77,7 +84,10 @@ def _program(spec: StackSpec, name: str, priority: int) -> str:
         path = spec.run_dir / f"{name}.json"
         path.write_text(json.dumps(cfg, indent=2))
         args += ["--config", str(path)]
+    # who each process is and where its credentials are: in the environment, never on the command line
     env = {"BINPICK_ROUTER": spec.router, "BINPICK_NAMESPACE": spec.namespace,
+           "BINPICK_SECURITY_DIR": str(spec.security_dir.resolve()), "BINPICK_IDENTITY": name,
+           "BINPICK_AWAIT_RECORDER_S": "30" if "recorder" in spec.services and name != "recorder" else "0",
            "PYTHONUNBUFFERED": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     env_s = ",".join(f'{k}="{v}"' for k, v in env.items())
     logs = spec.run_dir / "logs"
@@ -128,6 +138,26 @@ def render_config(spec: StackSpec) -> str:
     return head + "\n" + "\n".join(body)
 
 
+def prepare_security(spec: StackSpec) -> None:
+    """Credentials for every identity (generated at the first start, reused after) and, for a TLS stack,
+    certificates for 127.0.0.1 and localhost (generated once, reused after)."""
+    from common.security import ensure_credentials
+    from common.security.tls import generate_tls, tls_files
+
+    cred = ensure_credentials(spec.security_dir)
+    if spec.tls and not tls_files(cred.tls_dir).cert.exists():
+        generate_tls(cred.tls_dir)
+
+
+def stack_info(run_dir: str | Path) -> dict:
+    """What the stack in ``run_dir`` was started with (port, namespace, tls, router); {} if never started."""
+    path = Path(run_dir) / "stack.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
 class Supervisor:
     """Start, query and stop the supervisord of one run directory."""
 
@@ -151,8 +181,13 @@ class Supervisor:
     def start(self, spec: StackSpec, timeout_s: float = 20.0) -> None:
         if self.running():
             raise BinpickError(f"a stack is already running in {self.run_dir}; `binpick down` first")
+        self.run_dir.mkdir(parents=True, exist_ok=True, mode=0o700)
+        os.chmod(self.run_dir, 0o700)  # logs, socket and credentials: the owner's only
         (self.run_dir / "logs").mkdir(parents=True, exist_ok=True)
         spec = spec._replace(run_dir=self.run_dir)
+        prepare_security(spec)
+        (self.run_dir / "stack.json").write_text(json.dumps(
+            {"port": spec.port, "namespace": spec.namespace, "tls": spec.tls, "router": spec.router}))
         self.conf.write_text(render_config(spec))
         exe = Path(sys.executable).with_name("supervisord")
         cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "supervisor.supervisord"]
@@ -178,15 +213,37 @@ class Supervisor:
         rpc.stopProcess(name, True)
         rpc.startProcess(name, True)
 
+    def _stop_in_order(self, rpc, timeout_s: float) -> None:
+        """Lossless: the services first (together), then the recorder once they are gone (it drains what they
+        published and records their liveliness ending, then finishes its file), the router last."""
+        names = [p["name"] for p in rpc.getAllProcessInfo()]
+        last = [n for n in ("recorder", "router") if n in names]
+        first = [n for n in names if n not in last]
+        for n in first:
+            try:
+                rpc.stopProcess(n, False)
+            except xmlrpc.client.Fault:  # not running
+                pass
+        deadline = time.monotonic() + timeout_s
+        while any(rpc.getProcessInfo(n)["statename"] in ("RUNNING", "STARTING", "STOPPING", "BACKOFF")
+                  for n in first) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        for n in last:
+            try:
+                rpc.stopProcess(n, True)
+            except xmlrpc.client.Fault:
+                pass
+
     def stop(self, timeout_s: float = 30.0) -> None:
-        """Stop every program (SIGTERM, so the recorder finishes its file), then supervisord itself."""
+        """Stop every program (SIGTERM) in order, services before the recorder before the router, so the
+        recording holds everything they published; then supervisord itself."""
         if not self.running():
             return
         pid_file = self.run_dir / "supervisord.pid"
         pid = int(pid_file.read_text()) if pid_file.exists() else 0
         rpc = self._rpc()
         try:
-            rpc.stopAllProcesses(True)
+            self._stop_in_order(rpc, timeout_s)
         except xmlrpc.client.Fault:
             pass
         try:
