@@ -121,7 +121,7 @@ def _session(args, scene, methods: tuple[str, ...], picking: str):
     _say(f"[1/5] starting {', '.join(spec.services)} under supervisord (logs in {sup.run_dir / 'logs'})")
     sup.start(spec)
     try:
-        with Bus(bus_for(args), "paper") as bus:
+        with Bus(bus_for(args, "operator"), "paper") as bus:
             print(status_table(sup, wait_stack_alive(bus, sup, spec.services, args.timeout)), file=sys.stderr)
             status = bus.call("recorder/status", StatusRequest(), RecorderStatus, timeout_s=10)
             _say(f"[2/5] recording to {status.path}")
