@@ -11,7 +11,7 @@ from common.messages.path import PathReply, PathSegment
 from common.messages.recognition import Detection
 from services.cell.calls import ResilientCaller, ServiceLost
 from services.cell.choose import order_targets
-from services.cell.trajectory import split_at_lift, split_pick_place, with_target
+from services.cell.trajectory import split_pick_place, with_target
 
 
 def _det(x, y, z):
@@ -38,21 +38,6 @@ def test_a_target_with_no_grasp_is_tried_again_once_the_pile_changed():
     assert eligible(dets, [0, 1, 2], failures, unplanned, 3, 4) == [0, 1, 2]
 
 
-def test_split_at_lift_keeps_times_and_gripper_events():
-    q = np.tile(np.linspace(0, 1, 7)[:, None], (1, 6)).astype(np.float32)
-    segs = [PathSegment(name=n, planner="direct", q_start_rad=(0,) * 6, q_end_rad=(0,) * 6, t_start_s=a, t_end_s=b)
-            for n, a, b in [("to_pregrasp", 0, 1), ("approach", 1, 2), ("close", 2, 3), ("lift", 3, 4),
-                            ("to_place", 4, 5), ("open", 5, 6)]]
-    plan = PathReply(times_s=(0, 1, 2, 3, 4, 5, 6), q_rad=q, segments=segs,
-                     gripper=({"time_s": 0.2, "command": "open", "width_m": 0.08}, {"time_s": 2.5, "command": "close"},
-                              {"time_s": 5.5, "command": "open"}))
-    pick, place = split_at_lift(plan)
-    assert pick.gripper[0].width_m == 0.08  # the opening width survives the split
-    assert pick.times_s == (0, 1, 2, 3, 4) and [e.command for e in pick.gripper] == ["open", "close"]
-    assert place.times_s == (0, 1, 2) and place.gripper[0].time_s == pytest.approx(1.5)
-    np.testing.assert_allclose(place.q_rad[0], q[4])
-
-
 def test_split_pick_place_releases_only_after_the_transfer():
     q = np.tile(np.linspace(0, 1, 8)[:, None], (1, 6)).astype(np.float32)
     segs = [PathSegment(name=n, planner="direct", q_start_rad=(0,) * 6, q_end_rad=(0,) * 6, t_start_s=a, t_end_s=b)
@@ -64,8 +49,11 @@ def test_split_pick_place_releases_only_after_the_transfer():
     hint = Pose(position_m=(0.5, 0.0, 0.03))
     pick, transfer, release = split_pick_place(plan, hint)
     assert pick.target_pose == hint and pick.target is None and transfer.target_pose is None
-    assert pick.times_s == (0, 1, 2, 3, 4) and [e.command for e in pick.gripper] == ["open", "close"]
-    assert transfer.times_s == (0, 1) and transfer.gripper == ()  # the open at the place is the release's
+    assert pick.gripper[0].width_m == 0.08  # the opening width survives the split
+    # the pick ends at rest after the close; the lift and to_place are one motion
+    assert pick.times_s == (0, 1, 2, 3) and [e.command for e in pick.gripper] == ["open", "close"]
+    assert transfer.times_s == (0, 1, 2) and transfer.gripper == ()  # the open at the place is the release's
+    np.testing.assert_allclose(transfer.q_rad[0], q[3])
     assert release.times_s == (0, 1, 2) and [(e.command, e.time_s) for e in release.gripper] == [("open", 0.0)]
     np.testing.assert_allclose(release.q_rad[0], q[5])
     assert with_target(transfer, "cyl_top").target == "cyl_top"

@@ -9,7 +9,7 @@ from common.kinematics import tcp_poses
 from common.robot import ACC_LIMITS, Q_WAIT, VEL_LIMITS
 from services.path.cartesian import straight_line
 from services.path.segments import densify
-from services.path.timing import Timeline, limit_use, time_polyline
+from services.path.timing import limit_use, time_polyline
 
 V, A = VEL_LIMITS * 0.5, ACC_LIMITS * 0.5
 
@@ -38,12 +38,3 @@ def test_cartesian_line_with_curvature_is_stretched_into_the_limits():
     t = time_polyline(line.q, V, A)
     use = limit_use(t, line.q, V, A)
     assert use.velocity <= 1 + 1e-6 and use.acceleration <= 1 + 1e-6
-
-
-def test_timeline_dwells_hold_still():
-    tl = Timeline(Q_WAIT, V, A)
-    tl.polyline(densify(Q_WAIT, Q_WAIT + 0.2, 0.03, 0.01))
-    t0, t1 = tl.dwell(0.5)
-    assert t1 - t0 == pytest.approx(0.5)
-    np.testing.assert_allclose(tl.q[-1], tl.q[-2])
-    assert np.all(np.diff(tl.times) > 0)

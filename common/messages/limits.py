@@ -3,9 +3,10 @@ and a timed trajectory's joint velocity and acceleration within its limits (``co
 
 Velocity and acceleration are measured as the executor moves (``sim.execute``: linear between waypoints,
 from rest and to rest): the velocity of each piece, and the change of velocity between pieces over the mean of
-their durations (the first from rest, the last to rest). The path planner times its trajectories at half
-these limits (``services/path/timing.py``), so a planned trajectory passes with a wide margin; what exceeds
-them is not a plan the arm can follow. Errors name the field, the waypoint and the joint.
+their durations (the first from rest, the last to rest). The path planner times its trajectories with
+TOPP-RA at a share of the velocity limits and 97 % of the acceleration limits (``services/path/motion.py``),
+measured the same way before it replies; what exceeds them is not a plan the arm can follow. Errors name the
+field, the waypoint and the joint.
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
 """The paper's loop (Fig. 2), the cell's only job: measure -> recognise -> choose the target -> grasp -> path
--> execute the pick -> verify held and lifted -> place -> measure again, until recognition finds nothing.
+-> execute the pick -> verify held -> lift and transfer -> verify held and lifted -> place -> measure again,
+until recognition finds nothing.
 
 Every call has a timeout; a service that vanished is waited for (the supervisor restarts it) and the call
 retried; a bounded number of attempts per object and per session, and of cycles without progress, ends the
@@ -173,16 +174,17 @@ class _Executed(NamedTuple):
 
 
 def _pick_and_place(s: Session, plan: PathReply, det: Detection, times: PhaseTimes) -> _Executed:
-    """Execute the pick (to the end of the lift), verify the object is held and lifted, transfer it over the
-    drop-off, verify it is still held, release it (the paper's verification before placing). After a failed
-    pick the arm backs off through the rest of the plan (it opens and retreats)."""
+    """Execute the pick (to the end of the close), verify the object is held, transfer it over the drop-off
+    (the lift and the move, one blended motion), verify it is still held and was lifted, release it (the
+    paper's verification before placing). After a failed pick the arm backs off through the rest of the plan
+    (it lifts, opens and retreats)."""
     parts = split_pick_place(plan, det.T_base_object)
     pick, t_pick = s.execute("pick", parts.pick)
     times = times.model_copy(update={"pick_s": t_pick})
     replies = [pick]
     # the hardware matched the detection to one of its objects (or not); later parts name what it holds
     mine = pick.held or pick.target
-    if not (pick.ok and pick.held is not None and pick.lifted_m >= s.cfg.min_lift_m):
+    if not (pick.ok and pick.held is not None):
         if pick.stopped:
             s.clear_stop("backing off through the rest of the plan after a stopped pick")
         for part in (parts.transfer, parts.release):
@@ -190,9 +192,8 @@ def _pick_and_place(s: Session, plan: PathReply, det: Detection, times: PhaseTim
             replies.append(back)
             if not back.ok:
                 break
-        what = (f"held {pick.held}, lifted {pick.lifted_m * 1e3:.0f} mm" if pick.held
-                else "nothing between the fingers after closing")
-        return _Executed("not_held" if pick.ok else "execute_failed", pick.reason or what, replies, times)
+        return _Executed("not_held" if pick.ok else "execute_failed",
+                         pick.reason or "nothing between the fingers after closing", replies, times)
     transfer, t_transfer = s.execute("place", with_target(parts.transfer, mine))
     still = transfer.ok and transfer.completed and transfer.held == pick.held
     if transfer.stopped:
@@ -204,9 +205,11 @@ def _pick_and_place(s: Session, plan: PathReply, det: Detection, times: PhaseTim
     times = times.model_copy(update={"place_s": t_transfer + t_release})
     if not still:
         if transfer.ok and transfer.completed:
-            return _Executed("dropped", f"{pick.held} not held over the drop-off (held: {transfer.held})", replies,
-                             times)
+            return _Executed("dropped", f"{pick.held} not held over the drop-off (held: {transfer.held}, lifted "
+                             f"{transfer.lifted_m * 1e3:.0f} mm)", replies, times)
         return _Executed("execute_failed", transfer.reason or "transfer not completed", replies, times)
+    if transfer.lifted_m < s.cfg.min_lift_m:
+        return _Executed("not_held", f"held {pick.held}, lifted {transfer.lifted_m * 1e3:.0f} mm", replies, times)
     if not (release.ok and release.completed):
         return _Executed("execute_failed", release.reason or "place not completed", replies, times)
     return _Executed("picked", "", replies, times)

@@ -1,6 +1,8 @@
-"""Split a planned pick-and-place trajectory (pure): the cell executes the pick (to the end of the lift), checks
-the object is held and lifted, then the transfer (to the end of ``to_place``), checks it is still held, and only
-then the release (open, retreat, back to waiting)."""
+"""Split a planned pick-and-place trajectory (pure): the cell executes the pick (to the end of the close), checks
+the object is held, then the transfer (the lift and ``to_place``, one blended motion), checks it is still held
+and was lifted, and only then the release (open, retreat, back to waiting). Each part starts and ends at rest
+(at a gripper dwell or the end): the planner blends the corners inside a motion, and a cut inside one would
+leave the arm moving where the hardware's limits check assumes rest."""
 
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ from common.messages.base import Pose
 from common.messages.path import PathReply
 from common.messages.sim import ExecuteRequest, GripperEvent
 
-__all__ = ["PickPlace", "split_at_lift", "split_pick_place", "with_target"]
+__all__ = ["PickPlace", "split_pick_place", "with_target"]
 
 
 def _part(times: np.ndarray, q: np.ndarray, events: list[GripperEvent], t0: float, t1: float,
@@ -35,17 +37,6 @@ def _segment_end(plan: PathReply, name: str) -> float:
     return seg[-1].t_end_s
 
 
-def split_at_lift(plan: PathReply, target: str | None = None) -> tuple[ExecuteRequest, ExecuteRequest]:
-    """(pick: start -> end of ``lift``, place: end of ``lift`` -> end), each starting at time 0."""
-    times = np.asarray(plan.times_s, dtype=float)
-    q = np.asarray(plan.q_rad, dtype=np.float32)
-    t_lift = _segment_end(plan, "lift")
-    events = list(plan.gripper)
-    pick = _part(times, q, events, 0.0, t_lift, target)
-    place = _part(times, q, events, t_lift, float(times[-1]), target)
-    return pick, place
-
-
 class PickPlace(NamedTuple):
     """The three parts, each starting at time 0. ``transfer`` and ``release`` have no target yet: the cell
     names the object the pick reported held (``with_target``)."""
@@ -56,15 +47,15 @@ class PickPlace(NamedTuple):
 
 
 def split_pick_place(plan: PathReply, target_pose: Pose | None = None) -> PickPlace:
-    """pick: start -> end of ``lift`` (``target_pose``: the detected pose of the object to pick, so the
-    hardware can tell touching it from touching others); transfer: -> end of ``to_place`` (the arm over the
-    drop-off, the object still held); release: -> the end (open, retreat, to waiting)."""
+    """pick: start -> end of ``close`` (``target_pose``: the detected pose of the object to pick, so the
+    hardware can tell touching it from touching others); transfer: the lift and ``to_place`` (the arm over
+    the drop-off, the object still held); release: -> the end (open, retreat, to waiting)."""
     times = np.asarray(plan.times_s, dtype=float)
     q = np.asarray(plan.q_rad, dtype=np.float32)
-    t_lift, t_place = _segment_end(plan, "lift"), _segment_end(plan, "to_place")
+    t_close, t_place = _segment_end(plan, "close"), _segment_end(plan, "to_place")
     events = list(plan.gripper)
-    return PickPlace(_part(times, q, events, 0.0, t_lift, None, target_pose),
-                     _part(times, q, events, t_lift, t_place, None, events_at_end=False),
+    return PickPlace(_part(times, q, events, 0.0, t_close, None, target_pose),
+                     _part(times, q, events, t_close, t_place, None, events_at_end=False),
                      _part(times, q, events, t_place, float(times[-1]), None))
 
 

@@ -101,9 +101,19 @@ class PathConfig(BaseModel):
     fallback_plan_s: float = Field(1.0, gt=0.0, le=60.0, description="OMPL time per request, all routes [s]: "
                                    "the fallback is bounded at 1 s per plan, not per leg")
     fallback_seed: int = Field(1, ge=0)
-    # -- timing -----------------------------------------------------------------------------------------
-    velocity_scale: float = Field(0.5, gt=0.0, le=1.0, description="share of the UR5e joint speed limits")
-    acceleration_scale: float = Field(0.5, gt=0.0, le=1.0, description="share of the acceleration limits")
+    # -- timing (services.path.motion: TOPP-RA through blended corners) ---------------------------------
+    velocity_scale: float = Field(0.6, gt=0.0, le=1.0, description="share of the UR5e joint speed limits (the "
+                                  "sim's position servos lag 0.06-0.075 s x the speed: at 0.6 pi rad/s that is "
+                                  "0.14 rad, under its 0.15 rad protective stop)")
+    acceleration_scale: float = Field(1.0, gt=0.0, le=1.0, description="share of the acceleration limits")
+    blend_radius_rad: float = Field(0.2, ge=0.0, le=1.0, description="corners between legs (via points, the "
+                                    "pre-grasp, the ends of the lift and the retreat) are cut this far (joint-space "
+                                    "arc length) before and after the vertex, checked; 0: a stop at every corner")
+    approach_blend_share: float = Field(0.3, ge=0.0, le=0.45, description="a blend into the approach takes at "
+                                        "most this share of its length (the rest is the straight line)")
+    sample_period_s: float = Field(0.01, gt=0.0, le=0.1, description="waypoint period of the timed trajectory")
+    sweep_tcp_speed_m_s: float = Field(0.32, gt=0.0, le=2.0, description="TCP speed bound on a scan sweep: "
+                                       "the line spacing at the LRF's line period (8 mm at 25 ms)")
     gripper_close_s: float = Field(0.6, gt=0.0, le=10.0, description="dwell for closing [s]")
     gripper_open_s: float = Field(0.4, gt=0.0, le=10.0, description="dwell for opening [s]")
 

@@ -23,10 +23,10 @@ from common.parts import Catalogue
 from common.robot import ACC_LIMITS, GRIPPER, VEL_LIMITS
 from services.path.config import PathConfig
 from services.path.inputs import InputProblem, default_catalogue, resolve
+from services.path.motion import Piece, blend_pieces, time_path
 from services.path.pick import Budget
 from services.path.scene import build_world
 from services.path.sequence import PickPlan, plan_pick
-from services.path.timing import Timeline
 
 __all__ = ["plan_path"]
 
@@ -43,30 +43,73 @@ def _open_width(opening_m: float) -> float | None:
     return None if opening_m >= GRIPPER.max_opening - 1e-9 else float(opening_m)
 
 
-def _timed(plan: PickPlan, q0: np.ndarray, cfg: PathConfig, opening_m: float) -> tuple[Timeline, list[PathSegment],
-                                                                                       list]:
-    """Time the plan; the gripper opens to ``opening_m`` [m] at the start (before the approach), closes at
-    the close dwell and opens fully at the place."""
-    tl = Timeline(q0, VEL_LIMITS * cfg.velocity_scale, ACC_LIMITS * cfg.acceleration_scale)
-    segs, events = [], [GripperEvent(time_s=0.0, command="open", width_m=_open_width(opening_m))]
-    q_prev = np.asarray(q0, dtype=float)
-    for s in plan.segments:
+def _pieces(s, cfg: PathConfig) -> list[Piece]:
+    """A segment's polylines as motion pieces: checked in its own context, the approach keeping most of its
+    straight line to blends (the fingers arrive along the grasp's axis), a sweep at its TCP speed bound."""
+    share = cfg.approach_blend_share if s.name == "approach" else 0.45
+    cap = cfg.sweep_tcp_speed_m_s if s.name == "sweep" else None
+    chk = (s.checker,) if s.checker is not None else ()
+    return [Piece(np.asarray(p, dtype=float), chk, cap, share) for p in s.polylines]
+
+
+def _timed(plan: PickPlan, q0: np.ndarray, cfg: PathConfig, opening_m: float
+           ) -> tuple[np.ndarray, np.ndarray, list[PathSegment], list]:
+    """Time the plan: the segments between two gripper dwells are one motion, its corners blended
+    (``motion.blend_pieces``) and timed by TOPP-RA (``motion.time_path``) at the configured share of the
+    joint limits. The gripper opens to ``opening_m`` [m] at the start (before the approach), closes at the
+    close dwell and opens fully at the place. Returns (times (T,), q (T, 6), segments, gripper events)."""
+    vmax, amax = VEL_LIMITS * cfg.velocity_scale, ACC_LIMITS * cfg.acceleration_scale
+    times, qs = [np.zeros(1)], [np.asarray(q0, dtype=float).reshape(1, 6)]
+    now = 0.0
+    bounds: dict[int, tuple[float, float]] = {}
+    events = [GripperEvent(time_s=0.0, command="open", width_m=_open_width(opening_m))]
+
+    def move(group: list[int]) -> None:
+        nonlocal now
+        pieces, owner = [], []
+        for i in group:
+            ps = _pieces(plan.segments[i], cfg)
+            pieces += ps
+            owner += [i] * len(ps)
+        if not pieces:
+            return
+        k = 0
+        start = now
+        for st in blend_pieces(pieces, cfg.blend_radius_rad):
+            timed = time_path(st.q, vmax, amax, cfg.sample_period_s, st.caps, st.marks)
+            times.append(now + timed.times[1:])
+            qs.append(timed.q[1:])
+            for t_mark in timed.mark_times:
+                i = owner[k]
+                t0 = bounds.get(i, (start, 0.0))[0]
+                bounds[i] = (t0, now + t_mark)
+                start = now + t_mark
+                k += 1
+            now += float(timed.times[-1])
+
+    group: list[int] = []
+    for i, s in enumerate(plan.segments):
         if s.dwell_s > 0:
-            t0, t1 = tl.dwell(s.dwell_s)
-            events.append(GripperEvent(time_s=t0, command="close" if s.name == "close" else "open"))
-            q_end = q_prev
+            move(group)
+            group = []
+            bounds[i] = (now, now + s.dwell_s)
+            events.append(GripperEvent(time_s=now, command="close" if s.name == "close" else "open"))
+            now += s.dwell_s
+            times.append(np.array([now]))
+            qs.append(qs[-1][-1:].copy())
         else:
-            t0 = tl.now
-            for poly in s.polylines:
-                tl.polyline(poly)
-            t1 = tl.now
-            q_end = s.polylines[-1][-1]
+            group.append(i)
+    move(group)
+    segs, q_prev = [], np.asarray(q0, dtype=float)
+    for i, s in enumerate(plan.segments):
+        q_end = q_prev if s.dwell_s > 0 else s.polylines[-1][-1]
+        t0, t1 = bounds.get(i, (now, now))
         segs.append(PathSegment(name=s.name, planner=s.planner, via=s.via, q_start_rad=_q6(q_prev),
                                 q_end_rad=_q6(q_end), branch=s.branch, phi_s_rad=s.phi_s_rad, cost_rad=s.cost_rad,
                                 t_start_s=t0, t_end_s=t1, check="free", n_checked=s.n_checked,
                                 blocked=s.blocked))
         q_prev = np.asarray(q_end, dtype=float)
-    return tl, segs, events
+    return np.concatenate(times), np.vstack(qs), segs, events
 
 
 def plan_path(req: PathRequest, cfg: PathConfig, catalogue: Catalogue | None = None) -> PathReply:
@@ -117,12 +160,12 @@ def plan_path(req: PathRequest, cfg: PathConfig, catalogue: Catalogue | None = N
         return refuse(f"no free plan for any of {tried} grasp(s) ({len(rejections)} rejections{fb}); "
                       f"least-phi_s branch: {why}")
     t3 = time.perf_counter()
-    tl, segs, events = _timed(plan, res.q_current, cfg, req.grasps[gi].opening_m)
+    t_all, q_all, segs, events = _timed(plan, res.q_current, cfg, req.grasps[gi].opening_m)
     timings["timing_s"] = time.perf_counter() - t3
     timings["total_s"] = time.perf_counter() - t0
     planner = max((s.planner for s in segs if s.planner in _RANK), key=_RANK.__getitem__, default="direct")
     return PathReply(
-        request_id=req.request_id, ok=True, times_s=tuple(float(t) for t in tl.times), q_rad=tl.q,
+        request_id=req.request_id, ok=True, times_s=tuple(float(t) for t in t_all), q_rad=q_all.astype(np.float32),
         gripper=tuple(events), segments=segs, grasp_index=gi, branch=plan.branch, phi_s_rad=plan.phi_s_rad,
-        planner=planner, total_cost_rad=float(sum(s.cost_rad for s in segs)), duration_s=tl.now,
+        planner=planner, total_cost_rad=float(sum(s.cost_rad for s in segs)), duration_s=float(t_all[-1]),
         n_checked=n_checked, rejections=rejections, timings=PathTimings(**timings))

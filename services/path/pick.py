@@ -36,6 +36,7 @@ class PlannedSegment(NamedTuple):
     n_checked: int = 0
     dwell_s: float = 0.0
     blocked: tuple[str, ...] = ()
+    checker: Checker | None = None  # the context it was checked in (a blend at its ends is checked by it too)
 
 
 class Refusal(NamedTuple):
@@ -79,7 +80,8 @@ def line_segment(name: str, q_start: np.ndarray, T_start: np.ndarray, direction:
         frac = res.index / max(1, len(line.q) - 1)
         return Refusal(name, f"blocked {frac * distance_m:.3f} m along: {describe(res.result)}", res.n_checked)
     phi = float(np.abs(line.q[-1] - q_wait).sum()) if q_wait is not None else 0.0
-    return PlannedSegment(name, "cartesian", (), [line.q], branch, phi, route_cost(line.q), res.n_checked)
+    return PlannedSegment(name, "cartesian", (), [line.q], branch, phi, route_cost(line.q), res.n_checked,
+                          checker=checker)
 
 
 def plan_route_segment(name: str, start: np.ndarray, goal: np.ndarray, checker: Checker, vias: list[Via],
@@ -109,4 +111,4 @@ def plan_route_segment(name: str, start: np.ndarray, goal: np.ndarray, checker: 
         return Refusal(name, f"no free route ({len(found.blocked)} blocked): {reason}", n)
     blocked = tuple(f"{label}: {why}" for label, why in found.blocked)
     return PlannedSegment(name, route.planner, route.via, list(route.legs), branch, phi, route.cost_rad, n,
-                          0.0, blocked)
+                          0.0, blocked, checker)

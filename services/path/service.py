@@ -29,10 +29,19 @@ log = logging.getLogger(__name__)
 
 
 def _warm_up(cfg: PathConfig) -> None:
-    """Fill the caches the first request would otherwise pay for (~0.2 s): the robot's self-collision model,
-    the IK of the configured sub-targets and place pose."""
+    """Fill the caches the first request would otherwise pay for (~0.2 s, and ~0.9 s for TOPP-RA's import
+    and its constraints at the configured limits): the robot's self-collision model, the IK of the configured
+    sub-targets and place pose, one timed leg."""
+    import numpy as np
+
+    from common.robot import ACC_LIMITS, VEL_LIMITS
     from services.path.checker import robot_self_checker
     from services.path.inputs import ik_branches
+    from services.path.motion import time_path
+
+    q = np.asarray(cfg.q_wait, dtype=float)
+    time_path(np.vstack([q, q + 0.05]), VEL_LIMITS * cfg.velocity_scale, ACC_LIMITS * cfg.acceleration_scale,
+              cfg.sample_period_s)
 
     robot_self_checker()
     for st in cfg.sub_targets:

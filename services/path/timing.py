@@ -1,4 +1,5 @@
-"""Time parametrisation within the UR5e's joint velocity and acceleration limits (scaled).
+"""Limit measures and the rest-to-rest trapezoid (the reference ``services.path.motion``'s TOPP-RA timing is
+measured against, and how a plan was timed before it).
 
 Each polyline (a joint-space leg, or the joint path of a straight TCP line) starts and ends at rest and is
 timed with one trapezoidal profile of a path parameter u shared by all joints, so the joints move
@@ -11,12 +12,11 @@ polyline still exceeds a limit. Times [s], angles [rad].
 
 from __future__ import annotations
 
-from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["LimitUse", "Timeline", "limit_use", "time_polyline"]
+__all__ = ["LimitUse", "limit_use", "time_polyline"]
 
 
 class LimitUse(NamedTuple):
@@ -86,55 +86,3 @@ def time_polyline(Q: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> np.ndarr
             break
         t = t * stretch * 1.01
     return t
-
-
-@lru_cache(maxsize=64)
-def _static_times(q: bytes, n: int, vmax: bytes, amax: bytes) -> np.ndarray:
-    t = time_polyline(np.frombuffer(q).reshape(n, 6), np.frombuffer(vmax), np.frombuffer(amax))
-    t.setflags(write=False)
-    return t
-
-
-def _times(Q: np.ndarray, vmax: np.ndarray, amax: np.ndarray) -> np.ndarray:
-    """``time_polyline``; a read-only polyline is a static cache's (``segments.static_leg``,
-    ``cartesian.static_line``: it repeats from request to request), so its times are cached by value too."""
-    Q = np.asarray(Q, dtype=float)
-    if Q.flags.writeable or Q.ndim != 2 or Q.shape[1] != 6:
-        return time_polyline(Q, vmax, amax)
-    v, a = np.asarray(vmax, dtype=float), np.asarray(amax, dtype=float)
-    return _static_times(np.ascontiguousarray(Q).tobytes(), len(Q), v.tobytes(), a.tobytes())
-
-
-class Timeline:
-    """Appends timed polylines and dwells into one trajectory: ``times`` (T,) and ``q`` (T, 6)."""
-
-    def __init__(self, q0: np.ndarray, vmax: np.ndarray, amax: np.ndarray):
-        self.vmax, self.amax = vmax, amax
-        self._t: list[np.ndarray] = [np.zeros(1)]
-        self._q: list[np.ndarray] = [np.asarray(q0, dtype=float).reshape(1, 6)]
-        self.now = 0.0
-
-    def polyline(self, Q: np.ndarray) -> tuple[float, float]:
-        """Move along ``Q`` (M, 6) (its first row is where the arm is); returns (start, end) [s]."""
-        t0 = self.now
-        t = _times(Q, self.vmax, self.amax)
-        self._t.append(t0 + t[1:])
-        self._q.append(np.asarray(Q, dtype=float)[1:])
-        self.now = float(t0 + t[-1])
-        return t0, self.now
-
-    def dwell(self, duration_s: float) -> tuple[float, float]:
-        """Hold still for ``duration_s`` [s]; returns (start, end) [s]."""
-        t0 = self.now
-        self.now = t0 + duration_s
-        self._t.append(np.array([self.now]))
-        self._q.append(self._q[-1][-1:].copy())
-        return t0, self.now
-
-    @property
-    def times(self) -> np.ndarray:
-        return np.concatenate(self._t)
-
-    @property
-    def q(self) -> np.ndarray:
-        return np.vstack(self._q)
