@@ -20,9 +20,9 @@ class SimConfig(BaseModel):
     viewpoints: tuple[Viewpoint, ...] = DEFAULT_VIEWPOINTS
     scan_mode: Literal["placed", "physics"] = Field(
         "placed", description="placed: the arm is set at each line pose, no physics time passes, and put back "
-        "afterwards; physics: the arm moves to the viewpoint and sweeps through physics, then returns")
+        "afterwards; physics: the arm moves to each viewpoint and sweeps through physics within the joint limits "
+        "(sim.motion), then returns (the request may stay at the end); a request's ``mode`` overrides this")
     scan_line_period_s: float = Field(0.025, gt=0.0, description="physics mode: time per scan line [s]")
-    scan_move_speed_rad_s: float = Field(1.0, gt=0.0, description="physics mode: joint speed to a view [rad/s]")
     noslip_iterations: int = Field(2, ge=0, le=20, description="MuJoCo noslip passes: piles settle, less creep")
     settle_lin_tol_m_s: float = Field(0.002, gt=0.0, description="pile settled below this speed [m/s]")
     settle_ang_tol_rad_s: float = Field(0.05, gt=0.0, description="... and this angular speed [rad/s]")

@@ -205,21 +205,21 @@ class SimCore:
                 (v, self.scanner.sweep(w, v, lrf.lines_per_view).q_rad) for v in req.viewpoints]
             views += [(js.name, self.scanner.joint_sweep(js, lrf.lines_per_view)) for js in req.sweeps]
             t0 = time.perf_counter()
-            scans = []
-            for _, q_lines in views:
-                if self.cfg.scan_mode == "placed":
-                    scans.append(self.scanner.placed(w, q_lines, lrf, self._rng))
-                else:
-                    scans.append(self.scanner.physics(w, q_lines, lrf, self._rng, self.cfg.scan_line_period_s,
-                                                      self.cfg.scan_move_speed_rad_s, self._tick))
-            compute = time.perf_counter() - t0
-            if self.cfg.scan_mode == "physics":
+            mode = req.mode or self.cfg.scan_mode
+            robot_s = 0.0
+            if mode == "placed":
+                scans = [self.scanner.placed(w, q_lines, lrf, self._rng) for _, q_lines in views]
+            else:
+                scans, robot_s = self.scanner.physics(w, [q for _, q in views], lrf, self._rng,
+                                                      self.cfg.scan_line_period_s, req.return_to_start, self._tick)
                 self._publish_truth()
+            compute = time.perf_counter() - t0
             s = LRFScan.concat(scans)
             return ScanReply(points=s.points, origins=s.origins, view_names=tuple(v for v, _ in views),
                              view_counts=tuple(len(x.points) for x in scans),
                              T_base_sensor=tuple(_pose(T) for T in s.T_base_sensor),
-                             line_counts=tuple(len(x.T_base_sensor) for x in scans), compute_s=compute)
+                             line_counts=tuple(len(x.T_base_sensor) for x in scans), compute_s=compute,
+                             duration_s=robot_s, q_final_rad=tuple(float(x) for x in w.robot.q))
 
     def _tick(self, t: float) -> None:
         if self.on_joint_state is not None:

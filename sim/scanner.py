@@ -2,9 +2,10 @@
 
 Placed mode: for each line the arm is set at the line's joint config (kinematics only, no physics time) and
 put back where it was afterwards; objects do not move, but a held object is carried with the hand.
-Physics mode: the arm drives to the first line's joints at ``scan_move_speed_rad_s``, sweeps at one line per
-``scan_line_period_s`` (each line cast from the sensor pose the arm actually has), and drives back; objects
-feel it all.
+Physics mode: the arm drives to the first line's joints, sweeps (``sim.motion``: rest to rest within the joint
+limits, one solved line a ``scan_line_period_s`` at the cruise, a line cast every period from the sensor pose
+the arm actually has), on to the next view, and back (or stays at the last sweep's end); objects feel it all,
+and the physics clock counts it (the scan's robot time).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from common.robot import Q_WAIT
 from common.se3 import inv
 from sim.execute import Trajectory, held_object, run_trajectory
 from sim.lrf import LRFScan, scan_lines
+from sim.motion import rest_to_rest, sweep_trajectory
 from sim.viewpoints import Sweep, Viewpoint, solve_sweep
 from sim.world import World
 
@@ -67,32 +69,36 @@ class Scanner:
             mujoco.mj_forward(m, d)
 
     @staticmethod
-    def physics(world: World, q_lines: np.ndarray, lrf: LRFSpec, rng: np.random.Generator,
-                line_period_s: float, speed_rad_s: float, on_tick=None) -> LRFScan:
-        """Drive to the sweep, sweep through physics casting each line at its time, and drive back."""
+    def physics(world: World, views: list[np.ndarray], lrf: LRFSpec, rng: np.random.Generator,
+                line_period_s: float, return_to_start: bool = True, on_tick=None) -> tuple[list[LRFScan], float]:
+        """Drive to each view's first line, sweep it through physics (a line cast every ``line_period_s``
+        at the pose the arm has), on to the next view, and back to where the arm started if
+        ``return_to_start`` (else it stays at the last sweep's end). Returns the scans, one a view, and the
+        robot time it all took [s] (the physics clock)."""
         arm = world.robot
-        q_home = arm.q
-        t_move = max(0.5, float(np.abs(q_lines[0] - q_home).max()) / speed_rad_s)
-        t_back = max(0.5, float(np.abs(q_lines[-1] - q_home).max()) / speed_rad_s)
-        run_trajectory(world, Trajectory(np.array([0.0, t_move]), np.vstack([q_home, q_lines[0]])),
-                       settle_s=0.2, on_tick=on_tick)
-        poses = np.zeros((len(q_lines), 4, 4))
-        t_lines = np.arange(len(q_lines)) * line_period_s
-        traj = Trajectory(t_lines + 1e-9 * np.arange(len(q_lines)), q_lines)
-        state = {"next": 0}
+        q_start = arm.q.copy()
+        t0 = world.data.time
         scans: list[LRFScan] = []
 
-        def tick(t: float) -> None:
-            if on_tick is not None:
-                on_tick(t)
-            while state["next"] < len(q_lines) and t >= t_lines[state["next"]]:
-                i = state["next"]
-                poses[i] = arm.lrf_pose()
-                scans.append(scan_lines(world.model, world.data, poses[i:i + 1], lrf, rng))
-                state["next"] += 1
+        def move(q_to: np.ndarray) -> None:
+            t, q = rest_to_rest(arm.q, q_to)
+            if len(t) > 1:
+                run_trajectory(world, Trajectory(t, q), settle_s=0.0, on_tick=on_tick)
 
-        step = world.model.opt.timestep
-        run_trajectory(world, traj, settle_s=line_period_s, on_tick=tick, tick_period_s=step)
-        run_trajectory(world, Trajectory(np.array([0.0, t_back]), np.vstack([q_lines[-1], q_home])),
-                       settle_s=0.2, on_tick=on_tick)
-        return LRFScan.concat(scans)
+        for q_lines in views:
+            move(q_lines[0])
+            t, q, t_lines = sweep_trajectory(q_lines, line_period_s)
+            state = {"next": 0, "lines": []}
+
+            def tick(tt: float, t_lines=t_lines, state=state) -> None:
+                if on_tick is not None:
+                    on_tick(tt)
+                while state["next"] < len(t_lines) and tt >= t_lines[state["next"]] - 1e-9:
+                    state["lines"].append(scan_lines(world.model, world.data, arm.lrf_pose()[None], lrf, rng))
+                    state["next"] += 1
+
+            run_trajectory(world, Trajectory(t, q), settle_s=0.0, on_tick=tick, tick_period_s=world.model.opt.timestep)
+            scans.append(LRFScan.concat(state["lines"]))
+        if return_to_start:
+            move(q_start)
+        return scans, float(world.data.time - t0)

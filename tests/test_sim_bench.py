@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+import pytest
 
 from common.messages.sim import ScanRequest
 from common.robot import Q_WAIT
@@ -29,4 +30,18 @@ def test_physics_scan_mode_sweeps_through_physics_and_returns():
     rep = core.scan(ScanRequest(viewpoints=("up",)))
     assert rep.ok and len(rep.points) > 1000 and len(rep.T_base_sensor) == rep.line_counts[0]
     assert core.world.data.time - t0 > 80 * 0.025  # the sweep took physics time
+    assert rep.duration_s == pytest.approx(core.world.data.time - t0)  # and says so
+    assert rep.line_counts[0] >= 80  # one solved line a period at the cruise; the ramps add lines
     assert np.abs(core.world.robot.q - Q_WAIT).max() < 0.02
+
+
+def test_a_physics_scan_can_stay_at_its_sweep_end_and_a_request_picks_the_mode():
+    core = SimCore(SimConfig())  # placed by default
+    t0 = core.world.data.time
+    placed = core.scan(ScanRequest(viewpoints=("up",)))
+    assert placed.duration_s == 0.0 and core.world.data.time == t0
+    rep = core.scan(ScanRequest(viewpoints=("up", "front"), mode="physics", return_to_start=False))
+    assert rep.ok and rep.duration_s > 2 * 80 * 0.025
+    end = core.scanner.sweep(core.world, "front", core.world.scene.lrf.lines_per_view).q_rad[-1]
+    assert np.abs(np.asarray(rep.q_final_rad) - end).max() < 0.02
+    assert np.abs(core.world.robot.q - end).max() < 0.02

@@ -13,7 +13,7 @@ from pydantic import Field
 from common.messages.base import Message, Part, Pose, Reply, Request
 from common.messages.sim import SceneSpec
 
-__all__ = ["CellEvent", "PhaseTimes", "PickRecord", "RunReply", "RunRequest"]
+__all__ = ["ROBOT_PHASES", "CellEvent", "CycleTimes", "PhaseTimes", "PickRecord", "RunReply", "RunRequest"]
 
 EventKind = Literal["session_start", "cycle_start", "phase", "target", "retry", "service_wait", "pick_result",
                     "nudge", "protective_stop", "cycle_end", "session_end"]
@@ -32,8 +32,38 @@ class PhaseTimes(Part):
 
     @property
     def compute_s(self) -> float:
-        """scan + recognize + grasp + path: the per-pick compute the benchmarks report."""
-        return self.scan_s + self.recognize_s + self.grasp_s + self.path_s
+        """recognize + grasp + path: the per-pick compute the benchmarks report (the scan is arm motion: its
+        robot time is in ``CycleTimes``)."""
+        return self.recognize_s + self.grasp_s + self.path_s
+
+
+ROBOT_PHASES = ("scan", "approach", "close", "lift", "transfer", "release", "return", "nudge")
+
+
+class CycleTimes(Part):
+    """Robot time of one cycle by phase [s] (the hardware's clock: what the arm spent moving or dwelling) and
+    the compute the arm stood still for. approach: to the pre-grasp and along the approach; close: the
+    gripper's dwell; lift; transfer: to over the drop-off; release: the opening's dwell; return: the retreat and
+    the way back; nudge: recovery moves. A failed attempt's back-off counts in the phases it runs through."""
+
+    cycle: int = Field(ge=0)
+    scan_s: float = Field(0.0, ge=0.0)
+    approach_s: float = Field(0.0, ge=0.0)
+    close_s: float = Field(0.0, ge=0.0)
+    lift_s: float = Field(0.0, ge=0.0)
+    transfer_s: float = Field(0.0, ge=0.0)
+    release_s: float = Field(0.0, ge=0.0)
+    return_s: float = Field(0.0, ge=0.0)
+    nudge_s: float = Field(0.0, ge=0.0)
+    compute_s: float = Field(0.0, ge=0.0, description="recognition, grasp and path wall time of the cycle [s]")
+    compute_wait_s: float = Field(0.0, ge=0.0, description="the share of ``compute_s`` the arm stood still for "
+                                  "(not hidden behind a motion) [s]")
+    picked: bool = False
+
+    @property
+    def total_s(self) -> float:
+        """The cycle's time as a cell would spend it: robot time plus the compute waited for [s]."""
+        return sum(getattr(self, f"{k}_s") for k in ROBOT_PHASES) + self.compute_wait_s
 
 
 class PickRecord(Part):
@@ -102,3 +132,5 @@ class RunReply(Reply):
     stop_reason: str = ""
     wall_s: float = 0.0
     waits: list[str] = Field(default_factory=list, description="services the cell waited for, and how long")
+    cycle_times: list[CycleTimes] = Field(default_factory=list, description="robot time by phase and the "
+                                          "compute waited for, one entry a cycle")

@@ -212,6 +212,11 @@ class ScanRequest(Request):
 
     viewpoints: tuple[str, ...] = Field(("front", "up", "left", "right"), max_length=64)
     sweeps: tuple[JointSweep, ...] = Field((), max_length=64)
+    mode: Literal["placed", "physics"] | None = Field(None, description="placed: the arm set at each line, no "
+                                                      "robot time passes; physics: the sweeps are arm motions "
+                                                      "and the clock counts them; None: the sim's configured mode")
+    return_to_start: bool = Field(True, description="physics: drive back to where the arm started (False: it "
+                                  "stays at the last sweep's end, ``q_final_rad``)")
 
 
 class ScanReply(Reply):
@@ -224,6 +229,9 @@ class ScanReply(Reply):
     T_base_sensor: tuple[Pose, ...] = Field((), description="sensor pose of every scan line, in order")
     line_counts: tuple[int, ...] = Field((), description="scan lines per view")
     compute_s: float = Field(0.0, description="wall time of ray casting and noise [s]")
+    duration_s: float = Field(0.0, ge=0.0, description="robot time the scan's motions took (physics mode; placed: "
+                              "0) [s]")
+    q_final_rad: Q6 | None = Field(None, description="the arm's joints after the scan [rad]")
 
 
 class GripperEvent(Part):

@@ -1,7 +1,9 @@
 """``binpick bench clearing --piles N --objects M --seed S``: clear random piles of mixed cylinders and square
 pillars with the whole stack (every service a real process under supervisord) and report pick success per
-attempt, the share of objects cleared, contacts with non-targets, retries, compute time per pick by phase (and
-with the grasp and path searches on the targets its cycle tried first) and each service's peak memory."""
+attempt, the share of objects cleared, contacts with non-targets, retries, the cycle time per pick (robot time
+by phase, the scans' sweeps included, plus the compute the arm waited for) and picks per hour, compute time per
+pick by phase (and with the grasp and path searches on the targets its cycle tried first) and each service's
+peak memory."""
 
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ from common.bus_config import BusConfig
 from common.messages.cell import RunReply, RunRequest
 from common.parts.arguments import add_catalogue_arguments, catalogue_from_args
 from common.supervisor import SERVICES, StackSpec, Supervisor
+from services.cell.cycle import cycle_figures
 
 __all__ = ["add_arguments", "peak_rss_mb", "render", "run"]
 
@@ -93,7 +96,7 @@ def run(args: argparse.Namespace) -> dict:
                                                                "pick_s", "place_s")}
     compute = [p.times.compute_s for p in ok]
     # the same, plus the grasp and path searches on the targets tried before it in its cycle (no grasp / path)
-    cycle = [p.times.scan_s + p.times.recognize_s + sum(q.times.grasp_s + q.times.path_s for q in r.picks
+    cycle = [p.times.recognize_s + sum(q.times.grasp_s + q.times.path_s for q in r.picks
                                                         if q.cycle == p.cycle)
              for r in replies for p in r.picks if p.result == "picked"]
     reasons: dict[str, int] = {}
@@ -114,6 +117,7 @@ def run(args: argparse.Namespace) -> dict:
         "compute_per_pick_s": {"median": _pct(compute, 50), "p90": _pct(compute, 90)},
         "compute_per_pick_cycle_s": {"median": _pct(cycle, 50), "p90": _pct(cycle, 90)},
         "phase_median_s": {k[:-2]: _pct(v, 50) for k, v in phase.items()},
+        **cycle_figures([r.cycle_times for r in replies]),
         "pile_wall_s": {"median": _pct(wall, 50), "max": max(wall) if wall else 0.0},
         "peak_rss_mb": memory,
         "stop_reasons": [r.stop_reason for r in replies],
@@ -133,11 +137,15 @@ def render(f: dict) -> str:
         f"  contacts with non-targets {f['contacts_non_target']}   goal 0",
         f"  nudges (wall, neighbour)  {f.get('nudges', 0)}",
         f"  retries                   {f['retries']}  {f['failures_by_result']}",
+        f"  cycle per pick            median {f['cycle_s']['median']:.2f} s, p90 {f['cycle_s']['p90']:.2f} s "
+        f"(robot time and the compute waited for), {f['picks_per_hour']:.0f} picks/h   goal <= 6 s median",
+        "  ... by phase (medians) [s] " + ", ".join(f"{k} {v:.2f}" for k, v in f["cycle_phase_median_s"].items()),
         f"  compute per pick          median {f['compute_per_pick_s']['median']:.2f} s, p90 "
-        f"{f['compute_per_pick_s']['p90']:.2f} s   goal <= 1 s median",
+        f"{f['compute_per_pick_s']['p90']:.2f} s (recognize + grasp + path; waited for: median "
+        f"{f['compute_wait_per_pick_s']['median']:.2f} s)   goal <= 0.3 s median",
         f"  ... with its cycle's      median {f['compute_per_pick_cycle_s']['median']:.2f} s, p90 "
         f"{f['compute_per_pick_cycle_s']['p90']:.2f} s   (plus the searches on targets tried first)",
-        "  phase medians [s]         " + ", ".join(f"{k} {v:.3f}" for k, v in ph.items()),
+        "  wall time medians [s]     " + ", ".join(f"{k} {v:.3f}" for k, v in ph.items()),
         f"  pile wall time            median {f['pile_wall_s']['median']:.0f} s, max {f['pile_wall_s']['max']:.0f} s",
         "  peak memory [MiB]         " + ", ".join(f"{k} {v:.0f}" for k, v in f["peak_rss_mb"].items()),
     ])

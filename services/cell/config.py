@@ -46,6 +46,11 @@ class CellConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     viewpoints: tuple[str, ...] = Field(("front", "up", "left", "right"), description="the paper's 4 views")
+    scan_mode: Literal["physics", "placed"] = Field("physics", description="physics: the sweeps are arm motions "
+                                                   "in robot time (as on a real cell); placed: the arm is set at "
+                                                   "each line and no robot time passes (the paper's experiment)")
+    settle_s: float = Field(0.1, ge=0.0, le=5.0, description="the hardware's settling after a pick, transfer "
+                            "or release part's last waypoint [s] (robot time)")
     catalogue: str | None = Field(None, description="the parts catalogue the cell's planners and recognition "
                                   "use (a directory or JSON file, absolute; None: the built-in primitives)")
     model_ids: tuple[str, ...] = Field(("cylinder_r30_l150", "pillar_s40_l150"),

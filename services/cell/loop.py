@@ -30,7 +30,7 @@ from services.cell.config import CellConfig
 from services.cell.records import record
 from services.cell.recover import nudge_target
 from services.cell.session import Session, named_objects
-from services.cell.trajectory import split_pick_place, with_target
+from services.cell.trajectory import part_phases, split_pick_place, with_target
 
 __all__ = ["eligible", "run_session", "target_key"]
 
@@ -59,6 +59,8 @@ def run_session(bus: Any, cfg: CellConfig, req: RunRequest, emit: Callable[[Cell
         stop = str(why)
     except (ServiceLost, BusError) as exc:
         stop = f"unrecoverable: {exc}"
+    if s.clock.compute_s or any(s.clock.robot.values()):  # the last cycle: its scan found nothing, or it stopped
+        s.cycle_times.append(s.clock.close(s.cycle, False))
     remaining = s.remaining
     picked = sum(p.result == "picked" for p in s.picks)
     executed = sum(p.result not in _NOT_ATTEMPTS for p in s.picks)
@@ -71,7 +73,7 @@ def run_session(bus: Any, cfg: CellConfig, req: RunRequest, emit: Callable[[Cell
                      unplanned=len(s.picks) - executed - nudges, nudges=nudges, cycles=s.cycle,
                      objects_in_scene=n_objects, remaining_detected=remaining,
                      contacts_non_target=sum(len(p.contacts) for p in s.picks), stop_reason=stop,
-                     wall_s=time.perf_counter() - t_start, waits=s.calls.waits)
+                     wall_s=time.perf_counter() - t_start, waits=s.calls.waits, cycle_times=s.cycle_times)
     s.emit("session_end", ok=reply.ok, duration_s=reply.wall_s, message=f"{picked} picked; {stop}")
     return reply
 
@@ -119,6 +121,7 @@ def _loop(s: Session, max_cycles: int, bin_spec) -> str:
         # a nudge is progress too (the object is re-measured where it rolled to)
         failed_cycles = 0 if picked or (s.picks and s.picks[-1].result == "nudged" and s.picks[-1].cycle == s.cycle) \
             else failed_cycles + 1
+        s.cycle_times.append(s.clock.close(s.cycle, bool(picked)))
         s.emit("cycle_end", ok=picked)
         if failed_cycles >= cfg.max_failed_cycles:
             return f"{failed_cycles} cycles in a row without a pick ({s.remaining} objects left)"
@@ -179,7 +182,9 @@ def _pick_and_place(s: Session, plan: PathReply, det: Detection, times: PhaseTim
     paper's verification before placing). After a failed pick the arm backs off through the rest of the plan
     (it lifts, opens and retreats)."""
     parts = split_pick_place(plan, det.T_base_object)
-    pick, t_pick = s.execute("pick", parts.pick)
+    ph_pick, ph_transfer, ph_release = part_phases(plan)
+    settle = s.cfg.settle_s
+    pick, t_pick = s.execute("pick", parts.pick, ph_pick, settle)
     times = times.model_copy(update={"pick_s": t_pick})
     replies = [pick]
     # the hardware matched the detection to one of its objects (or not); later parts name what it holds
@@ -187,18 +192,18 @@ def _pick_and_place(s: Session, plan: PathReply, det: Detection, times: PhaseTim
     if not (pick.ok and pick.held is not None):
         if pick.stopped:
             s.clear_stop("backing off through the rest of the plan after a stopped pick")
-        for part in (parts.transfer, parts.release):
-            back, _ = s.execute("place", with_target(part, mine))
+        for part, ph in ((parts.transfer, ph_transfer), (parts.release, ph_release)):
+            back, _ = s.execute("place", with_target(part, mine), ph, settle)
             replies.append(back)
             if not back.ok:
                 break
         return _Executed("not_held" if pick.ok else "execute_failed",
                          pick.reason or "nothing between the fingers after closing", replies, times)
-    transfer, t_transfer = s.execute("place", with_target(parts.transfer, mine))
+    transfer, t_transfer = s.execute("place", with_target(parts.transfer, mine), ph_transfer, settle)
     still = transfer.ok and transfer.completed and transfer.held == pick.held
     if transfer.stopped:
         s.clear_stop("releasing after a stopped transfer")
-    release, t_release = s.execute("place", with_target(parts.release, mine))
+    release, t_release = s.execute("place", with_target(parts.release, mine), ph_release, settle)
     if release.stopped:
         s.clear_stop("a stopped release: the next cycle starts from where the arm is")
     replies += [transfer, release]

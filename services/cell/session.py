@@ -18,6 +18,7 @@ from common.messages.recognition import Detection, RecognizeReply, RecognizeRequ
 from common.messages.sim import ClearStopReply, ClearStopRequest, ExecuteReply, ScanReply, ScanRequest
 from services.cell.calls import ResilientCaller
 from services.cell.config import CellConfig
+from services.cell.cycle import CycleClock
 
 __all__ = ["Session", "named_objects", "scans_of", "workspace"]
 
@@ -65,6 +66,8 @@ class Session:
         self.remaining = 0  # detections at the last scan
         self.measured = False  # a scan was recognised at least once
         self._catalogue = None
+        self.clock = CycleClock()  # the current cycle's robot time by phase and compute
+        self.cycle_times: list = []  # CycleTimes, one a closed cycle
 
     @property
     def model_ids(self) -> tuple[str, ...]:
@@ -86,6 +89,8 @@ class Session:
         t0 = time.perf_counter()
         out = fn()
         dt = time.perf_counter() - t0
+        if phase in ("recognize", "grasp", "path"):
+            self.clock.compute_s += dt
         ok = getattr(out, "ok", True)
         self.emit("phase", phase=phase, duration_s=dt, ok=ok, message=getattr(out, "reason", ""))
         return out, dt
@@ -93,8 +98,12 @@ class Session:
     # -- the phases ------------------------------------------------------------------------------------
     def scan(self) -> tuple[ScanReply, float]:
         t = self.cfg.timeouts
-        return self.timed("scan", lambda: self.calls.call(
-            "sim/scan", ScanRequest(viewpoints=self.cfg.viewpoints), ScanReply, t.scan_s))
+        out, dt = self.timed("scan", lambda: self.calls.call(
+            "sim/scan", ScanRequest(viewpoints=self.cfg.viewpoints, mode=self.cfg.scan_mode), ScanReply, t.scan_s))
+        self.clock.add(out.duration_s, [("scan", 0.0)])
+        if out.ok and out.q_final_rad is not None:
+            self.q_now = tuple(out.q_final_rad)
+        return out, dt
 
     def recognize(self, scan: ScanReply, bin_spec) -> tuple[RecognizeReply, float]:
         lo, hi = workspace(self.cfg, bin_spec)
@@ -125,9 +134,15 @@ class Session:
                                    for i, d in objs])
         return self.timed("path", lambda: self.calls.call("path/plan", req, PathReply, self.cfg.timeouts.path_s))
 
-    def execute(self, phase: str, req) -> tuple[ExecuteReply, float]:
+    def execute(self, phase: str, req, robot_phases: list[tuple[str, float]] | None = None,
+                settle_s: float | None = None) -> tuple[ExecuteReply, float]:
+        """Execute ``req`` (``settle_s``: replace its settling [s]); its robot time goes to ``robot_phases``
+        [(phase, planned s)] (None: all to ``phase``)."""
+        if settle_s is not None:
+            req = req.model_copy(update={"settle_s": settle_s})
         out, dt = self.timed(phase, lambda: self.calls.call("sim/execute", req, ExecuteReply,
                                                             self.cfg.timeouts.execute_s))
+        self.clock.add(out.duration_s, robot_phases or [(phase, 0.0)])
         if out.ok or out.stopped:
             self.q_now = tuple(out.q_final_rad)
         return out, dt

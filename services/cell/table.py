@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from common.messages.cell import RunReply
+from services.cell.cycle import cycle_figures
 
 __all__ = ["render_session"]
 
@@ -30,8 +31,14 @@ def render_session(r: RunReply) -> str:
              f"picked {r.picked} of {r.objects_in_scene or '?'} objects in {r.attempts} executed attempts "
              f"({r.unplanned} targets without a grasp or path) over {r.cycles} cycles, {r.wall_s:.1f} s wall; "
              f"contacts with non-targets: {r.contacts_non_target}",
-             f"compute per pick (scan + recognize + grasp + path), median: {med:.2f} s",
-             f"stopped: {r.stop_reason}"]
+             f"compute per pick (recognize + grasp + path), median: {med:.2f} s"]
+    if r.cycle_times:
+        f = cycle_figures([r.cycle_times])
+        rows += [f"cycle per pick (robot time + compute waited for): median {f['cycle_s']['median']:.2f} s, p90 "
+                 f"{f['cycle_s']['p90']:.2f} s; {f['picks_per_hour']:.0f} picks/h",
+                 "  by phase, medians [s]: " + ", ".join(f"{k} {v:.2f}"
+                                                          for k, v in f["cycle_phase_median_s"].items())]
+    rows.append(f"stopped: {r.stop_reason}")
     if r.waits:
         rows.append("waited for: " + "; ".join(r.waits))
     return "\n".join(rows)

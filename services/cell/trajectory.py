@@ -14,7 +14,7 @@ from common.messages.base import Pose
 from common.messages.path import PathReply
 from common.messages.sim import ExecuteRequest, GripperEvent
 
-__all__ = ["PickPlace", "split_pick_place", "with_target"]
+__all__ = ["PickPlace", "part_phases", "split_pick_place", "with_target"]
 
 
 def _part(times: np.ndarray, q: np.ndarray, events: list[GripperEvent], t0: float, t1: float,
@@ -62,3 +62,14 @@ def split_pick_place(plan: PathReply, target_pose: Pose | None = None) -> PickPl
 def with_target(req: ExecuteRequest, target: str | None) -> ExecuteRequest:
     """The request with ``target`` named (the object the hardware reported, e.g. the one held)."""
     return req.model_copy(update={"target": target})
+
+
+def part_phases(plan: PathReply) -> tuple[list[tuple[str, float]], ...]:
+    """The robot-time phases of the pick, transfer and release parts [(phase, planned s)] (the cycle clock's
+    division, ``services.cell.cycle``): approach (to the pre-grasp and along the approach), close; lift,
+    transfer; release (the opening), return (retreat and back)."""
+    end = {s.name: s.t_end_s for s in plan.segments}
+    t_close, t_place = end.get("close", 0.0), end.get("to_place", 0.0)
+    return ([("approach", end.get("approach", 0.0)), ("close", t_close - end.get("approach", 0.0))],
+            [("lift", end.get("lift", t_close) - t_close), ("transfer", t_place - end.get("lift", t_close))],
+            [("release", end.get("open", t_place) - t_place), ("return", 0.0)])
