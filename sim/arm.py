@@ -32,6 +32,8 @@ class Arm:
         self.qpos_adr = np.array([model.jnt_qposadr[j] for j in jids], dtype=int)
         self.dof_adr = np.array([model.jnt_dofadr[j] for j in jids], dtype=int)
         self.act = np.array([model.actuator(PREFIX + n).id for n in JOINT_NAMES], dtype=int)
+        # position servo: force = kp ctrl - kp q - kv qdot (gainprm[0] = kp, biasprm[1:3] = -kp, -kv)
+        self.servo_lag_s = -model.actuator_biasprm[self.act, 2] / model.actuator_gainprm[self.act, 0]
         self.grip_act = model.actuator(PREFIX + GRIPPER_ACTUATOR).id
         fj = [model.joint(f"{PREFIX}{n}_joint").id for n in FINGER_NAMES]
         self.finger_qpos = np.array([model.jnt_qposadr[j] for j in fj], dtype=int)
@@ -77,8 +79,12 @@ class Arm:
             d.qvel[self.finger_dof] = 0.0
             d.ctrl[self.grip_act] = half
 
-    def command(self, q: np.ndarray) -> None:
-        self.data.ctrl[self.act] = q
+    def command(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
+        """Servo to joints ``q`` [rad], moving at ``qd`` [rad/s] (None: at rest). A MuJoCo position actuator
+        damps the joint speed itself (kv qdot), which makes it trail a moving target by kv/kp x the speed
+        (0.06-0.075 s: 0.14 rad at 1.9 rad/s); a real joint controller damps the speed error. Commanding
+        q + (kv/kp) qd gives exactly that law: kp (q - q_j) + kv (qd - qd_j)."""
+        self.data.ctrl[self.act] = q if qd is None else q + self.servo_lag_s * qd
 
     def grip(self, close: bool) -> None:
         """Close: command a zero gap, so the force limit sets the squeeze; open: the widest gap."""

@@ -1,7 +1,8 @@
 """Execution: a timed joint trajectory and gripper events, tracked by the position servos in physics.
 
 The servo target is the linear interpolation of the waypoints at the physics time since the start (held at the
-first waypoint before it, at the last after it, for ``settle_s`` more). A gripper "close" commands a zero gap
+first waypoint before it, at the last after it, for ``settle_s`` more), with its speed fed forward
+(``Arm.command``: the servos track a moving target instead of trailing it by kv/kp x the speed). A gripper "close" commands a zero gap
 (the force limit sets the squeeze), "open" its width (the finger gap [m], capped at the widest; None: the
 widest). A tracking error above ``max_tracking_error_rad`` (or not a number) is a
 protective stop: the servos hold where the arm is and the trajectory is not completed; so is physics that
@@ -44,6 +45,14 @@ class Trajectory:
         i = int(np.searchsorted(ts, t, side="right")) - 1
         a = (t - ts[i]) / (ts[i + 1] - ts[i])
         return q[i] + a * (q[i + 1] - q[i])
+
+    def velocity(self, t: float) -> np.ndarray:
+        """Reference joint speed at time t [rad/s]: the slope of the waypoint piece (zero outside)."""
+        ts, q = self.times_s, self.q_rad
+        if t <= ts[0] or t >= ts[-1]:
+            return np.zeros(q.shape[1])
+        i = int(np.searchsorted(ts, t, side="right")) - 1
+        return (q[i + 1] - q[i]) / (ts[i + 1] - ts[i])
 
 
 @dataclass
@@ -123,7 +132,7 @@ def run_trajectory(world: World, traj: Trajectory, target: str | None = None, se
             grip(world, events[ev][1], events[ev][2])
             ev += 1
         q_cmd = traj.at(t) if hold_q is None else hold_q
-        arm.command(q_cmd)
+        arm.command(q_cmd, traj.velocity(t) if hold_q is None else None)  # the reference speed fed forward
         mujoco.mj_step(m, d)
         if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > bad_qacc:
             # MuJoCo reset the state after the physics diverged: the motion did not happen as commanded
