@@ -219,7 +219,8 @@ class SimCore:
                              view_counts=tuple(len(x.points) for x in scans),
                              T_base_sensor=tuple(_pose(T) for T in s.T_base_sensor),
                              line_counts=tuple(len(x.T_base_sensor) for x in scans), compute_s=compute,
-                             duration_s=robot_s, q_final_rad=tuple(float(x) for x in w.robot.q))
+                             duration_s=robot_s, q_final_rad=tuple(float(x) for x in w.robot.q),
+                             q_first_rad=tuple(float(x) for x in views[0][1][0]) if views else None)
 
     def _tick(self, t: float) -> None:
         if self.on_joint_state is not None:

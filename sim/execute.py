@@ -2,12 +2,12 @@
 
 The servo target is the linear interpolation of the waypoints at the physics time since the start (held at the
 first waypoint before it, at the last after it, for ``settle_s`` more), with its speed fed forward
-(``Arm.command``: the servos track a moving target instead of trailing it by kv/kp x the speed). A gripper "close" commands a zero gap
-(the force limit sets the squeeze), "open" its width (the finger gap [m], capped at the widest; None: the
-widest). A tracking error above ``max_tracking_error_rad`` (or not a number) is a
+(``Arm.command``: the servos track a moving target instead of trailing it by kv/kp x the speed). A gripper
+"close" commands a zero gap (the force limit sets the squeeze), "open" its width (the finger gap [m], capped at
+the widest; None: the widest). A tracking error above ``max_tracking_error_rad`` (or not a number) is a
 protective stop: the servos hold where the arm is and the trajectory is not completed; so is physics that
-diverged (MuJoCo's bad-acceleration warning: it resets the state), which ends the run at once. Contacts of any robot
-geom with anything but the target are collected by name; at the end an object touched by both fingers is
+diverged (MuJoCo's bad-acceleration warning: it resets the state), which ends the run at once. Contacts of any
+robot geom with anything but the target are collected by name; at the end an object touched by both fingers is
 "held", and its rise since the start is "lifted".
 """
 

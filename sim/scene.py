@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -23,6 +24,7 @@ from common.parts import Catalogue
 from common.se3 import make_T, quat_wxyz_to_matrix, rot_x, rot_y, rot_z
 
 __all__ = [
+    "CONTAINERS",
     "CYLINDER",
     "PAPER_EXPERIMENT_NAMES",
     "PAPER_NOISE_MM",
@@ -45,6 +47,28 @@ PILLAR = "pillar_s40_l150"
 _R, _GAP = 0.03, 0.05  # cylinder radius [m]; surface gap between the two lower cylinders [m]
 
 
+class Container(NamedTuple):
+    """A random pile's bin, where the pile is poured (centre, extent) and the drop-off box beside it."""
+
+    bin: BoxSpec
+    pour_xy_m: tuple[float, float]
+    dropoff: BoxSpec
+
+
+# bin: the 0.40 m square bin of the earlier benches; euro: a 600 x 400 x 220 mm Euro box (outer; 20 mm walls),
+# its long side across the robot's front so that its far wall stays within reach. Each has its drop-off box
+# beside its -y wall (0.30 m square, 0.15 m walls): a transfer of ~0.7 rad of the base joint, where the
+# paper scene's box at (0.10, -0.45) m is ~1.1 rad away.
+CONTAINERS = {
+    "bin": Container(BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.40, 0.40)), (0.20, 0.20),
+                     BoxSpec(center_xy_m=(0.54, -0.42), inner_size_xy_m=(0.30, 0.30), wall_height_m=0.15)),
+    "euro": Container(BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.36, 0.56), wall_height_m=0.22,
+                              wall_thickness_m=0.02),
+                      (0.22, 0.40),
+                      BoxSpec(center_xy_m=(0.50, -0.50), inner_size_xy_m=(0.30, 0.30), wall_height_m=0.15)),
+}
+
+
 def _pose(R: np.ndarray, t: tuple[float, float, float]) -> Pose:
     return Pose.from_matrix(make_T(R, np.asarray(t, dtype=float)))
 
@@ -63,12 +87,15 @@ def paper_scene(x_m: float = 0.54, top_yaw_deg: float = 20.0, seed: int = 0) -> 
     return SceneSpec(name="paper", seed=seed, objects=objects)
 
 
-def random_pile_scene(n: int, seed: int, with_bin: bool = True, models: tuple[str, ...] | None = None
-                      ) -> SceneSpec:
-    """A random pile of n objects in a bin by default: a seeded mix of cylinders and square pillars, or of
-    ``models`` (as even a share of each as n allows, the remainder to a seeded choice of them)."""
+def random_pile_scene(n: int, seed: int, with_bin: bool = True, models: tuple[str, ...] | None = None,
+                      container: str = "bin") -> SceneSpec:
+    """A random pile of n objects in a bin by default (``container``: one of ``CONTAINERS``, its drop-off box
+    beside it): a seeded mix of cylinders and square pillars, or of ``models`` (as even a share of each as n
+    allows, the remainder to a seeded choice of them)."""
     if not 1 <= n <= 200:
         raise ConfigError(f"a pile needs 1..200 objects, got {n}")
+    if container not in CONTAINERS:
+        raise ConfigError(f"unknown container '{container}'; choose one of {', '.join(CONTAINERS)}")
     rng = np.random.default_rng(seed)
     if models:
         counts = {m: n // len(models) for m in models}
@@ -79,11 +106,13 @@ def random_pile_scene(n: int, seed: int, with_bin: bool = True, models: tuple[st
         if n >= 2:
             n_cyl = min(max(n_cyl, 1), n - 1)  # mixed: at least one of each
         counts = {CYLINDER: n_cyl, PILLAR: n - n_cyl}
-    pile = PileSpec(counts={k: v for k, v in counts.items() if v > 0}, center_xy_m=(0.54, 0.0),
-                    size_xy_m=(0.20, 0.20))
-    box = BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.40, 0.40)) if with_bin else None
+    c = CONTAINERS[container]
+    pile = PileSpec(counts={k: v for k, v in counts.items() if v > 0}, center_xy_m=c.bin.center_xy_m,
+                    size_xy_m=c.pour_xy_m)
     name = f"pile_n{n}_s{seed}" if not models else f"pile_{'_'.join(models)[:30]}_n{n}_s{seed}"
-    return SceneSpec(name=name, seed=seed, pile=pile, bin=box)
+    if container != "bin":
+        name = f"{container}_{name}"
+    return SceneSpec(name=name, seed=seed, pile=pile, bin=c.bin if with_bin else None, dropoff=c.dropoff)
 
 
 def write_random_scene(n: int, seed: int, path: str | Path, models: tuple[str, ...] | None = None) -> SceneSpec:

@@ -122,6 +122,8 @@ class PathRequest(Request):
     sub_targets: list[SubTarget] | None = Field(None, description="None: the configured sub-targets")
     T_base_place: Pose | None = Field(None, description="TCP pose at release; None: the configured one")
     bin: BoxSpec | None = Field(None, description="the bin's walls, checked exactly; None: the configured bin")
+    dropoff: BoxSpec | None = Field(None, description="the drop-off box's walls, checked exactly (with "
+                                    "``T_base_place`` above it); None: the configured box")
     allow_fallback: bool = Field(True, description="try the sampling planner when no route is free")
 
     @field_validator("q_current_rad", "q_wait_rad")

@@ -79,6 +79,13 @@ class RecognizeRequest(Request):
         "the last cycle's, before a pick). Each pose is tried first, for every requested model, and verified "
         "like any hypothesis (a picked or moved object simply fails); the usual search then runs only where "
         "the cloud is not explained by the verified priors. Empty: a cold search. Robust mode only")
+    confirm_prior: bool = Field(False, description="robust mode with a prior: a prior that passes verification "
+                                "at its pose with its Eq. 2 error under the service's bound keeps its pose "
+                                "unfitted (a part that did not move); the rest are fitted as a warm start")
+    search_boxes_m: list[tuple[tuple[float, float, float], tuple[float, float, float]]] = Field(
+        default_factory=list, max_length=512, description="robust mode: search for new parts only among the "
+        "points inside these boxes ((min xyz, max xyz) [m], base; e.g. where the pile changed since the prior "
+        "was seen); the priors are verified wherever they are. Empty: everywhere")
 
 
 class HypothesisCounts(Part):

@@ -232,6 +232,8 @@ class ScanReply(Reply):
     duration_s: float = Field(0.0, ge=0.0, description="robot time the scan's motions took (physics mode; placed: "
                               "0) [s]")
     q_final_rad: Q6 | None = Field(None, description="the arm's joints after the scan [rad]")
+    q_first_rad: Q6 | None = Field(None, description="the first view's first line's joints, where its sweep starts "
+                                   "[rad] (a caller can end its motions there)")
 
 
 class GripperEvent(Part):

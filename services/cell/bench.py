@@ -30,6 +30,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--piles", type=int, default=20)
     p.add_argument("--objects", type=int, default=10)
     p.add_argument("--seed", type=int, default=0, help="pile i uses seed S + i")
+    p.add_argument("--container", default="bin", help="the bin: 'bin' (0.40 m square, 0.10 m walls) or 'euro' "
+                   "(a 600 x 400 x 220 mm Euro box), each with its drop-off box beside it")
+    p.add_argument("--cell-config", default=None, metavar="JSON", help="cell config fields to override, a JSON "
+                   "object (e.g. '{\"rescan\": false}': every view scanned every cycle)")
     p.add_argument("--recordings", default=None, help="keep the session MCAP here (default: a temp dir)")
     p.add_argument("--session-timeout", type=float, default=900.0, help="per pile [s]")
     add_catalogue_arguments(p)
@@ -52,6 +56,27 @@ def peak_rss_mb(pid: int) -> float:
     return float("nan")
 
 
+def _cell_config(text: str | None) -> dict:
+    """The ``--cell-config`` overrides, checked against the cell's config (a one-line error naming the field)."""
+    import json
+
+    from pydantic import ValidationError
+
+    from common.errors import ConfigError
+    from services.cell.config import CellConfig
+
+    if not text:
+        return {}
+    try:
+        over = json.loads(text)
+        CellConfig(**over)
+    except (ValueError, TypeError, ValidationError) as exc:
+        msg = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()) if isinstance(
+            exc, ValidationError) else str(exc)
+        raise ConfigError(f"--cell-config {text!r} is not a valid cell config: {msg}") from None
+    return over
+
+
 def _pct(a: list[float], q: float) -> float:
     return float(np.percentile(a, q)) if a else float("nan")
 
@@ -61,11 +86,13 @@ def run(args: argparse.Namespace) -> dict:
     from sim.scene import random_pile_scene
 
     _, catalogue, models = catalogue_from_args(args)
+    random_pile_scene(args.objects, args.seed, models=models, container=args.container)  # bad flags: before start
+    cell_cfg = _cell_config(args.cell_config)
     tmp = Path(tempfile.mkdtemp(prefix="binpick-clearing-"))
     rec_dir = Path(args.recordings) if args.recordings else tmp / "recordings"
     spec = StackSpec(run_dir=tmp / "run", port=_free_port(), namespace="clear" + uuid.uuid4().hex[:6],
                      services=tuple(SERVICES), session="clearing", recordings=rec_dir, catalogue=catalogue,
-                     models=models)
+                     models=models, configs={"cell": cell_cfg} if cell_cfg else None)
     sup = Supervisor(spec.run_dir)
     sup.start(spec)
     replies: list[RunReply] = []
@@ -75,7 +102,7 @@ def run(args: argparse.Namespace) -> dict:
                                   identity="operator"), "bench") as bus:
             bus.wait_alive(list(spec.services), timeout_s=120)
             for i in range(args.piles):
-                scene = random_pile_scene(args.objects, args.seed + i, models=models)
+                scene = random_pile_scene(args.objects, args.seed + i, models=models, container=args.container)
                 t0 = time.perf_counter()
                 r = bus.call("cell/run", RunRequest(scene=scene, session=f"pile{i}", model_ids=models), RunReply,
                              timeout_s=args.session_timeout)
@@ -104,7 +131,8 @@ def run(args: argparse.Namespace) -> dict:
         if p.result not in ("picked", "nudged"):
             reasons[p.result] = reasons.get(p.result, 0) + 1
     return {
-        "piles": args.piles, "objects_per_pile": args.objects, "seed": args.seed,
+        "piles": args.piles, "objects_per_pile": args.objects, "seed": args.seed, "container": args.container,
+        "cell_config": cell_cfg,
         "catalogue": str(catalogue) if catalogue else "built-in", "models": list(models) if models else "default",
         "objects": total, "picked": len(ok), "attempts": len(executed),
         "unplanned_targets": len(picks) - len(executed) - len(nudged),

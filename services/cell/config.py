@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 __all__ = ["CellConfig", "NudgeConfig", "Timeouts"]
 
@@ -49,6 +49,30 @@ class CellConfig(BaseModel):
     scan_mode: Literal["physics", "placed"] = Field("physics", description="physics: the sweeps are arm motions "
                                                    "in robot time (as on a real cell); placed: the arm is set at "
                                                    "each line and no robot time passes (the paper's experiment)")
+    rescan: bool = Field(True, description="after a pick, sweep one view again (``rescan_view``) and update the "
+                         "cloud only where it changed (``services.cell.rescan``); every view first, and after "
+                         "anything but a clean pick")
+    confirm_prior: bool = Field(True, description="recognition keeps the poses of last cycle's parts that did "
+                                "not move, confirmed by their Eq. 2 error, and fits only the others")
+    rescan_view: str = Field("up", description="the view swept again after a pick (one of ``viewpoints``): "
+                             "its new points replace its old ones, so a surface it did not see before is a change")
+    rescan_radius_m: float = Field(0.10, gt=0.0, le=1.0, description="new parts are searched for within this of "
+                                   "where the picked part lay (what it covered), and where the pile changed [m]")
+    rescan_tol_m: float = Field(0.012, gt=0.0, le=0.1, description="changed: where the new sweep sees a surface "
+                                "farther than this from every kept view's points (4 sigma of the range noise) [m]")
+    rescan_part_margin_m: float = Field(0.01, ge=0.0, le=0.05, description="the kept views lose their points "
+                                        "within this of the picked part [m]")
+    ahead: bool = Field(True, description="plan the next target while the arm picks, transfers and releases "
+                        "this one, and after the re-scan pick it at once while recognition runs "
+                        "(``services.cell.ahead``)")
+    ahead_clearance_m: float = Field(0.20, ge=0.0, le=1.0, description="a target planned ahead lies at least "
+                                     "this far from the one being picked (its removal cannot disturb it) [m]")
+    ahead_radius_m: float = Field(0.10, ge=0.0, le=1.0, description="a plan made ahead is used only if the "
+                                  "re-scan found no change within this of its target [m]")
+    ahead_tries: int = Field(2, ge=1, le=10, description="targets planned ahead at most, in the cell's order")
+    place_clearance_m: float = Field(0.25, ge=0.05, le=1.0, description="the TCP releases this high over the "
+                                     "scene's drop-off box's walls, above its centre, the hand down [m] (the "
+                                     "heap in the box grows: at 0.15 m the fingers touched it after 7-9 objects)")
     settle_s: float = Field(0.1, ge=0.0, le=5.0, description="the hardware's settling after a pick, transfer "
                             "or release part's last waypoint [s] (robot time)")
     catalogue: str | None = Field(None, description="the parts catalogue the cell's planners and recognition "
@@ -81,3 +105,11 @@ class CellConfig(BaseModel):
     call_retries: int = Field(3, ge=0, le=20, description="retries of a call whose service vanished")
     timeouts: Timeouts = Field(default_factory=Timeouts)
     nudge: NudgeConfig = Field(default_factory=NudgeConfig)
+
+    @model_validator(mode="after")
+    def _rescan_view(self) -> CellConfig:
+        if self.rescan and self.rescan_view not in self.viewpoints:
+            raise ValueError(f"rescan_view '{self.rescan_view}' is not one of the viewpoints "
+                             f"{list(self.viewpoints)}")
+        return self
+

@@ -17,19 +17,19 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from common.errors import BusError, RemoteError
+from common.errors import BusError
 from common.messages.cell import CellEvent, PhaseTimes, RunReply, RunRequest
-from common.messages.grasp import GraspReply
 from common.messages.path import PathReply
 from common.messages.recognition import Detection
-from common.messages.sim import ExecuteReply, ResetReply, ResetRequest, ScanReply
+from common.messages.sim import ExecuteReply, ResetReply, ResetRequest
 from common.robot import Q_WAIT
+from services.cell.ahead import Ahead, Background, near_change, plan_ahead, plan_target
 from services.cell.calls import ServiceLost
 from services.cell.choose import order_targets
 from services.cell.config import CellConfig
 from services.cell.records import record
 from services.cell.recover import nudge_target
-from services.cell.session import Session, named_objects
+from services.cell.session import Measured, Session, named_objects
 from services.cell.trajectory import part_phases, split_pick_place, with_target
 
 __all__ = ["eligible", "run_session", "target_key"]
@@ -97,12 +97,30 @@ def _loop(s: Session, max_cycles: int, bin_spec) -> str:
     while s.cycle < max_cycles:
         s.cycle += 1
         s.emit("cycle_start")
-        scan, t_scan = s.scan()
+        scan, t_scan = s.scan(s.changed_at)
         if not scan.ok:
             raise _Stop(f"scan failed: {scan.reason}")
+        ahead, s.ahead = s.ahead, None
+        if ahead is not None and scan.cells is not None and not near_change(ahead.det, scan.cells,
+                                                                            cfg.ahead_radius_m):
+            picked = _run_ahead(s, ahead, scan, t_scan, failures, bin_spec)
+            failed_cycles = 0 if picked else failed_cycles + 1
+            stop = _end_cycle(s, picked, failed_cycles)
+            if stop:
+                return stop
+            continue
         rec, t_rec = s.recognize(scan, bin_spec)
         if not rec.ok:
             raise _Stop(f"recognition failed: {rec.reason}")
+        if not rec.detections and scan.changed_cells >= 0:  # a re-scan found nothing: make sure with every view
+            scan, t_more = s.scan()
+            if not scan.ok:
+                raise _Stop(f"scan failed: {scan.reason}")
+            rec, t_rec2 = s.recognize(scan, bin_spec)
+            t_scan, t_rec = t_scan + t_more, t_rec + t_rec2
+            if not rec.ok:
+                raise _Stop(f"recognition failed: {rec.reason}")
+        s.changed_at = []  # the next cycle scans every view unless this one picks
         s.measured = True
         s.remaining = len(rec.detections)
         if not rec.detections:
@@ -121,13 +139,52 @@ def _loop(s: Session, max_cycles: int, bin_spec) -> str:
         # a nudge is progress too (the object is re-measured where it rolled to)
         failed_cycles = 0 if picked or (s.picks and s.picks[-1].result == "nudged" and s.picks[-1].cycle == s.cycle) \
             else failed_cycles + 1
-        s.cycle_times.append(s.clock.close(s.cycle, bool(picked)))
-        s.emit("cycle_end", ok=picked)
-        if failed_cycles >= cfg.max_failed_cycles:
-            return f"{failed_cycles} cycles in a row without a pick ({s.remaining} objects left)"
-        if sum(p.result not in _NOT_ATTEMPTS for p in s.picks) >= cfg.max_attempts:
-            return f"attempt budget of {cfg.max_attempts} used ({s.remaining} objects left)"
+        stop = _end_cycle(s, picked, failed_cycles)
+        if stop:
+            return stop
     return f"cycle bound of {max_cycles} reached"
+
+
+def _end_cycle(s: Session, picked: bool, failed_cycles: int) -> str:
+    """Close the cycle's clock; the reason to stop the session, if any ("" to go on)."""
+    s.cycle_times.append(s.clock.close(s.cycle, bool(picked)))
+    s.emit("cycle_end", ok=picked)
+    if failed_cycles >= s.cfg.max_failed_cycles:
+        return f"{failed_cycles} cycles in a row without a pick ({s.remaining} objects left)"
+    if sum(p.result not in _NOT_ATTEMPTS for p in s.picks) >= s.cfg.max_attempts:
+        return f"attempt budget of {s.cfg.max_attempts} used ({s.remaining} objects left)"
+    return ""
+
+
+def _same(a: Detection, b: Detection, tol_m: float = 0.03) -> bool:
+    return a.model_id == b.model_id and float(np.linalg.norm(np.subtract(a.T_base_object.position_m,
+                                                                          b.T_base_object.position_m))) < tol_m
+
+
+def _run_ahead(s: Session, ahead: Ahead, scan: Measured, t_scan: float, failures: dict[str, int], bin_spec) -> bool:
+    """Pick the target planned ahead at once (the re-scan found its surroundings unchanged), while the
+    re-scan is recognised and the next target planned in the background."""
+    oid, det = ahead.oid, ahead.det
+    key = target_key(det)
+    attempt = failures.get(key, 0) + 1
+    s.emit("target", message=f"{oid} {det.model_id} at {np.round(np.asarray(det.T_base_object.position_m) * 1e3)}"
+           f" mm, planned ahead (attempt {attempt})")
+
+    def recognise():
+        rec, _ = s.recognize(scan, bin_spec)
+        s.prior = [d for d in rec.detections if not _same(d, det)] if rec.ok else []
+        return rec, list(s.prior)
+
+    bg = _plan_next(s, recognise, scan.points, bin_spec, det, failures, 0.0)
+    grasps, plan, times = ahead.planned
+    done = _pick_and_place(s, plan, det, times.model_copy(update={"scan_s": t_scan}))
+    picked, rec = _finish(s, bg, done, oid, det, key, attempt, grasps, plan, failures)
+    if rec is not None and not rec.ok:
+        raise _Stop(f"recognition failed: {rec.reason}")
+    if rec is not None:
+        s.measured = True
+        s.remaining = len(rec.detections) - int(picked)
+    return picked
 
 
 def eligible(dets: list[Detection], order: list[int], failures: dict[str, int], unplanned: dict[str, int],
@@ -142,31 +199,6 @@ def target_key(d: Detection) -> str:
     """A coarse key of a detection's model and position (30 mm cells): the same object across re-scans."""
     p = np.round(np.asarray(d.T_base_object.position_m) / 0.03).astype(int)
     return f"{d.model_id}@{p[0]},{p[1]},{p[2]}"
-
-
-class _Planned(NamedTuple):
-    """The planners' answers for one target: its grasps and the path (None: refused before planning)."""
-
-    grasps: GraspReply
-    plan: PathReply | None
-    times: PhaseTimes
-
-
-def _plan_target(s: Session, oid: str, objs, cloud: np.ndarray, bin_spec, times: PhaseTimes) -> _Planned:
-    """Phase 3 (grasp: the axis, the five patterns, the hand model) and phase 4 (path: IK branches, phi_s,
-    sub-targets) for one target; a service's error reply is a refusal like any other."""
-    try:
-        grasps, t_g = s.grasp(oid, objs, cloud, bin_spec)
-    except RemoteError as exc:
-        grasps, t_g = GraspReply(ok=False, reason=f"grasp service error: {exc}"), 0.0
-    times = times.model_copy(update={"grasp_s": t_g})
-    if not grasps.ok or not grasps.grasps:
-        return _Planned(grasps, None, times)
-    try:
-        plan, t_p = s.path(oid, objs, cloud, grasps, bin_spec)
-    except RemoteError as exc:
-        plan, t_p = PathReply(ok=False, reason=f"path service error: {exc}"), 0.0
-    return _Planned(grasps, plan, times.model_copy(update={"path_s": t_p}))
 
 
 class _Executed(NamedTuple):
@@ -220,7 +252,45 @@ def _pick_and_place(s: Session, plan: PathReply, det: Detection, times: PhaseTim
     return _Executed("picked", "", replies, times)
 
 
-def _attempt(s: Session, objs, order: list[int], scan: ScanReply, t_scan: float, t_rec: float,
+def _plan_next(s: Session, recognise, cloud: np.ndarray, bin_spec, busy: Detection, failures: dict[str, int],
+               t_rec: float) -> Background | None:
+    """Start planning the next target in the background (``recognise()`` -> (recognition reply or None,
+    detections) first): while the arm picks ``busy``."""
+    if not (s.cfg.ahead and s.cfg.rescan):
+        return None
+    table = s.cfg.table_z_m + s.cfg.table_band_m
+
+    def work():
+        rec, dets = recognise()
+        if not dets:
+            return rec, None
+        pts = cloud if rec is None else cloud[cloud[:, 2] > table]
+        return rec, plan_ahead(s, dets, pts, bin_spec, busy, lambda d: failures.get(target_key(d), 0) > 0,
+                               PhaseTimes(recognize_s=t_rec if rec is None else rec.timings.total_s))
+    return Background(work)
+
+
+def _finish(s: Session, bg: Background | None, done, oid: str, det: Detection, key: str, attempt: int, grasps,
+            plan, failures: dict[str, int]):
+    """Record the executed attempt; take the background's plan for the next cycle (a clean pick only) and
+    count its compute as hidden up to the robot time of the motion it ran beside. Returns (picked, the
+    background's recognition reply or None)."""
+    rec, nxt = bg.join() if bg is not None else (None, None)
+    if bg is not None:
+        s.clock.hidden_s += min(bg.wall_s, sum(r.duration_s for r in done.replies))
+    picked = done.result == "picked"
+    failures[key] = 0 if picked else attempt
+    s.ahead = nxt if picked else None
+    if picked:
+        s.prior = [d for d in s.prior if d is not det]
+        s.changed_at = [det]  # re-scan: the pile changed there
+    s.picks.append(record(s.cycle, attempt, oid, det, done.times, done.result, done.reason, grasps, plan,
+                          done.replies))
+    s.emit("pick_result", ok=picked, pick=s.picks[-1])
+    return picked, rec
+
+
+def _attempt(s: Session, objs, order: list[int], scan: Measured, t_scan: float, t_rec: float,
              failures: dict[str, int], bin_spec) -> bool:
     """Try targets in order until one is picked or one fails after execution (the pile changed: re-scan)."""
     # the planners check the table as a plane; its points (most of a scan) would only be noise to them
@@ -232,7 +302,7 @@ def _attempt(s: Session, objs, order: list[int], scan: ScanReply, t_scan: float,
         attempt = failures.get(key, 0) + 1
         s.emit("target", message=f"{oid} {det.model_id} at {np.round(np.asarray(det.T_base_object.position_m) * 1e3)}"
                f" mm, e {det.e_mm:.1f} mm (attempt {attempt})")
-        planned = _plan_target(s, oid, objs, cloud, bin_spec, PhaseTimes(scan_s=t_scan, recognize_s=t_rec))
+        planned = plan_target(s, oid, objs, cloud, bin_spec, PhaseTimes(scan_s=t_scan, recognize_s=t_rec))
         grasps, plan, times = planned
         if plan is None:
             s.picks.append(record(s.cycle, attempt, oid, det, times, "no_grasp", grasps.reason))
@@ -246,14 +316,9 @@ def _attempt(s: Session, objs, order: list[int], scan: ScanReply, t_scan: float,
             s.picks.append(record(s.cycle, attempt, oid, det, times, "no_path", plan.reason, grasps, plan))
             s.emit("pick_result", ok=False, pick=s.picks[-1])
             continue
+        bg = _plan_next(s, lambda objs=objs: (None, [d for _, d in objs]), cloud, bin_spec, det, failures, t_rec)
         done = _pick_and_place(s, plan, det, times)
-        failures[key] = 0 if done.result == "picked" else attempt
-        if done.result == "picked":
-            s.prior = [d for d in s.prior if d is not det]
-        s.picks.append(record(s.cycle, attempt, oid, det, done.times, done.result, done.reason, grasps, plan,
-                              done.replies))
-        s.emit("pick_result", ok=done.result == "picked", pick=s.picks[-1])
-        return done.result == "picked"  # after any execution the pile may have moved: measure again
+        return _finish(s, bg, done, oid, det, key, attempt, grasps, plan, failures)[0]
     # nothing could be picked: roll a cylinder hemmed in by a neighbour away from it (then measure again)
     for oid, det, times, attempt in hemmed:
         if nudge_target(s, oid, det, objs, cloud, bin_spec, times, attempt, from_neighbour=True):

@@ -7,10 +7,11 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from common.messages.base import Pose
 from common.messages.cell import CellEvent, PickRecord, RunRequest
 from common.messages.grasp import GraspObject, GraspOptions, GraspReply, GraspRequest
 from common.messages.path import PathGrasp, PathObject, PathReply, PathRequest
@@ -19,8 +20,36 @@ from common.messages.sim import ClearStopReply, ClearStopRequest, ExecuteReply, 
 from services.cell.calls import ResilientCaller
 from services.cell.config import CellConfig
 from services.cell.cycle import CycleClock
+from services.cell.rescan import cell_boxes, changed_cells, merge_views, part_points
 
-__all__ = ["Session", "named_objects", "scans_of", "workspace"]
+__all__ = ["Measured", "Session", "named_objects", "place_pose", "scans_of", "workspace"]
+
+
+class Measured(NamedTuple):
+    """A measurement: the kept views (``Scan`` each), all their points (N, 3) [m] and the re-scan's changed
+    cells (-1: a full scan)."""
+
+    ok: bool
+    reason: str
+    views: list[Scan]
+    points: np.ndarray
+    changed_cells: int
+    boxes: list = []  # where the pile changed ((min xyz), (max xyz)) [m]; empty: everywhere
+    cells: np.ndarray | None = None  # the changed grid cells (K, 2) of a re-scan (``services.cell.rescan``)
+
+# the hand pointing down as at the waiting posture (Z_E = -z, X_E = -y, Y_E = -x of base)
+_R_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+def place_pose(dropoff, clearance_m: float) -> Pose | None:
+    """The TCP pose to release over a drop-off box: above its centre, ``clearance_m`` [m] over its walls, the
+    hand pointing down; None without a box (the path service's configured place)."""
+    if dropoff is None:
+        return None
+    T = np.eye(4)
+    T[:3, :3] = _R_DOWN
+    T[:3, 3] = (*dropoff.center_xy_m, dropoff.wall_height_m + clearance_m)
+    return Pose.from_matrix(T)
 
 
 def scans_of(reply: ScanReply) -> list[Scan]:
@@ -62,6 +91,12 @@ class Session:
         self.prior: list[Detection] = []
         self.cycle = 0
         self.q_now = None
+        self.ahead = None  # a plan made ahead for the next cycle (``services.cell.ahead.Ahead``)
+        self.changed_at: list[Detection] = []  # what the last cycle picked (where the pile changed)
+        self.views: dict[str, Scan] | None = None  # the kept cloud, a Scan a view by name (updated by re-scans)
+        # where the re-scan starts and ends [rad] (known after the first re-scan); plans return to its start
+        self.rescan_ends: tuple | None = None
+        self.q_return = None  # None: the path service's waiting posture
         self.nudges: dict[str, int] = {}  # model, wall and place along it -> nudges done
         self.remaining = 0  # detections at the last scan
         self.measured = False  # a scan was recognised at least once
@@ -96,20 +131,50 @@ class Session:
         return out, dt
 
     # -- the phases ------------------------------------------------------------------------------------
-    def scan(self) -> tuple[ScanReply, float]:
-        t = self.cfg.timeouts
-        out, dt = self.timed("scan", lambda: self.calls.call(
-            "sim/scan", ScanRequest(viewpoints=self.cfg.viewpoints, mode=self.cfg.scan_mode), ScanReply, t.scan_s))
+    def scan(self, changed_at: list[Detection] = ()) -> tuple[Measured, float]:
+        """Measure: every configured view (the first time, and whenever ``changed_at`` is empty), else the
+        re-scan view swept again, merged into the kept views where the pile changed (the parts of
+        ``changed_at``, picked, and wherever the sweep disagrees with the kept cloud). The sweeps
+        are arm motions; their robot time goes to the cycle's clock."""
+        cfg, t = self.cfg, self.cfg.timeouts
+        rescan = cfg.rescan and self.views is not None and cfg.rescan_view in self.views and len(changed_at) > 0
+        if rescan:  # the arm stays at the sweep's end: the next plan starts there
+            req = ScanRequest(viewpoints=(cfg.rescan_view,), mode=cfg.scan_mode, return_to_start=False)
+        else:
+            req = ScanRequest(viewpoints=cfg.viewpoints, mode=cfg.scan_mode)
+        out, dt = self.timed("scan", lambda: self.calls.call("sim/scan", req, ScanReply, t.scan_s))
         self.clock.add(out.duration_s, [("scan", 0.0)])
         if out.ok and out.q_final_rad is not None:
             self.q_now = tuple(out.q_final_rad)
-        return out, dt
+        if not out.ok:
+            return Measured(False, out.reason, [], np.zeros((0, 3), np.float32), 0), dt
+        if rescan:
+            new = Scan(points=out.points, origins=out.origins)
+            kept = np.vstack([np.asarray(v.points) for v in self.views.values()])
+            changed = changed_cells(kept, np.asarray(out.points),
+                                    [np.asarray(d.T_base_object.position_m)[:2] for d in changed_at],
+                                    cfg.rescan_radius_m, cfg.rescan_tol_m, z_min_m=cfg.table_z_m + cfg.table_band_m)
+            parts = [(self.catalogue.get(d.model_id), d.T_base_object.to_matrix()) for d in changed_at]
+            self.views = merge_views(self.views, cfg.rescan_view, new, changed.cells, drop=lambda p: np.any(
+                [part_points(p, m, T, cfg.rescan_part_margin_m) for m, T in parts], axis=0))
+            n_cells, cells = len(changed.cells), changed.search
+            boxes = cell_boxes(changed.search, cfg.table_z_m, cfg.workspace_max_m[2])
+            if out.q_first_rad is not None and out.q_final_rad is not None:
+                # plans return to where this sweep starts, and the next one starts where it ends
+                self.rescan_ends = (tuple(out.q_first_rad), tuple(out.q_final_rad))
+                self.q_return = self.rescan_ends[0]
+        else:
+            self.views = dict(zip(out.view_names, scans_of(out), strict=True))
+            n_cells, boxes, cells = -1, [], None
+        views = list(self.views.values())
+        pts = np.vstack([np.asarray(v.points) for v in views]) if views else np.zeros((0, 3), np.float32)
+        return Measured(True, "", views, pts, n_cells, boxes, cells), dt
 
-    def recognize(self, scan: ScanReply, bin_spec) -> tuple[RecognizeReply, float]:
+    def recognize(self, scan: Measured, bin_spec) -> tuple[RecognizeReply, float]:
         lo, hi = workspace(self.cfg, bin_spec)
         # the paper re-recognises after every pick; what was seen last time (less what was picked) seeds it
-        req = RecognizeRequest(scans=scans_of(scan), model_ids=list(self.model_ids), crop_min_m=lo, crop_max_m=hi,
-                               prior=self.prior)
+        req = RecognizeRequest(scans=scan.views, model_ids=list(self.model_ids), crop_min_m=lo, crop_max_m=hi,
+                               prior=self.prior, confirm_prior=self.cfg.confirm_prior, search_boxes_m=scan.boxes)
         rec, dt = self.timed("recognize", lambda: self.calls.call(
             "recognition/recognize", req, RecognizeReply, self.cfg.timeouts.recognize_s))
         self.prior = list(rec.detections) if rec.ok else []
@@ -122,14 +187,18 @@ class Session:
         return self.timed("grasp", lambda: self.calls.call("grasp/plan", req, GraspReply,
                                                            self.cfg.timeouts.grasp_s))
 
-    def path(self, target: str, objs, cloud: np.ndarray, grasps: GraspReply, bin_spec
-             ) -> tuple[PathReply, float]:
+    def path(self, target: str, objs, cloud: np.ndarray, grasps: GraspReply, bin_spec,
+             q_current: tuple[float, ...] | None = None) -> tuple[PathReply, float]:
+        """Plan the pick from ``q_current`` (None: where the arm is)."""
         pg = [PathGrasp(T_base_tcp=g.T_base_hand, approach_dir=g.approach_dir,
                         pregrasp_distance_m=g.pre_grasp_distance_m, opening_m=g.opening_m,
                         object_width_m=g.object_width_m, pattern=g.pattern, q_rad=g.q_rad, branch=g.ik_branch,
                         phi_s_rad=g.phi_s_rad)
               for g in grasps.grasps[:self.cfg.grasps_to_try]]
-        req = PathRequest(grasps=pg, q_current_rad=self.q_now, cloud=cloud, target_id=target, bin=bin_spec,
+        drop = self.req.scene.dropoff if self.req.scene is not None else None
+        req = PathRequest(grasps=pg, q_current_rad=q_current or self.q_now, cloud=cloud, target_id=target, bin=bin_spec,
+                          dropoff=drop, T_base_place=place_pose(drop, self.cfg.place_clearance_m),
+                          q_wait_rad=self.q_return,
                           objects=[PathObject(object_id=i, model_id=d.model_id, T_base_object=d.T_base_object)
                                    for i, d in objs])
         return self.timed("path", lambda: self.calls.call("path/plan", req, PathReply, self.cfg.timeouts.path_s))

@@ -94,7 +94,9 @@ class PathConfig(BaseModel):
                                  "vertical [rad]")
     lift_retreat_m: float = Field(0.02, ge=0.0, le=0.2, description="'retreat_vertical': the first, axial "
                                   "part of the lift [m]")
-    retreat_distance_m: float = Field(0.08, ge=0.0, le=0.5, description="straight retreat after release [m]")
+    retreat_distance_m: float = Field(0.0, ge=0.0, le=0.5, description="straight retreat after release [m]; 0: "
+                                      "none (the place is 0.25 m over the drop-off's walls and the way back is "
+                                      "checked from there; an 8 cm line's corner cost 1.2-1.8 s of robot time)")
     max_grasps: int = Field(8, ge=1, le=64, description="ranked grasps tried at most")
     # -- fallback ---------------------------------------------------------------------------------------
     fallback_time_s: float = Field(1.0, gt=0.0, le=30.0, description="OMPL RRTConnect bound per route [s]")

@@ -134,7 +134,7 @@ def plan_path(req: PathRequest, cfg: PathConfig, catalogue: Catalogue | None = N
         return refuse(str(exc))
     timings["ik_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
-    world = build_world(np.asarray(req.cloud), req.objects, req.target_id, catalogue, cfg, req.bin)
+    world = build_world(np.asarray(req.cloud), req.objects, req.target_id, catalogue, cfg, req.bin, req.dropoff)
     timings["scene_s"] = time.perf_counter() - t1
     t2 = time.perf_counter()
     budget = Budget(cfg.fallback_plan_s, False)

@@ -79,7 +79,7 @@ def box_obstacles(box: BoxSpec | None, prefix: str) -> list[Obstacle]:
 
 
 def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, catalogue: Catalogue,
-                cfg: PathConfig, bin_box: BoxSpec | None = None) -> World:
+                cfg: PathConfig, bin_box: BoxSpec | None = None, dropoff_box: BoxSpec | None = None) -> World:
     """Octree of the cloud without the floor and the target's points, and the exact primitives."""
     cloud64 = validate_cloud(cloud)
     target = next(o for o in objects if o.object_id == target_id)
@@ -95,7 +95,7 @@ def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, ca
     obstacles = [ob for o in objects if o.object_id != target_id
                  for ob in obstacles_from_model(catalogue.get(o.model_id), o.T_base_object.to_matrix(), o.object_id,
                                                 cfg.object_margin_m)]
-    obstacles += box_obstacles(bin_box or cfg.bin, "bin") + box_obstacles(cfg.dropoff, "dropoff")
+    obstacles += box_obstacles(bin_box or cfg.bin, "bin") + box_obstacles(dropoff_box or cfg.dropoff, "dropoff")
     tgt = obstacle_items(obstacles_from_model(model, T_target, target_id, cfg.target_margin_m))
     others = obstacle_items(obstacles)
     prims = [ob for ob in obstacles if not ob.name.startswith("dropoff_")]

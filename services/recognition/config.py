@@ -81,6 +81,10 @@ class SearchConfig(BaseModel):
     ppf_gate_m: float = Field(0.012, gt=0, description="first correspondence gate of the coarse fit of a PPF "
                               "start [m] (the axis seeds' coarse_gate_m is wider)")
     e_threshold_mm: float = Field(10.0, gt=0, description="the paper's e threshold (Eq. 1), LRF precision")
+    confirm_margin_mm: float = Field(1.0, gt=0, description="a prior is confirmed unmoved (kept without a fit, "
+                                     "``RecognizeRequest.confirm_prior``) when it passes verification at its pose "
+                                     "and its Eq. 2 e rose by less than this over the e it was detected with [mm] "
+                                     "(e itself is 2-12 mm in a pile: occluded model points count)")
     paper_starts: int = Field(48, gt=0, description="random starts of the paper's multi-start ICP")
     paper_iterations: int = Field(40, gt=0, description="ICP iterations per start of the paper mode")
 

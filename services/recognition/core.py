@@ -122,8 +122,13 @@ def recognize(req: RecognizeRequest, cfg: RecognitionConfig) -> RecognizeReply:
     else:
         prior = [(d.model_id, d.T_base_object.to_matrix()) for d in req.prior]
         ppf = {m: _load_ppf(m, catalogue[m], cfg) for m in models.keys() - axial_models(models)}
+        region = None
+        if req.search_boxes_m:  # only where the caller says the pile changed
+            lo, hi = (np.asarray([b[k] for b in req.search_boxes_m], dtype=float) for k in (0, 1))
+            region = ((scene.points[:, None, :] >= lo[None]) & (scene.points[:, None, :] <= hi[None])).all(-1).any(1)
         out = search_robust(scene, models, clouds, cfg.search, req.max_objects, seed,
-                            cfg.preprocess.normal_radius_m, prior, ppf)
+                            cfg.preprocess.normal_radius_m, prior, ppf,
+                            [d.e_mm for d in req.prior] if req.confirm_prior else None, region)
     dets = []
     for c in sorted(out.chosen, key=lambda c: -c.T[2, 3]):
         m, mf = models[c.model_id], clouds[c.model_id][1]

@@ -14,10 +14,10 @@ from services.recognition.axial import axial_search
 from services.recognition.config import SearchConfig
 from services.recognition.hypotheses import AxisModelInfo, axis_seeds
 from services.recognition.icp import ModelCloud, refine
-from services.recognition.nn import Index
+from services.recognition.nn import Index, row_norms
 from services.recognition.ppf import PPFModel, ppf_seeds
 from services.recognition.preprocess import Scene, estimate_normals, voxel_downsample
-from services.recognition.prior import near_prior, prior_starts, residue_mask
+from services.recognition.prior import confirm_priors, near_prior, prior_starts, residue_mask
 from services.recognition.score import symmetry_rotations
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained, same_object
 from services.recognition.verify import evaluate, ray_set
@@ -210,10 +210,13 @@ def _screen(hyps: list[tuple[str, np.ndarray]], clouds: dict, sp: np.ndarray, mo
 
 def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
                   seed: int, normal_radius_m: float = 0.012,
-                  prior: list[tuple[str, np.ndarray]] = (), ppf: dict | None = None) -> SearchOutcome:
+                  prior: list[tuple[str, np.ndarray]] = (), ppf: dict | None = None,
+                  confirm: list[float] | None = None, region: np.ndarray | None = None) -> SearchOutcome:
     """Ours. ``clouds[model_id] = (coarse ModelCloud, fine ModelCloud)``; ``normal_radius_m``: the radius
     the scene normals were estimated with [m] (seeds of thin models reuse them); ``prior``: (model id,
-    T_base_object) of the previous scan's detections, a warm start (``prior.py``); empty: a cold search;
+    T_base_object) of the previous scan's detections, a warm start (``prior.py``; ``confirm``: the priors' Eq. 2
+    errors [mm], and those that did not move keep their poses, ``prior.confirm_priors``; ``region``: a mask of
+    the search points new parts are looked for among); empty: a cold search;
     ``ppf[model_id]``: the ``PPFModel`` of each model that is not axial (``axial_models``)."""
     out = SearchOutcome([])
     rng = np.random.default_rng(seed)
@@ -232,6 +235,9 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     rays = ray_set(np.vstack([sp, env_p]), np.vstack([so, env_o]))  # the removed table and walls were seen too
     t_fine, known = 0.0, []
     residue = np.ones(len(scene.points), bool)
+    if prior and confirm:  # parts that did not move keep their poses: verified, e as before, no fit
+        known, prior = confirm_priors(list(prior), list(confirm), models, clouds, scene, cfg, rays)
+    fixed = {id(c) for c in known}
     if prior:  # warm start: the priors first, then the search only on what they leave unexplained
         pc: list[Candidate] = []
         _coarse(prior_starts(list(prior), models), models, clouds, scene, sp, so, cfg, rng, pc, out)
@@ -239,11 +245,17 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
             _coarse(_swaps([c for c in pc if c.model_id in axial], infos, scene), models, clouds, scene, sp, so,
                     cfg, rng, pc, out)
         tf = time.perf_counter()
-        known = [c for c in _fine(prune_explained(nms_(pc)), models, clouds, scene, cfg, rng, rays)
-                 if near_prior(c, prior)]
+        known += [c for c in _fine(prune_explained(nms_(pc)), models, clouds, scene, cfg, rng, rays)
+                  if near_prior(c, prior)]
         t_fine = time.perf_counter() - tf
+    if known:
         residue = residue_mask(scene.points, known, models, clouds, 1.5 * cfg.inlier_dist_m, cfg.min_inliers,
                                2.5 * cfg.coarse_voxel_m)
+    if region is not None:  # new parts only where the pile changed, and wherever a prior was not confirmed
+        reach = max(m.bounding_radius_m for m in models.values()) + 0.03
+        for _, T in prior:
+            region = region | (row_norms(scene.points - T[:3, 3]) < reach)
+        residue &= region
     share = residue.mean() if len(residue) else 0.0
     cands: list[Candidate] = []
     t_seed = 0.0
@@ -292,10 +304,10 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     fine = nms_(known + _fine(cands, models, clouds, scene, cfg, rng, rays))
     t3 = time.perf_counter()
     out.chosen = greedy_select(fine, models, cfg.min_inliers, cfg.max_penetration, max_objects)
-    out.chosen = [c if c.model_id in axial else _unflipped(c, models[c.model_id], clouds[c.model_id][1], scene, cfg,
-                                                             rng) for c in out.chosen]
+    out.chosen = [c if c.model_id in axial or id(c) in fixed else
+                  _unflipped(c, models[c.model_id], clouds[c.model_id][1], scene, cfg, rng) for c in out.chosen]
     t4 = time.perf_counter()
-    out.chosen = joint_refine(out.chosen, models, clouds, scene, cfg, rng)
+    out.chosen = joint_refine(out.chosen, models, clouds, scene, cfg, rng, fixed)
     out.times = {"hypotheses_s": t_seed, "coarse_s": t2 - t0 - t_seed - t_fine,
                  "fine_s": t_fine + t3 - t2 + time.perf_counter() - t4, "select_s": t4 - t3}
     return out
@@ -336,13 +348,17 @@ def _unflipped(c: Candidate, model, mf: ModelCloud, scene: Scene, cfg: SearchCon
 
 
 def joint_refine(chosen: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg: SearchConfig,
-                 rng: np.random.Generator) -> list[Candidate]:
+                 rng: np.random.Generator, fixed: set[int] = frozenset()) -> list[Candidate]:
     """Refit every selected object on the measured points nearer to it than to any other selected object
-    (so that a neighbour's surface cannot pull a fit), after a search along its axis (``axial``)."""
+    (so that a neighbour's surface cannot pull a fit), after a search along its axis (``axial``); those in
+    ``fixed`` (their ``id``: confirmed priors) keep their poses."""
     own_full = _owners(chosen, models, clouds, scene.full_points, rng)
     own_search = _owners(chosen, models, clouds, scene.points, rng)
     out = []
     for k, c in enumerate(chosen):
+        if id(c) in fixed:
+            out.append(c)
+            continue
         m, mc, mf = models[c.model_id], *clouds[c.model_id]
         mine = np.flatnonzero(own_search == k)
         T = c.T

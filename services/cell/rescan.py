@@ -1,0 +1,126 @@
+"""After a pick, re-scan only what changed (pure): one of the views swept again, and the cloud the cell keeps
+updated where the pile changed and kept where it did not.
+
+The changed region is a set of cells of a grid over the table (``cell_m`` square) where the view swept again
+sees a surface that no kept view had within ``tol_m`` (something moved there, or left and uncovered what lay
+below), with at least ``min_points`` such points, grown by one cell. The cloud kept for recognition and the
+planners: that view's new points, and every other view's points outside the region and off the picked part
+(``part_points``). New parts are searched for in the region and around where the picked part lay. Lengths [m].
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from common.messages.recognition import Scan
+
+__all__ = ["Changed", "cell_boxes", "changed_cells", "merge_views", "part_points"]
+
+
+class Changed(NamedTuple):
+    """The cells (integer (i, j) of the grid, (K, 2)) where the new sweep disagrees with the kept cloud, those
+    to search for new parts in (the former and around what was picked) and how many new points disagreed."""
+
+    cells: np.ndarray
+    search: np.ndarray
+    n_disagreeing: int
+
+
+def _cells(xy: np.ndarray, cell_m: float) -> np.ndarray:
+    return np.floor(np.asarray(xy, dtype=float) / cell_m).astype(np.int64)
+
+
+def changed_cells(old: np.ndarray, new: np.ndarray, picked_xy: list[np.ndarray], radius_m: float, tol_m: float,
+                  cell_m: float = 0.02, min_points: int = 3, z_min_m: float = 0.012) -> Changed:
+    """Where the pile changed between the kept points ``old`` (N, 3) (every view's) and the new sweep's ``new``
+    (M, 3): the cells where at least ``min_points`` new points lie farther than ``tol_m`` from any kept one,
+    grown by a cell (points at or below ``z_min_m``, the table, are left out); to search: those and the cells
+    within ``radius_m`` of each of ``picked_xy`` (what lay under the picked part)."""
+    new_up = new[new[:, 2] > z_min_m]
+    old_up = old[old[:, 2] > z_min_m]
+    if len(old_up) and len(new_up):
+        d, _ = cKDTree(old_up).query(new_up, k=1, distance_upper_bound=tol_m)
+        far = new_up[~np.isfinite(d)]
+    else:
+        far = new_up
+    none = np.zeros((0, 2), np.int64)
+    cells, counts = np.unique(_cells(far[:, :2], cell_m), axis=0, return_counts=True) if len(far) else (
+        none, np.zeros(0, int))
+    hit = cells[counts >= min_points]
+    grown = (hit[:, None, :] + np.array([[i, j] for i in (-1, 0, 1) for j in (-1, 0, 1)])[None]).reshape(-1, 2)
+    grown = np.unique(grown, axis=0) if len(grown) else none
+    r = int(np.ceil(radius_m / cell_m))
+    disc = np.array([[i, j] for i in range(-r, r + 1) for j in range(-r, r + 1)
+                     if (i * i + j * j) * cell_m**2 <= (radius_m + cell_m) ** 2])
+    around = [_cells(np.asarray(p, dtype=float)[None, :2], cell_m) + disc for p in picked_xy]
+    search = np.unique(np.vstack([grown, *around]), axis=0) if around else grown
+    return Changed(grown, search, len(far))
+
+
+def part_points(points: np.ndarray, model, T_base_object: np.ndarray, margin_m: float) -> np.ndarray:
+    """Mask (N,) of the points within ``margin_m`` [m] of a part (``model`` at ``T_base_object``): the
+    picked part's own points, which the kept views lose."""
+    T = np.asarray(T_base_object, dtype=float)
+    local = (np.asarray(points, dtype=float) - T[:3, 3]) @ T[:3, :3]
+    near = np.linalg.norm(local, axis=1) < model.bounding_radius_m + margin_m
+    out = np.zeros(len(local), bool)
+    if near.any():
+        out[near] = model.signed_distance(local[near]) <= margin_m
+    return out
+
+
+def _in_cells(points: np.ndarray, cells: np.ndarray, cell_m: float) -> np.ndarray:
+    """Mask (N,) of the points whose xy lies in one of ``cells``."""
+    if not len(cells) or not len(points):
+        return np.zeros(len(points), bool)
+    c = _cells(points[:, :2], cell_m)
+    lo = cells.min(axis=0)
+    span = cells.max(axis=0) - lo + 1
+    grid = np.zeros(span, bool)
+    grid[tuple((cells - lo).T)] = True
+    inside = np.all((c >= lo) & (c < lo + span), axis=1)
+    out = np.zeros(len(points), bool)
+    out[inside] = grid[tuple((c[inside] - lo).T)]
+    return out
+
+
+def merge_views(views: dict[str, Scan], name: str, new: Scan, cells: np.ndarray, cell_m: float = 0.02,
+                drop=None) -> dict[str, Scan]:
+    """The kept views with view ``name`` scanned again: its new points replace its old ones everywhere (the
+    same viewpoint: what it sees now), and every other view loses its points in the changed ``cells`` and
+    those ``drop(points)`` marks (the picked part's own)."""
+    out = {}
+    for k, v in views.items():
+        if k == name:
+            continue
+        pts = np.asarray(v.points)
+        keep = ~_in_cells(pts, cells, cell_m)
+        if drop is not None:
+            keep &= ~drop(pts)
+        if keep.any():
+            out[k] = Scan(points=pts[keep], origins=np.asarray(v.origins)[keep])
+    out[name] = new
+    return out
+
+
+def cell_boxes(cells: np.ndarray, z_min_m: float, z_max_m: float, cell_m: float = 0.02
+               ) -> list[tuple[tuple[float, float, float], tuple[float, float, float]]]:
+    """The changed region as boxes ((min xyz), (max xyz)) [m]: one a connected group of cells (8-connected),
+    its cells' bounding box, from ``z_min_m`` to ``z_max_m`` (what recognition searches for new parts in)."""
+    if not len(cells):
+        return []
+    lo = cells.min(axis=0)
+    grid = np.zeros(cells.max(axis=0) - lo + 1, bool)
+    grid[tuple((cells - lo).T)] = True
+    labels, _ = ndimage.label(grid, structure=np.ones((3, 3)))
+    out = []
+    for sl in ndimage.find_objects(labels):
+        i0, j0 = sl[0].start + lo[0], sl[1].start + lo[1]
+        i1, j1 = sl[0].stop + lo[0], sl[1].stop + lo[1]
+        out.append(((float(i0 * cell_m), float(j0 * cell_m), float(z_min_m)),
+                    (float(i1 * cell_m), float(j1 * cell_m), float(z_max_m))))
+    return out
