@@ -13,7 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from common.collision.hand_cloud import HandCloudPolicy
 
-__all__ = ["GraspConfig", "HandConfig", "PatternConfig", "ReachConfig"]
+__all__ = ["AntipodalConfig", "GraspConfig", "HandConfig", "PatternConfig", "ReachConfig"]
 
 _FROZEN = ConfigDict(frozen=True, extra="forbid")
 _DEG = math.pi / 180
@@ -100,20 +100,25 @@ class ReachConfig(BaseModel):
     ranking: Literal["closest", "phi_s"] = Field("closest", description="'closest' (the paper): nearest "
                                                  "the robot, phi_s as tie-break; 'phi_s': least joint motion")
     pattern_rank: dict[str, int] = Field(
-        default_factory=lambda: {"horizontal": 0, "roll": 0, "pitch": 1, "pitch_end": 1, "yaw_end": 2},
+        default_factory=lambda: {"horizontal": 0, "roll": 0, "pitch": 1, "pitch_end": 1, "yaw_end": 2,
+                                 "antipodal": 0},
         description="within a distance tie, lower ranks first, then phi_s: X_E along the axis holds best; "
-        "a yawed grasp near the end of the axis slips most often in the simulator (0..9)")
+        "a yawed grasp near the end of the axis slips most often in the simulator (0..9); 'antipodal': a mesh "
+        "part's grasp set")
 
     @field_validator("pattern_rank")
     @classmethod
     def _ranks(cls, v: dict[str, int]) -> dict[str, int]:
-        names = ("horizontal", "pitch", "roll", "yaw_end", "pitch_end")
+        names = ("horizontal", "pitch", "roll", "yaw_end", "pitch_end", "antipodal")
         bad = {k: r for k, r in v.items() if k not in names or not 0 <= r <= 9}
         if bad:
             raise ValueError(f"pattern_rank: {bad} invalid; patterns: {', '.join(names)}; ranks 0..9")
         return v
 
     tie_m: float = Field(0.005, gt=0, description="distances within this bin count as a tie [m]")
+    quality_weight_m: float = Field(0.05, ge=0, description="'closest': a candidate of a mesh part's grasp set "
+                                    "ranks as if (1 - its quality) x this farther from the robot [m]: among "
+                                    "grasps about as near, the better held first")
     robot_point_m: tuple[float, float, float] = Field(
         (0.0, 0.0, 0.0), description="distance is measured horizontally from this point's vertical [m]")
     max_grasps: int = Field(5, ge=1, description="stop once this many grasps are accepted")
@@ -125,6 +130,37 @@ class ReachConfig(BaseModel):
     chunk: int = Field(64, ge=1, description="candidates per batch through the checks, in rank order")
     exhaustive: bool = Field(False, description="check every candidate (full rejection statistics) instead "
                              "of stopping once max_grasps are found")
+
+
+class AntipodalConfig(BaseModel):
+    """A mesh part's own grasp set (``services.grasp.antipodal``) and how the hand is measured on a mesh
+    (``services.grasp.mesh_grip``): the finger pads' contacts by ray casting, the palm and the LRF housing
+    against the part's convex pieces."""
+
+    model_config = _FROZEN
+
+    n_samples: int = Field(1500, ge=1, le=100_000, description="surface points drawn as first contacts "
+                           "(area-weighted; the closing line runs along each one's inward normal)")
+    friction: float = Field(0.4, gt=0, le=2.0, description="finger-part friction coefficient: contact "
+                            "normals within atan(friction) of the closing line (21.8 deg at 0.4)")
+    n_approaches: int = Field(12, ge=1, le=72, description="approach directions Z_E about each closing "
+                              "line, evenly spaced, each with the hand both ways round (X_E and -X_E)")
+    max_grasps: int = Field(300, ge=1, le=5000, description="grasps kept in the set, best first")
+    margin_m: float = Field(0.003, ge=0, description="the hand grown by this against the part [m] (the "
+                            "service's object margin)")
+    min_clearance_m: float = Field(0.003, ge=0, description="the width plus this each side must fit the "
+                                   "stroke [m] (the service's too-wide limit)")
+    contact_tol_m: float = Field(0.0005, gt=0, description="pad rays hitting within this of the contact "
+                                 "form the contact patch; the sampled pair must be the contact within it [m]")
+    pad_step_m: float = Field(0.005, gt=0, description="ray grid over each finger's inner face [m]")
+    distinct_m: float = Field(0.01, ge=0, description="a grasp within this of a better one's TCP [m] ...")
+    distinct_rad: float = Field(40 * _DEG, ge=0, description="... and turned less than this from it [rad] "
+                                "is a duplicate")
+    patch_area_ref_m2: float = Field(1e-4, gt=0, description="a contact patch this large rates 1 [m^2]")
+    room_ref_m: float = Field(0.03, gt=0, description="the palm this far from the part rates 1 [m]")
+    weights: tuple[float, float, float, float] = Field(
+        (0.35, 0.25, 0.25, 0.15), description="quality = weighted mean of friction alignment, contact "
+        "patches (area x flatness), closeness to the centre of mass, room for the approach")
 
 
 class GraspConfig(BaseModel):
@@ -142,3 +178,4 @@ class GraspConfig(BaseModel):
     patterns: PatternConfig = PatternConfig()
     hand: HandConfig = HandConfig()
     reach: ReachConfig = ReachConfig()
+    antipodal: AntipodalConfig = AntipodalConfig()
