@@ -1,4 +1,5 @@
-"""The grasp bench: figures from a scan set in the shared format, JSON-able, rendered as a table."""
+"""The grasp bench: figures from a scan set in the shared format, and from mesh parts beside the paper's
+cylinder, JSON-able, rendered as a table."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import argparse
 import json
 
 import numpy as np
+from grasp_parts import parts  # noqa: F401  (the session fixture)
 
 from common.se3 import make_T, rot_y
 from services.grasp import bench
@@ -30,3 +32,17 @@ def test_grasp_figures_on_a_scan_set(tmp_path):
     assert s["time_ms_median"] > 0 and figures["grasp"]["all"]["objects"] == 2
     assert s["no_grasp_ms_median"] is None  # both have a grasp
     assert "two_s2mm" in bench.render(figures)
+
+
+def test_grasp_figures_on_mesh_parts_beside_the_cylinder(parts):  # noqa: F811
+    p = argparse.ArgumentParser()
+    bench.add_arguments(p)
+    args = p.parse_args(["--grasp-scans", "", "--no-grasp-sim", "--grasp-repeat", "1", "--grasp-parts",
+                         str(parts.source)])
+    figures = bench.run(args)
+    sets = figures["grasp"]["sets"]
+    assert set(sets) == {"mesh_ref_cylinder", "mesh_l_angle", "mesh_bracket"}
+    for name, s in sets.items():
+        assert s["objects"] == 4 and s["with_grasp"] >= 3, name  # a part alone on the table
+        assert s["rejected_share"].get("table", 0) > 0, name  # lying on it: every approach from below refused
+    assert "mesh_ref_cylinder" in bench.render(figures)

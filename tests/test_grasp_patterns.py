@@ -27,8 +27,9 @@ def test_each_pattern_yields_candidates_anchored_on_x_e_parallel_to_the_axis(mod
     c = generate(frame, PatternConfig())
     d = frame.direction
     assert np.isclose(abs(frame.R0[:, 0] @ d), 1.0)  # Fig. 7 (a)
-    for p, name in enumerate(PATTERN_NAMES):
-        sel = c.pattern == p
+    assert set(np.asarray(PATTERN_NAMES)[c.pattern]) == set(PatternConfig().enabled)  # no 'antipodal' here
+    for name in PatternConfig().enabled:
+        sel = c.pattern == PATTERN_NAMES.index(name)
         assert sel.sum() > 0, name
         dev = _angle_to_axis(c.T[sel], d)
         if name in ("horizontal", "roll"):

@@ -2,9 +2,12 @@
 
 Scenes: the shared recognition scan sets (``--grasp-scans DIR``: measured clouds with the truth poses as
 the fitted objects, moved to x = 540 mm in front of the robot; the clutter sets with their bin's walls),
-and simulator scans (``sim.core.SimCore``: the paper scene and ``--grasp-piles`` seeded random piles in a
+simulator scans (``sim.core.SimCore``: the paper scene and ``--grasp-piles`` seeded random piles in a
 bin, settled by physics and scanned from the four viewpoints, table points included; the settled truth
-poses as the fitted objects). One grasp request per object.
+poses as the fitted objects), and with ``--grasp-parts DIR`` the mesh parts of a catalogue directory beside
+the paper's cylinder, each alone on the table in four poses (``scenes.mesh_requests``; a part without a
+grasp set samples one at its first request, outside the median of the repeats). One grasp request per
+object.
 
 Figures per set: search time per object (median, p95) [ms] as served (stopping once enough grasps are
 found) and its CPU time, the "no grasp" answers' time, candidates generated and checked, objects with a
@@ -23,7 +26,7 @@ import numpy as np
 from common.messages.grasp import REJECTION_REASONS, GraspRequest
 from services.grasp.config import GraspConfig
 from services.grasp.core import plan_grasps
-from services.grasp.scenes import bench_requests, request
+from services.grasp.scenes import bench_requests, mesh_requests, request
 
 __all__ = ["add_arguments", "grasp_figures", "render", "run"]
 
@@ -37,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--grasp-sim", action=argparse.BooleanOptionalAction, default=True,
                         help="also simulator scans: the paper scene and random piles (default: yes)")
     parser.add_argument("--grasp-piles", type=int, default=2, help="random piles of 6 objects [count]")
+    parser.add_argument("--grasp-parts", default="", metavar="DIR",
+                        help="a catalogue directory: each mesh part (and the paper's cylinder alike) alone on the "
+                        "table in four poses (sets mesh_<part>, mesh_ref_cylinder; '' to skip)")
 
 
 def _sets(args: argparse.Namespace) -> dict[str, list[GraspRequest]]:
@@ -47,6 +53,8 @@ def _sets(args: argparse.Namespace) -> dict[str, list[GraspRequest]]:
             sets.setdefault(f.stem.rsplit("_", 1)[0], []).extend(bench_requests(f))
     if getattr(args, "grasp_sim", True):
         sets.update(_sim_sets(int(getattr(args, "grasp_piles", 2))))
+    if getattr(args, "grasp_parts", ""):
+        sets.update(mesh_requests(args.grasp_parts))
     return sets
 
 
@@ -132,17 +140,18 @@ def run(args: argparse.Namespace) -> dict:
 
 def render(figures: dict) -> str:
     g = figures.get("grasp", figures)
-    head = (f"{'grasp set':<14} {'obj':>4} {'ok':>4} {'ms med':>7} {'ms p95':>7} {'cpu med':>7} {'fail med':>8} "
+    w = max([14, *(len(n) for n in g["sets"])])
+    head = (f"{'grasp set':<{w}} {'obj':>4} {'ok':>4} {'ms med':>7} {'ms p95':>7} {'cpu med':>7} {'fail med':>8} "
             f"{'cands':>6} {'checked':>7}  rejected share (exhaustive)")
     lines = [head, "-" * len(head)]
     for name, s in g["sets"].items():
         share = ", ".join(f"{k} {v:.0%}" for k, v in sorted(s["rejected_share"].items(), key=lambda kv: -kv[1]))
-        lines.append(f"{name:<14} {s['objects']:>4} {s['with_grasp']:>4} {_f(s['time_ms_median'], '>7.1f')} "
+        lines.append(f"{name:<{w}} {s['objects']:>4} {s['with_grasp']:>4} {_f(s['time_ms_median'], '>7.1f')} "
                      f"{_f(s['time_ms_p95'], '>7.1f')} {_f(s['cpu_ms_median'], '>7.1f')} "
                      f"{_f(s['no_grasp_ms_median'], '>8.1f')} {_f(s['candidates_median'], '>6.0f')} "
                      f"{_f(s['checked_median'], '>7.0f')}  {share}")
     a = g["all"]
-    lines.append(f"{'all':<14} {a['objects']:>4} {'':>4} {_f(a['time_ms_median'], '>7.1f')} "
+    lines.append(f"{'all':<{w}} {a['objects']:>4} {'':>4} {_f(a['time_ms_median'], '>7.1f')} "
                  f"{_f(a['time_ms_p95'], '>7.1f')} {_f(a['cpu_ms_median'], '>7.1f')} "
                  f"{_f(a['no_grasp_ms_median'], '>8.1f')}")
     return "\n".join(lines)

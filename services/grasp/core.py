@@ -96,6 +96,7 @@ def reply_from_search(req: GraspRequest, res: SearchResult, pre_m: float, max_re
             opening_m=float(res.opening[i]), object_width_m=float(res.width[i]),
             pattern=PATTERN_NAMES[int(c.pattern[i])], candidate=i, axis_s_m=float(c.s[i]),
             backoff_m=float(res.backoff[i]), angle_rad=float(c.angle[i]), face_turn=int(c.turn[i]),
+            quality=float(c.quality[i]),
             ik_branch=a.branch, q_rad=tuple(float(x) for x in a.q), q_pregrasp_rad=tuple(float(x) for x in a.q_pre),
             phi_s_rad=a.phi_s, distance_m=a.distance_m))
     counts = {r: 0 for r in REJECTION_REASONS}

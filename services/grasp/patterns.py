@@ -27,12 +27,14 @@ from common.robot import GRIPPER
 from services.grasp.config import PatternConfig
 from services.grasp.frames import AxisFrame, rot_stack_x, rot_stack_y, rot_stack_z
 
-__all__ = ["Candidates", "generate", "hand_poses", "sweep"]
+__all__ = ["Candidates", "generate", "grasp_set_candidates", "hand_poses", "sweep"]
 
 
 class Candidates(NamedTuple):
     """Per candidate (N,): ``pattern`` (index into ``PATTERN_NAMES``), ``s`` [m] along the axis, ``angle``
-    [rad] of its pattern, ``turn`` (face turn index), ``flip`` (X_E along -axis); ``T`` (N, 4, 4) the TCP."""
+    [rad] of its pattern, ``turn`` (face turn index), ``flip`` (X_E along -axis); ``T`` (N, 4, 4) the TCP;
+    ``quality`` in [0, 1] and ``width`` [m] of a grasp of the part's grasp set ('antipodal'; 0 and NaN for
+    the patterns)."""
 
     pattern: np.ndarray
     s: np.ndarray
@@ -40,6 +42,13 @@ class Candidates(NamedTuple):
     turn: np.ndarray
     flip: np.ndarray
     T: np.ndarray
+    quality: np.ndarray
+    width: np.ndarray
+
+    @classmethod
+    def concat(cls, parts: list[Candidates]) -> Candidates:
+        """The candidates of ``parts`` one after the other."""
+        return cls(*(np.concatenate(f) for f in zip(*parts, strict=True)))
 
 
 def sweep(max_v: float, step: float) -> np.ndarray:
@@ -83,7 +92,7 @@ def generate(frame: AxisFrame, cfg: PatternConfig, patterns: tuple[str, ...] | N
     add("pitch_end", ends, sweep(cfg.pitch_end_max_rad, cfg.pitch_end_step_rad), turns)
     if not rows:
         z = np.zeros(0)
-        return Candidates(z.astype(int), z, z, z.astype(int), z.astype(bool), np.zeros((0, 4, 4)))
+        return Candidates(z.astype(int), z, z, z.astype(int), z.astype(bool), np.zeros((0, 4, 4)), z, z)
     pat = np.concatenate([np.full(len(r[1]), r[0]) for r in rows])
     s = np.concatenate([r[1] for r in rows])
     ang = np.concatenate([r[2] for r in rows])
@@ -92,7 +101,8 @@ def generate(frame: AxisFrame, cfg: PatternConfig, patterns: tuple[str, ...] | N
     n = len(pat)
     pat, s, ang, turn = (np.tile(a, len(flips)) for a in (pat, s, ang, turn))
     flip = np.repeat(np.array(flips), n)
-    return Candidates(pat, s, ang, turn, flip, hand_poses(frame, pat, s, ang, turn, flip))
+    return Candidates(pat, s, ang, turn, flip, hand_poses(frame, pat, s, ang, turn, flip), np.zeros(len(pat)),
+                      np.full(len(pat), np.nan))
 
 
 def hand_poses(frame: AxisFrame, pattern: np.ndarray, s: np.ndarray, angle: np.ndarray, turn: np.ndarray,
@@ -111,3 +121,14 @@ def hand_poses(frame: AxisFrame, pattern: np.ndarray, s: np.ndarray, angle: np.n
     T[:, :3, 3] = frame.origin + s[:, None] * frame.direction
     T[:, 3, 3] = 1.0
     return T
+
+
+def grasp_set_candidates(frame: AxisFrame, T_base_object: np.ndarray, grasps) -> Candidates:
+    """The grasps of a part's own grasp set (``PartGrasp`` in the model frame) at the fitted pose, pattern
+    'antipodal': ``s`` the TCP's position along the grasp axis, no angle, turn or flip."""
+    n = len(grasps)
+    T = np.asarray(T_base_object, dtype=float) @ np.array([g.T_object_tcp for g in grasps]).reshape(n, 4, 4)
+    z = np.zeros(n)
+    return Candidates(np.full(n, PATTERN_NAMES.index("antipodal")), (T[:, :3, 3] - frame.origin) @ frame.direction,
+                      z, z.astype(int), z.astype(bool), T, np.array([g.quality for g in grasps], dtype=float),
+                      np.array([g.width_m for g in grasps], dtype=float))

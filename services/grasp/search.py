@@ -1,7 +1,9 @@
-"""The search on one target. All candidates of the five patterns get the cheap checks at once (too wide,
-table); the survivors then go in rank order, a chunk at a time, through the hand vs the cloud at the grasp
-(Fig. 9), the swept approach vs the cloud, the hand and the approach vs the fitted objects and bin walls
-(fcl), IK with the joint limits, and the arm at grasp and pre-grasp, stopping once enough grasps are found.
+"""The search on one target. All candidates (the five patterns along the grasp axis; for a mesh part its
+grasp set, and the patterns only along a declared axis) get the cheap checks at once (too wide; on a mesh
+part: no grip, the hand in the part; the table); the survivors then go in rank order, a chunk at a time,
+through the hand vs the cloud at the grasp (Fig. 9), the swept approach vs the cloud, the hand and the
+approach vs the fitted objects and bin walls (fcl), IK with the joint limits, and the arm at grasp and
+pre-grasp, stopping once enough grasps are found.
 
 With ``closest`` ranking the chunks end on distance-bin boundaries, so every candidate ranked above the last
 returned grasp has been checked: the list is exactly the best ``max_grasps``. Lengths [m], times [s].
@@ -24,15 +26,16 @@ from common.collision.hand_cloud import hand_point_indices
 from common.messages.grasp import PATTERN_NAMES
 from common.parts import CylinderModel
 from common.robot import GRIPPER
-from services.grasp.candidates import grip_geometry
+from services.grasp.antipodal import grasp_set
+from services.grasp.candidates import IN_PART, NO_GRIP, grip_geometry, is_mesh
 from services.grasp.checks import hand_at, part_corners, swept_hand, table_clearance
 from services.grasp.cloud import CloudChecker, crop, target_distance
 from services.grasp.config import GraspConfig
 from services.grasp.frames import axis_frame
 from services.grasp.hand_obstacles import PASSES, hand_obstacle_hits
 from services.grasp.obstacles import FIRST_HIT_NONE, ObstacleSet, build_obstacles
-from services.grasp.patterns import Candidates, generate
-from services.grasp.rank import distance_bins, distances
+from services.grasp.patterns import Candidates, generate, grasp_set_candidates
+from services.grasp.rank import rank_candidates
 from services.grasp.select import ArmContext, ik_and_arm
 from services.grasp.types import Accepted, Reject, SearchResult, Target
 
@@ -87,12 +90,17 @@ def _prepare(tg: Target, cfg: GraspConfig, frame, pre_m: float, check_arm: bool)
                                                                    h.cloud.cloud_margin_m), pre_m)), axis=2).max())
     span = max(abs(frame.span[0]), abs(frame.span[1]))
     rad = span + reach_m + h.max_backoff_m + h.neighbourhood_m
+    mesh = is_mesh(tg.model)
+    if mesh:  # a grasp of its grasp set may sit anywhere on the part, off the axis
+        rad += tg.model.bounding_radius_m
     lo, hi = frame.origin - rad, frame.origin + rad
     lo[2] = max(lo[2], tg.table_z_m + h.cloud.table_band_m)  # the table's points: the table is checked exactly
     near = _near_axis(crop(tg.cloud, lo, hi), frame.origin, frame.direction, span, rad - span)
     obstacles = build_obstacles(tg.others, tg.bin, tg.table_z_m, h.object_margin_m)
-    target_obs = build_obstacles([(tg.object_id, tg.model, tg.T_base_object)], None, tg.table_z_m,
-                                 h.object_margin_m)
+    # a mesh target is checked against its own mesh and convex pieces with the cheap checks (``candidates``;
+    # exact, where its obstacle primitive is its bounding box)
+    target_obs = build_obstacles([] if mesh else [(tg.object_id, tg.model, tg.T_base_object)], None,
+                                 tg.table_z_m, h.object_margin_m)
     # what the fitted target and obstacles explain is left to their own (exact) checks: the policy the
     # path planner applies to the approach too (common.collision.hand_cloud)
     bare = build_obstacles(tg.others, tg.bin, tg.table_z_m, 0.0)
@@ -109,35 +117,21 @@ def _rejects(ids: list[int], reason: str, details: list[str]) -> list[Reject]:
     return list(map(Reject._make, zip(ids, repeat(reason), details, repeat(0), repeat(""), strict=False)))
 
 
-def _chunks(order: np.ndarray, bins: np.ndarray, size: int) -> list[np.ndarray]:
-    """Consecutive slices of ``order`` of at least ``size``, each ending on a bin boundary."""
-    out, a = [], 0
-    while a < len(order):
-        b = min(a + size, len(order))
-        while b < len(order) and bins[order[b]] == bins[order[b - 1]]:
-            b += 1
-        out.append(order[a:b])
-        a = b
-    return out
-
-
-class _Ranked(NamedTuple):
-    """The survivors of the cheap checks in the order they are checked (chunks), and the rank keys."""
-
-    chunks: list[np.ndarray]
-    dist: np.ndarray
-    group: np.ndarray
-    tie: np.ndarray
-
-
 def _candidates(tg: Target, cfg: GraspConfig, patterns, depth: str, cache: dict | None):
-    """Fig. 6 and Fig. 8: the grasp axis frame and the five patterns' candidates along it, backed off where
-    the fingertips would meet the table (and the shallow copies ``depth`` asks for)."""
+    """Fig. 6 and Fig. 8: the grasp axis frame and the five patterns' candidates along it (a mesh part:
+    along its declared axis only), and a mesh part's grasp set ('antipodal'), backed off where the
+    fingertips would meet the table (and the shallow copies ``depth`` asks for)."""
     h = cfg.hand
     made = cache.get("candidates") if cache is not None else None
     if made is None:  # the frame and the candidates depend on neither the depth nor the clearance
         frame = axis_frame(tg.model, tg.T_base_object, np.asarray(cfg.reference_point_m))
-        made = frame, generate(frame, cfg.patterns, patterns)
+        cands = generate(frame, cfg.patterns, patterns)
+        if is_mesh(tg.model):
+            parts = [cands] if tg.model.axis is not None else []
+            if patterns is None or "antipodal" in patterns:
+                parts.append(grasp_set_candidates(frame, tg.T_base_object, grasp_set(tg.model, cfg.antipodal)))
+            cands = Candidates.concat(parts) if parts else Candidates(*(a[:0] for a in cands))
+        made = frame, cands
         if cache is not None:
             cache["candidates"] = made
     shallow_m = h.shallow_backoff_m if isinstance(tg.model, CylinderModel) else h.shallow_backoff_flat_m
@@ -152,6 +146,11 @@ def _cheap_checks(tg: Target, h, T: np.ndarray, grip, pre_m: float, rejects: lis
     rejects += _rejects(tw.tolist(), "too_wide", [f"width {w * 1e3:.0f} mm: under {under}"
                                                   for w in grip.width[tw].tolist()])
     alive = ~grip.too_wide
+    if grip.refused is not None:  # a mesh part: measured on its mesh (``candidates``)
+        for code, reason in ((NO_GRIP, "no_grip"), (IN_PART, "hand_target")):
+            ids = np.flatnonzero(alive & (grip.refused == code))
+            rejects += _rejects(ids.tolist(), reason, [grip.detail[i] for i in ids.tolist()])
+            alive[ids] = False
     for op in np.unique(grip.opening[alive]):
         grp = np.flatnonzero(alive & (grip.opening == op))
         hand = hand_at(float(op), h.cloud.include_lrf, h.cloud.cloud_margin_m)
@@ -163,22 +162,6 @@ def _cheap_checks(tg: Target, h, T: np.ndarray, grip, pre_m: float, rejects: lis
             for z, p in zip(z_mm, part[low].tolist(), strict=True)])
         alive[grp[low]] = False
     return alive
-
-
-def _rank(cands: Candidates, alive: np.ndarray, shallow: np.ndarray, rank_p: np.ndarray, cfg: GraspConfig,
-          by_rank: bool) -> _Ranked:
-    """The paper's ranking: the grasp closest to the robot (distance bins of ``tie_m``), the preferred
-    patterns first within a bin, small turns first; the shallow copies after every full-depth grasp."""
-    rcfg = cfg.reach
-    dist = distances(rank_p, rcfg.robot_point_m)
-    bins = np.zeros(len(dist), dtype=np.int64)
-    bins[alive] = distance_bins(dist[alive], rcfg.tie_m)
-    tie = cands.pattern * 10.0 + np.abs(cands.angle)  # the paper's pattern order, then small turns first
-    prank = np.array([rcfg.pattern_rank.get(p, 0) for p in PATTERN_NAMES])[cands.pattern]
-    group = shallow * (10 * (int(bins.max(initial=0)) + 1)) + bins * 10 + prank
-    surv = np.flatnonzero(alive)
-    order = surv[np.lexsort((tie[surv], bins[surv], shallow[surv]))]
-    return _Ranked(_chunks(order, bins, rcfg.chunk) if by_rank else [order], dist, group, tie)
 
 
 def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m: float, max_grasps: int,
@@ -193,7 +176,9 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     t0 = time.perf_counter()
     # 1. the candidates of the five patterns along the grasp axis, and the cheap checks on all of them
     frame, cands, backoff, shallow, rank_p = _candidates(tg, cfg, patterns, depth, cache)
-    grip = grip_geometry(tg.model, tg.T_base_object, cands.T, h)
+    anti = cands.pattern == PATTERN_NAMES.index("antipodal")
+    grip = grip_geometry(tg.model, tg.T_base_object, cands.T, h, cfg.antipodal,
+                         np.where(anti & (backoff == 0), cands.width, np.nan), anti)
     T = cands.T
     rejects: list[Reject] = []
     alive = _cheap_checks(tg, h, T, grip, pre_m, rejects)
@@ -212,7 +197,7 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     # 3. in rank order, a chunk at a time until enough are found: the hand model vs the cloud at the grasp
     # (Fig. 9) and along the approach, vs the fitted objects and walls, then IK (phi_s, Eq. 3) and the arm
     by_rank = ranking == "closest" and not exhaustive
-    rk = _rank(cands, alive, shallow, rank_p, cfg, by_rank)
+    rk = rank_candidates(cands, alive, shallow, rank_p, cfg.reach, by_rank)
     budget = [h.max_exact_counts]
     clock["hand_s"] += time.perf_counter() - t1
     accepted: list[Accepted] = []
