@@ -11,11 +11,11 @@ from grasp_parts import parts  # noqa: F401  (the session fixture)
 from common.messages.grasp import PATTERN_NAMES, REJECTION_REASONS
 from common.se3 import inv
 from services.grasp.antipodal import grasp_set
-from services.grasp.config import GraspConfig
+from services.grasp.config import AntipodalConfig, GraspConfig
 from services.grasp.core import plan_grasps
 from services.grasp.scenes import lying, on_table, request, sampled_cloud
 
-CFG = GraspConfig()
+CFG = GraspConfig(antipodal=AntipodalConfig(n_samples=500))  # a set sampled at first use: 500 points suffice
 
 
 @pytest.fixture(scope="module")

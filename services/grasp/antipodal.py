@@ -17,8 +17,9 @@ part's ``grasps.json``; the grasp service samples one at first use for a part wi
    larger patch angle) / (the cone's half-angle); the contact patches, the smaller of the two sides'
    min(1, area / ``patch_area_ref_m2``) x flatness; closeness to the centre of mass, 1 - min(1, distance /
    the part's bounding radius); room for the approach, min(1, the palm's distance from the part /
-   ``room_ref_m``). Best first; a grasp whose TCP lies within ``distinct_m`` of a better one's and whose hand
-   is turned less than ``distinct_rad`` from it is a duplicate; at most ``max_grasps`` are kept.
+   ``room_ref_m``) x min(1, the stroke left each side of the part / ``finger_room_m``). Best first; a
+   grasp whose TCP lies within ``distinct_m`` of a better one's and whose hand is turned less than
+   ``distinct_rad`` from it is a duplicate; at most ``max_grasps`` are kept.
 
 Deterministic given ``seed``. Lengths [m], angles [rad].
 """
@@ -196,7 +197,8 @@ def sample_grasp_set(model, cfg: AntipodalConfig | None = None, seed: int = 0) -
     gap = np.full(len(T), np.inf)
     uniq = np.unique(src)
     gap[uniq] = palm_room(shape, T[uniq])  # the palm is the same either way round
-    room = np.minimum(1.0, gap[src] / cfg.room_ref_m)
+    room = np.minimum(1.0, gap[src] / cfg.room_ref_m) * np.minimum(
+        1.0, (g.max_opening - width[src]) / (2 * cfg.finger_room_m))
     wts = np.asarray(cfg.weights, dtype=float)
     quality = (np.column_stack([friction, patch, centre, room]) @ wts) / max(wts.sum(), 1e-12)
     order = np.lexsort((np.arange(len(idx)), -quality))

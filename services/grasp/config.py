@@ -157,7 +157,10 @@ class AntipodalConfig(BaseModel):
     distinct_rad: float = Field(40 * _DEG, ge=0, description="... and turned less than this from it [rad] "
                                 "is a duplicate")
     patch_area_ref_m2: float = Field(1e-4, gt=0, description="a contact patch this large rates 1 [m^2]")
-    room_ref_m: float = Field(0.03, gt=0, description="the palm this far from the part rates 1 [m]")
+    room_ref_m: float = Field(0.03, gt=0, description="room for the approach: the palm this far from the "
+                              "part rates 1 [m] ...")
+    finger_room_m: float = Field(0.01, gt=0, description="... times the stroke left beside the part, this "
+                                 "much each side rating 1 (the service's finger clearance) [m]")
     weights: tuple[float, float, float, float] = Field(
         (0.35, 0.25, 0.25, 0.15), description="quality = weighted mean of friction alignment, contact "
         "patches (area x flatness), closeness to the centre of mass, room for the approach")

@@ -28,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from common.collision.hand_cloud import hand_at, swept_hand
+from common.parts import ConvexPiece
 from common.robot import GRIPPER, TCP_OFFSET_M
 
 __all__ = ["Pads", "PartShape", "hand_in_part", "pads", "palm_room", "part_shape"]
@@ -60,7 +61,7 @@ class PartShape(NamedTuple):
 @lru_cache(maxsize=32)
 def part_shape(model) -> PartShape:
     """The ``PartShape`` of a model with a triangle mesh (``vertices``, ``triangles``) and ``convex_pieces``
-    (cached per model object)."""
+    (none: its convex hull), cached per model object."""
     import fcl
     import open3d as o3d
 
@@ -75,7 +76,12 @@ def part_shape(model) -> PartShape:
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(f.astype(np.uint32)))
     pieces, objects, pc, pr = [], [], [], []
-    for piece in model.convex_pieces:
+    hull = None
+    if not model.convex_pieces:  # none given: the mesh's convex hull, on the safe side
+        mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v), o3d.utility.Vector3iVector(f))
+        hv, _ = mesh.compute_convex_hull()
+        hull = (ConvexPiece.from_hull(np.asarray(hv.vertices), np.asarray(hv.triangles)),)
+    for piece in hull or model.convex_pieces:
         pv = np.unique(np.asarray(piece.vertices, dtype=float).round(9), axis=0)
         lo, hi = pv.min(axis=0), pv.max(axis=0)
         pieces.append((pv, np.asarray(piece.planes, dtype=float)))
@@ -235,6 +241,8 @@ def palm_room(shape: PartShape, T: np.ndarray, step_m: float = 0.015) -> np.ndar
     """(N,) [m]: how far the part lies in front of the palm's face along Z_E at TCP poses ``T`` (rays over
     the face ``step_m`` apart; inf when none meets the part)."""
     T = np.asarray(T, dtype=float).reshape(-1, 4, 4)
+    if len(T) == 0:
+        return np.zeros(0)
     hand = hand_at(GRIPPER.max_opening, True, 0.0)
     k = hand.names.index("palm")
     hx, hy = hand.halves[k, 0], hand.halves[k, 1]
