@@ -5,6 +5,7 @@ and along the approach, the L-angle taken across a leg, deterministic given the 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -101,6 +102,20 @@ def test_the_l_angle_is_grasped_across_a_leg_into_the_l(parts, sampled):  # noqa
         if (inside_box & (model.signed_distance(centres) > 0)).any():
             into.append(g)
     assert len(into) >= 3
+
+
+class _Imported(NamedTuple):  # what binpick part add holds before the part is written: arrays, no file
+    vertices: np.ndarray
+    faces: np.ndarray
+    convex_pieces: tuple
+
+
+def test_any_watertight_mesh_with_its_pieces_gives_the_same_set(parts):  # noqa: F811
+    model, cfg = parts.get("bracket"), AntipodalConfig(n_samples=200, max_grasps=40)
+    a = sample_part_grasps(model, cfg, seed=1)
+    b = sample_part_grasps(_Imported(model.vertices, model.triangles, model.convex_pieces), cfg, seed=1)
+    assert len(a) == len(b) > 0 and all(np.array_equal(x.T_object_tcp, y.T_object_tcp) for x, y in zip(a, b,
+                                                                                                      strict=True))
 
 
 def test_the_set_is_deterministic_given_the_seed(parts):  # noqa: F811

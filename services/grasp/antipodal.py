@@ -157,8 +157,9 @@ def _distinct(T: np.ndarray, order: np.ndarray, cfg: AntipodalConfig) -> np.ndar
 
 
 def sample_grasp_set(model, cfg: AntipodalConfig | None = None, seed: int = 0) -> GraspSampling:
-    """The grasp set of ``model`` (a mesh part: ``vertices``, ``triangles``, ``convex_pieces``) with its
-    figures (see the module doc)."""
+    """The grasp set of ``model`` with its figures (see the module doc). ``model``: a ``MeshModel``, or any
+    object with a watertight mesh in the model frame, ``vertices`` (V, 3) [m] and ``triangles`` (or
+    ``faces``) (F, 3) outward, and ``convex_pieces`` (``ConvexPiece`` values; none: its convex hull)."""
     t0 = time.perf_counter()
     cfg = cfg or AntipodalConfig()
     shape = part_shape(model)

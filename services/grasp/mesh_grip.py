@@ -58,15 +58,29 @@ class PartShape(NamedTuple):
     triangles: np.ndarray
 
 
-@lru_cache(maxsize=32)
 def part_shape(model) -> PartShape:
-    """The ``PartShape`` of a model with a triangle mesh (``vertices``, ``triangles``) and ``convex_pieces``
-    (none: its convex hull), cached per model object."""
+    """The ``PartShape`` of a model with a triangle mesh (``vertices`` (V, 3) [m], ``triangles`` or
+    ``faces`` (F, 3)) and ``convex_pieces`` (``ConvexPiece`` values; none: its convex hull), cached per model
+    object (a model that cannot be hashed is measured anew each time)."""
+    try:
+        return _cached_shape(model)
+    except TypeError as exc:  # e.g. a NamedTuple holding arrays
+        if "unhashable" not in str(exc):
+            raise
+        return _shape(model)
+
+
+@lru_cache(maxsize=32)
+def _cached_shape(model) -> PartShape:
+    return _shape(model)
+
+
+def _shape(model) -> PartShape:
     import fcl
     import open3d as o3d
 
     v = np.asarray(model.vertices, dtype=float)
-    f = np.asarray(model.triangles, dtype=np.int64)
+    f = np.asarray(model.triangles if hasattr(model, "triangles") else model.faces, dtype=np.int64)
     a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     cr = np.cross(b - a, c - a)
     length = np.linalg.norm(cr, axis=1)
@@ -77,11 +91,12 @@ def part_shape(model) -> PartShape:
     scene.add_triangles(o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(f.astype(np.uint32)))
     pieces, objects, pc, pr = [], [], [], []
     hull = None
-    if not model.convex_pieces:  # none given: the mesh's convex hull, on the safe side
+    given = tuple(getattr(model, "convex_pieces", ()) or ())
+    if not given:  # none given: the mesh's convex hull, on the safe side
         mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(v), o3d.utility.Vector3iVector(f))
         hv, _ = mesh.compute_convex_hull()
         hull = (ConvexPiece.from_hull(np.asarray(hv.vertices), np.asarray(hv.triangles)),)
-    for piece in hull or model.convex_pieces:
+    for piece in hull or given:
         pv = np.unique(np.asarray(piece.vertices, dtype=float).round(9), axis=0)
         lo, hi = pv.min(axis=0), pv.max(axis=0)
         pieces.append((pv, np.asarray(piece.planes, dtype=float)))
