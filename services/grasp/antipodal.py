@@ -137,22 +137,23 @@ def _geometry_ok(pd, w: np.ndarray, cfg: AntipodalConfig, dropped: dict) -> np.n
 
 
 def _distinct(T: np.ndarray, order: np.ndarray, cfg: AntipodalConfig) -> np.ndarray:
-    """Indices of ``order`` (best first) with the duplicates of better ones left out, at most max_grasps."""
+    """Indices of ``order`` (best first) with the duplicates of better ones left out, at most max_grasps:
+    greedy, each grasp kept suppressing every one within ``distinct_m`` and turned less than
+    ``distinct_rad`` from it (the relation is symmetric: the same as testing each against those kept)."""
     kept: list[int] = []
-    pos = np.zeros((0, 3))
-    rot = np.zeros((0, 3, 3))
+    gone = np.zeros(len(T), dtype=bool)
+    p, R = T[:, :3, 3], T[:, :3, :3]
     cos_lim = math.cos(cfg.distinct_rad)
     for i in order.tolist():
+        if gone[i]:
+            continue
+        kept.append(i)
         if len(kept) >= cfg.max_grasps:
             break
-        if len(kept):
-            near = np.einsum("kj,kj->k", pos - T[i, :3, 3], pos - T[i, :3, 3]) <= cfg.distinct_m ** 2
-            cos = (np.einsum("kij,ij->k", rot[near], T[i, :3, :3]) - 1.0) / 2.0  # the turn between the hands
-            if (cos > cos_lim).any():
-                continue
-        kept.append(i)
-        pos = np.vstack([pos, T[i, :3, 3]])
-        rot = np.concatenate([rot, T[None, i, :3, :3]])
+        d = p - p[i]
+        near = np.flatnonzero(~gone & (np.einsum("kj,kj->k", d, d) <= cfg.distinct_m ** 2))
+        cos = (np.einsum("kij,ij->k", R[near], R[i]) - 1.0) / 2.0  # the turn between the hands
+        gone[near[cos > cos_lim]] = True
     return np.array(kept, dtype=int)
 
 
