@@ -100,8 +100,9 @@ def _mesh_grip(model: ObjectModel, T_base_object: np.ndarray, T_base_tcp: np.nda
     names = ("finger_left", "finger_right")
     outer = opening[todo] / 2 + GRIPPER.finger_thickness + mesh.margin_m  # each finger's outer face, grown
     inside = pd.limit < outer[:, None]
-    free = ~checked[todo]
-    hit, parts = hand_in_part(shape, T[free], mesh.margin_m) if free.any() else (np.zeros((0, 0), bool), ())
+    # the palm and the LRF (the costlier test) only where nothing before refuses the pose
+    free = ~checked[todo] & ~too_wide[todo] & touch & (pd.angle <= cone).all(axis=1) & ~inside.any(axis=1)
+    hit, parts = hand_in_part(shape, T[free], mesh.margin_m)
     column = np.zeros((len(todo), len(parts)), dtype=bool)
     column[free] = hit
     for m, i in enumerate(todo.tolist()):
