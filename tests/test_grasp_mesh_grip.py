@@ -13,7 +13,7 @@ import pytest
 
 from common.collision.hand_check import hand_model
 from common.collision.hand_cloud import swept_hand
-from common.parts import MeshModel, SquarePillarModel
+from common.parts import GraspAxis, MeshModel, SquarePillarModel, Symmetry
 from common.robot import GRIPPER
 from common.se3 import make_T, rot_x, rot_y, rot_z
 from services.grasp.candidates import IN_PART, NO_GRIP, OK, grip_geometry
@@ -26,14 +26,14 @@ from services.grasp.scenes import lying
 CFG = AntipodalConfig()
 
 
-def _box(tmp_path, sx: float, sy: float, sz: float, name: str = "box") -> MeshModel:
+def _box(tmp_path, sx: float, sy: float, sz: float, name: str = "box", **kw) -> MeshModel:
     import open3d as o3d
 
     mesh = o3d.geometry.TriangleMesh.create_box(sx, sy, sz).translate((-sx / 2, -sy / 2, -sz / 2))
     mesh.compute_triangle_normals()
     path = tmp_path / f"{name}.stl"
     o3d.io.write_triangle_mesh(str(path), mesh)
-    return MeshModel(str(path), model_id=name)
+    return MeshModel(str(path), model_id=name, **kw)
 
 
 def _pads(model, T):
@@ -108,3 +108,12 @@ def test_mesh_widths_match_the_pillar_formula_where_it_is_exact(tmp_path, patter
         assert np.allclose(mesh.width[touched], formula.width[touched], atol=2e-6)
     assert set(np.unique(mesh.refused)) <= {OK, NO_GRIP, IN_PART}
     assert len(mesh.detail) == len(c.T) and all(d for d, r in zip(mesh.detail, mesh.refused, strict=True) if r)
+
+
+def test_a_symmetric_mesh_with_a_declared_axis_rolls_instead_of_snapping_to_faces(tmp_path):
+    axis = GraspAxis((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), (-0.075, 0.075))
+    box = _box(tmp_path, 0.04, 0.04, 0.15, "square", symmetry=Symmetry(False, 4, True), axis=axis)
+    frame = axis_frame(box, lying(0.54, 0.0, 0.02, 0.3), np.array([0.45, 0.0, 0.5]))
+    assert frame.n_turns == 1  # a pillar would take its four face turns
+    c = generate(frame, PatternConfig(), ("roll",))
+    assert np.isclose(np.abs(c.angle).max(), PatternConfig().roll_max_rad) and (c.turn == 0).all()

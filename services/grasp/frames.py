@@ -8,7 +8,8 @@ axis of a grasped object lies at the TCP).
 
 A square pillar has no circumference: (b) becomes the face whose outward normal points most toward the
 reference, and Z_E its inward normal, so the fingers close across the adjacent pair of faces. Its other
-face turns (multiples of 2 pi / z_order about the axis) give the grasps across either pair of faces.
+face turns (multiples of 2 pi / z_order about the axis) give the grasps across either pair of faces. A mesh
+part with a declared axis is not snapped (its faces need not lie so about the axis): its roll pattern sweeps.
 Lengths [m], angles [rad].
 """
 
@@ -18,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from common.parts import ObjectModel
+from common.parts import MeshModel, ObjectModel
 
 __all__ = ["AxisFrame", "axis_frame", "rot_stack_x", "rot_stack_y", "rot_stack_z"]
 
@@ -60,7 +61,9 @@ def axis_frame(model: ObjectModel, T_base_object: np.ndarray, reference_point_m:
         if c is None:
             c = _perp(np.array([1.0, 0.0, 0.0]), d)
     sym = model.symmetry
-    if not sym.continuous_z and sym.z_order > 1:
+    # a mesh part's faces need not lie at multiples of 2 pi / z_order about its declared axis: its roll
+    # pattern sweeps instead (and its widths are measured on the mesh)
+    if not sym.continuous_z and sym.z_order > 1 and not isinstance(model, MeshModel):
         # Snap C to the inward normal of the face that faces the reference most.
         normals = [R_obj @ np.array([np.cos(a), np.sin(a), 0.0])
                    for a in 2 * np.pi * np.arange(sym.z_order) / sym.z_order]
