@@ -72,7 +72,8 @@ def test_every_grasp_is_antipodal_within_the_friction_cone_and_the_stroke(parts,
             assert (np.arccos(np.clip(cos, -1, 1)) <= CONE + 1e-6).all(), name  # ... within the cone
 
 
-def test_the_hand_stays_out_of_the_part_at_the_grasp_and_along_the_approach(parts, sampled):  # noqa: F811
+def test_the_hand_grown_by_the_margin_stays_out_of_the_part_at_the_grasp_and_along_the_approach(parts,  # noqa: F811
+                                                                                                   sampled):
     h = HandConfig()
     for name, r in sampled.items():
         model = parts.get(name)
@@ -81,7 +82,7 @@ def test_the_hand_stays_out_of_the_part_at_the_grasp_and_along_the_approach(part
             fit = min(math.ceil((g.width_m + 2 * h.clearance_m) / h.opening_quantum_m - 1e-9) * h.opening_quantum_m,
                       GRIPPER.max_opening)
             for opening in (fit, GRIPPER.max_opening):  # the service opens to the fit or fully
-                hand = swept_hand(hand_model(opening, include_lrf=True), h.pre_grasp_distance_m)
+                hand = swept_hand(hand_model(opening, include_lrf=True, margin_m=CFG.margin_m), h.pre_grasp_distance_m)
                 counts = count_hand_points(g.T_object_tcp, surface, hand).counts[0]
                 assert counts.sum() == 0, (name, dict(zip(hand.names, counts.tolist(), strict=True)))
                 centres = hand.centres @ g.T_object_tcp[:3, :3].T + g.T_object_tcp[:3, 3]

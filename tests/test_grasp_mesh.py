@@ -49,9 +49,12 @@ def test_a_mesh_target_gets_ranked_grasps_of_its_grasp_set(parts, scene):  # noq
             k = int(np.argmin(np.abs(sets - inv(T_bo) @ g.T_base_hand.to_matrix()).reshape(len(sets), -1).max(1)))
             assert np.allclose(sets[k], inv(T_bo) @ g.T_base_hand.to_matrix(), atol=1e-6)
             assert abs(own[k].width_m - g.object_width_m) < 1e-9
-    # closest first, a grasp of lower quality ranked as if farther
+    # closest first, a grasp of lower quality ranked as if farther; the shallow copies after the full-depth
     far = np.array([g.distance_m + (1 - g.quality) * CFG.reach.quality_weight_m for g in rep.grasps])
-    assert (np.diff(far) >= -CFG.reach.tie_m - 1e-9).all()
+    shallow = np.isclose([g.backoff_m for g in rep.grasps], CFG.hand.shallow_backoff_m)
+    assert not (np.diff(shallow.astype(int)) < 0).any()
+    for part in (far[~shallow], far[shallow]):
+        assert (np.diff(part) >= -CFG.reach.tie_m - 1e-9).all()
     # why the others were refused: the table under a lying part, the fitted neighbour by name
     assert rep.rejected.get("table", 0) > 0 and rep.rejected.get("hand_object", 0) > 0
     rows = rep.rejections.rows()

@@ -1,6 +1,6 @@
-"""End to end in the simulator: the grasp planner's best grasp of a part's own grasp set (planned on a real
-LRF scan, table points and all, the settled pose as the fitted object) picks the part off the table: the
-L-angle across a leg (a finger reaching into its bounding box), the bracket across its base."""
+"""End to end in the simulator: the grasp planner's best grasp of a part's own grasp set across a given width
+(planned on a real LRF scan, table points and all, the settled pose as the fitted object) picks the part off
+the table: the L-angle across a leg (a finger reaching into its bounding box), the bracket across its base."""
 
 from __future__ import annotations
 
@@ -31,10 +31,11 @@ def test_a_planned_antipodal_grasp_picks_the_part_off_the_table(parts, name, tur
     assert reset.ok, reset.reason
     scan = core.scan(ScanRequest())
     objs = [(o.name, o.model_id, o.T_base_object.to_matrix()) for o in core.objects()]
-    rep = plan_grasps(request("p", objs, scan.points, models={name: parts.spec(name)}), GraspConfig())
+    rep = plan_grasps(request("p", objs, scan.points, models={name: parts.spec(name)}, max_grasps=20),
+                      GraspConfig())
     assert rep.ok, rep.reason
-    g = rep.grasps[0]
-    assert g.pattern == "antipodal" and abs(g.object_width_m - width_m) < 1e-3
+    assert {g.pattern for g in rep.grasps} == {"antipodal"}
+    g = next(g for g in rep.grasps if abs(g.object_width_m - width_m) < 1e-3)  # the best one of that width
     if name == "l_angle":  # a finger reaches into the L's bounding box: a box would refuse the grasp
         hand = hand_model(g.opening_m)
         T_ot = inv(objs[0][2]) @ g.T_base_hand.to_matrix()

@@ -10,9 +10,12 @@ part's ``grasps.json``; the grasp service samples one at first use for a part wi
 3. The finger pads measured on the mesh (``mesh_grip.pads``): both fingers touch; the contacts are the
    pair's (no other surface under a finger before it); the width plus the clearance each side fits the
    stroke; no part where a finger is at full opening (any opening the service picks is then clear); both
-   contact patches' normals within the cone. The TCP is centred between the contacts the pads found.
+   contact patches at least ``min_patch_m2`` and their mean normals within the cone. The TCP is centred
+   between the contacts the pads found.
 4. The palm and the LRF housing, swept along the approach, clear of the part's convex pieces, with the hand
-   each way round (X_E and -X_E: the LRF on either side).
+   each way round (X_E and -X_E: the LRF on either side); and, for each grasp about to be kept, no point of
+   the part's surface (~0.6 mm apart) where a finger is, grown by the margin (``mesh_grip.fingers_clear``:
+   what the pads' 5 mm grid of rays can miss between its rays, a sliver of an edge beside a finger).
 5. Quality in [0, 1], the weighted mean (``AntipodalConfig.weights``) of: friction alignment, 1 - (the
    larger patch angle) / (the cone's half-angle); the contact patches, the smaller of the two sides'
    min(1, area / ``patch_area_ref_m2``) x flatness; closeness to the centre of mass, 1 - min(1, distance /
@@ -36,7 +39,7 @@ import numpy as np
 from common.parts import PartGrasp
 from common.robot import GRIPPER
 from services.grasp.config import AntipodalConfig
-from services.grasp.mesh_grip import PartShape, hand_in_part, pads, palm_room, part_shape
+from services.grasp.mesh_grip import PartShape, fingers_clear, hand_in_part, pads, palm_room, part_shape
 
 __all__ = ["GraspSampling", "grasp_set", "sample_grasp_set", "sample_part_grasps"]
 
@@ -136,16 +139,22 @@ def _geometry_ok(pd, w: np.ndarray, cfg: AntipodalConfig, dropped: dict) -> np.n
     return ok
 
 
-def _distinct(T: np.ndarray, order: np.ndarray, cfg: AntipodalConfig) -> np.ndarray:
+def _distinct(T: np.ndarray, order: np.ndarray, cfg: AntipodalConfig, clear) -> tuple[np.ndarray, int]:
     """Indices of ``order`` (best first) with the duplicates of better ones left out, at most max_grasps:
     greedy, each grasp kept suppressing every one within ``distinct_m`` and turned less than
-    ``distinct_rad`` from it (the relation is symmetric: the same as testing each against those kept)."""
+    ``distinct_rad`` from it (the relation is symmetric: the same as testing each against those kept); a
+    grasp that fails ``clear(i)`` is dropped before it suppresses any. (kept, how many failed)."""
     kept: list[int] = []
+    failed = 0
     gone = np.zeros(len(T), dtype=bool)
     p, R = T[:, :3, 3], T[:, :3, :3]
     cos_lim = math.cos(cfg.distinct_rad)
     for i in order.tolist():
         if gone[i]:
+            continue
+        if not clear(i):
+            gone[i] = True
+            failed += 1
             continue
         kept.append(i)
         if len(kept) >= cfg.max_grasps:
@@ -154,7 +163,7 @@ def _distinct(T: np.ndarray, order: np.ndarray, cfg: AntipodalConfig) -> np.ndar
         near = np.flatnonzero(~gone & (np.einsum("kj,kj->k", d, d) <= cfg.distinct_m ** 2))
         cos = (np.einsum("kij,ij->k", R[near], R[i]) - 1.0) / 2.0  # the turn between the hands
         gone[near[cos > cos_lim]] = True
-    return np.array(kept, dtype=int)
+    return np.array(kept, dtype=int), failed
 
 
 def sample_grasp_set(model, cfg: AntipodalConfig | None = None, seed: int = 0) -> GraspSampling:
@@ -182,6 +191,7 @@ def sample_grasp_set(model, cfg: AntipodalConfig | None = None, seed: int = 0) -
     ok = _geometry_ok(pd, w, cfg, dropped)
     reach = np.maximum(pd.reach, 0.5 * w[:, None])
     width = reach.sum(axis=1)
+    ok &= _drop(dropped, "contact patch too small", ok & (pd.area < cfg.min_patch_m2).any(axis=1), 2)
     ok &= _drop(dropped, "contact outside the friction cone", ok & (pd.angle > cone).any(axis=1), 2)
     T, width, pd = T[ok], width[ok], pd._replace(**{f: getattr(pd, f)[ok] for f in pd._fields})
     T[:, :3, 3] += (0.5 * (reach[ok, 0] - reach[ok, 1]))[:, None] * T[:, :3, 1]  # centred between contacts
@@ -204,8 +214,10 @@ def sample_grasp_set(model, cfg: AntipodalConfig | None = None, seed: int = 0) -
     wts = np.asarray(cfg.weights, dtype=float)
     quality = (np.column_stack([friction, patch, centre, room]) @ wts) / max(wts.sum(), 1e-12)
     order = np.lexsort((np.arange(len(idx)), -quality))
-    keep = _distinct(Tk, order, cfg)
-    dropped["duplicate or over the limit"] = len(idx) - len(keep)
+    keep, near = _distinct(Tk, order, cfg, lambda i: fingers_clear(shape, Tk[i], width[src[i]], cfg.margin_m,
+                                                                    cfg.min_clearance_m))
+    dropped["part beside a finger (surface points)"] = near
+    dropped["duplicate or over the limit"] = len(idx) - len(keep) - near
     grasps = [PartGrasp(Tk[i].copy(), float(width[src[i]]), float(np.clip(quality[i], 0.0, 1.0))) for i in keep]
     return GraspSampling(grasps, cfg.n_samples, no_pair, len(p), n_poses, dropped, time.perf_counter() - t0)
 

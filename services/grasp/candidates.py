@@ -5,10 +5,11 @@ that of the object along this line, taken as the infinite prism of its cross-sec
 so the width and the opening err on the wide side near the ends): a cylinder 2 r / |sin(Y_E, axis)|, a
 box-like model the exit of the line from its x-y faces. For a mesh part it is measured on the mesh under the
 finger pads (``mesh_grip.pads``: twice the larger reach of the contacts from the TCP, the fingers closing
-symmetrically), or taken from its grasp set; a mesh candidate is also refused when a pad would touch nothing
-or touch an inclined surface beyond the friction cone (``no_grip``), or when a finger at the opening, or the
-palm or the LRF housing along the approach, would enter the part (``hand_target``; the grasp set's own
-grasps were checked so when sampled). Lengths [m].
+symmetrically), or taken from its grasp set; a mesh candidate is also refused when a pad would touch
+nothing, less than ``min_patch_m2`` of the part, or a surface inclined beyond the friction cone
+(``no_grip``), or when the part lies where a finger is at the opening (``hand_target``). The whole hand at
+the grasp and along the approach then meets the target's convex pieces in the search's fcl stage, as any
+candidate does. Lengths [m].
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from common.parts import CylinderModel, MeshModel, ObjectModel
 from common.robot import GRIPPER
 from common.se3 import inv
 from services.grasp.config import AntipodalConfig, HandConfig
-from services.grasp.mesh_grip import hand_in_part, pads, part_shape
+from services.grasp.mesh_grip import pads, part_shape
 
 __all__ = ["IN_PART", "NO_GRIP", "OK", "Grip", "grip_geometry", "is_mesh"]
 
@@ -58,13 +59,11 @@ def _openings(width: np.ndarray, cfg: HandConfig) -> np.ndarray:
 
 
 def grip_geometry(model: ObjectModel, T_base_object: np.ndarray, T_base_tcp: np.ndarray, cfg: HandConfig,
-                  mesh: AntipodalConfig | None = None, width_m: np.ndarray | None = None,
-                  checked: np.ndarray | None = None) -> Grip:
+                  mesh: AntipodalConfig | None = None, width_m: np.ndarray | None = None) -> Grip:
     """Width, opening and the too-wide mask of candidates ``T_base_tcp`` (N, 4, 4) on the target. A mesh
-    part: ``width_m`` (N,) the known widths (NaN: measure), ``checked`` (N,) the poses whose palm and LRF
-    are known clear of the part (its grasp set's)."""
+    part: ``width_m`` (N,) the known widths (its grasp set's; NaN: measure)."""
     if is_mesh(model):
-        return _mesh_grip(model, T_base_object, T_base_tcp, cfg, mesh or AntipodalConfig(), width_m, checked)
+        return _mesh_grip(model, T_base_object, T_base_tcp, cfg, mesh or AntipodalConfig(), width_m)
     y = T_base_tcp[:, :3, 1] @ T_base_object[:3, :3]  # Y_E in the object frame, (N, 3)
     if isinstance(model, CylinderModel):
         sin = np.sqrt(np.clip(1.0 - y[:, 2] ** 2, 0.0, 1.0))
@@ -82,10 +81,9 @@ def grip_geometry(model: ObjectModel, T_base_object: np.ndarray, T_base_tcp: np.
 
 
 def _mesh_grip(model: ObjectModel, T_base_object: np.ndarray, T_base_tcp: np.ndarray, cfg: HandConfig,
-               mesh: AntipodalConfig, width_m: np.ndarray | None, checked: np.ndarray | None) -> Grip:
+               mesh: AntipodalConfig, width_m: np.ndarray | None) -> Grip:
     n = len(T_base_tcp)
     width = np.full(n, np.nan) if width_m is None else np.array(width_m, dtype=float)
-    checked = np.zeros(n, dtype=bool) if checked is None else np.asarray(checked, dtype=bool)
     refused = np.full(n, OK)
     detail = [""] * n
     todo = np.flatnonzero(np.isnan(width))
@@ -100,17 +98,16 @@ def _mesh_grip(model: ObjectModel, T_base_object: np.ndarray, T_base_tcp: np.nda
     names = ("finger_left", "finger_right")
     outer = opening[todo] / 2 + GRIPPER.finger_thickness + mesh.margin_m  # each finger's outer face, grown
     inside = pd.limit < outer[:, None]
-    # the palm and the LRF (the costlier test) only where nothing before refuses the pose
-    free = ~checked[todo] & ~too_wide[todo] & touch & (pd.angle <= cone).all(axis=1) & ~inside.any(axis=1)
-    hit, parts = hand_in_part(shape, T[free], mesh.margin_m)
-    column = np.zeros((len(todo), len(parts)), dtype=bool)
-    column[free] = hit
     for m, i in enumerate(todo.tolist()):
         if too_wide[i]:
             continue
         if not touch[m]:
             side = names[int(np.argmin(np.isfinite(pd.reach[m])))]
             refused[i], detail[i] = NO_GRIP, f"{side} touches no part of the part"
+        elif (pd.area[m] < mesh.min_patch_m2).any():
+            k = int(pd.area[m].argmin())
+            refused[i], detail[i] = NO_GRIP, (f"{names[k]} touches {pd.area[m, k] * 1e6:.0f} mm^2 of the part (under "
+                                              f"{mesh.min_patch_m2 * 1e6:.0f})")
         elif (pd.angle[m] > cone).any():
             k = int(pd.angle[m].argmax())
             refused[i], detail[i] = NO_GRIP, (f"{names[k]} meets a surface inclined "
@@ -118,6 +115,4 @@ def _mesh_grip(model: ObjectModel, T_base_object: np.ndarray, T_base_tcp: np.nda
                                               f"(friction cone {math.degrees(cone):.0f} deg)")
         elif inside[m].any():
             refused[i], detail[i] = IN_PART, f"{names[int(inside[m].argmax())]} enters the part at the opening"
-        elif column[m].any():
-            refused[i], detail[i] = IN_PART, f"{parts[int(column[m].argmax())]} enters the part along the approach"
     return Grip(width, opening, too_wide, refused, detail)

@@ -74,6 +74,10 @@ class HandConfig(BaseModel):
     table_margin_m: float = Field(0.005, ge=0, description="every hand part stays this far above the table")
     max_backoff_m: float = Field(0.015, ge=0, description="a TCP whose fingertips would come below the table "
                                  "margin is backed off the axis along -Z_E by up to this [m]")
+    max_backoff_mesh_m: float = Field(0.03, ge=0, description="the same for a mesh part's candidates, whose "
+                                      "pads are measured on its mesh where they end up (they must still touch, "
+                                      "within the cone): in the simulator a hex bolt lying on the table was "
+                                      "taken end to end 22 mm back, an L-angle 26 mm back (20 mm: neither) [m]")
     shallow_backoff_m: float = Field(0.015, ge=0, description="when no full-depth candidate gives a grasp, "
                                      "the search runs again on copies backed off by this along -Z_E (the "
                                      "fingertips then reach 5 mm below the axis): clears a wall top or a "
@@ -150,6 +154,8 @@ class AntipodalConfig(BaseModel):
                             "service's object margin)")
     min_clearance_m: float = Field(0.003, ge=0, description="the width plus this each side must fit the "
                                    "stroke [m] (the service's too-wide limit)")
+    min_patch_m2: float = Field(5e-5, ge=0, description="a finger pad's contact patch smaller than this "
+                                "(2 cells of the 5 mm ray grid) is no grip [m^2]")
     contact_tol_m: float = Field(0.0005, gt=0, description="pad rays hitting within this of the contact "
                                  "form the contact patch; the sampled pair must be the contact within it [m]")
     pad_step_m: float = Field(0.005, gt=0, description="ray grid over each finger's inner face [m]")

@@ -31,10 +31,11 @@ from common.collision.hand_cloud import hand_at, swept_hand
 from common.parts import ConvexPiece
 from common.robot import GRIPPER, TCP_OFFSET_M
 
-__all__ = ["Pads", "PartShape", "hand_in_part", "pads", "palm_room", "part_shape"]
+__all__ = ["Pads", "PartShape", "fingers_clear", "hand_in_part", "pads", "palm_room", "part_shape"]
 
 _UNIT_AREA = 1e-12  # triangles smaller than this [m^2] carry no normal
 _CHUNK = 2048  # (pose, box) pairs per separating-axis block
+_SURFACE_POINTS = 40_000  # points on the surface for ``fingers_clear`` (~0.6 mm apart on the example parts)
 
 
 class PartShape(NamedTuple):
@@ -43,7 +44,8 @@ class PartShape(NamedTuple):
     face planes n, d) per convex piece, the same as python-fcl objects ``fcl_pieces``, with their bounding
     spheres ``piece_centre`` (M, 3), ``piece_radius``
     (M,), the volume centroid ``centre_m`` (3,), ``radius_m`` the bounding radius about the origin and the
-    surface ``area_m2``, ``vertices`` (V, 3) and ``triangles`` (F, 3)."""
+    surface ``area_m2``, ``vertices`` (V, 3) and ``triangles`` (F, 3), and ``surface`` (3, S): points on
+    it (columns), area-weighted, about ``_SURFACE_POINTS`` of them but at least 0.5 mm apart (``fingers_clear``)."""
 
     scene: object
     normals: np.ndarray
@@ -56,6 +58,7 @@ class PartShape(NamedTuple):
     area_m2: float
     vertices: np.ndarray
     triangles: np.ndarray
+    surface: np.ndarray
 
 
 def part_shape(model) -> PartShape:
@@ -105,8 +108,17 @@ def _shape(model) -> PartShape:
             [np.full(len(pf), 3), pf]).ravel()), fcl.Transform()))
         pc.append((lo + hi) / 2)
         pr.append(float(np.linalg.norm(pv - (lo + hi) / 2, axis=1).max()))
+    area = length / 2
+    rng = np.random.default_rng(0)
+    n_s = int(min(_SURFACE_POINTS, area.sum() / 0.0005 ** 2))
+    idx = rng.choice(len(f), size=n_s, p=area / area.sum())
+    u, w = rng.random(n_s), rng.random(n_s)
+    out = u + w > 1
+    u[out], w[out] = 1 - u[out], 1 - w[out]
+    surface = a[idx] + u[:, None] * (b[idx] - a[idx]) + w[:, None] * (c[idx] - a[idx])
     return PartShape(scene, normals, tuple(pieces), tuple(objects), np.array(pc).reshape(-1, 3), np.array(pr),
-                     centre, float(np.linalg.norm(v, axis=1).max()), float(length.sum() / 2), v, f)
+                     centre, float(np.linalg.norm(v, axis=1).max()), float(area.sum()), v, f,
+                     np.ascontiguousarray(surface.T))
 
 
 def _grid(lo: float, hi: float, step: float) -> np.ndarray:
@@ -265,3 +277,19 @@ def palm_room(shape: PartShape, T: np.ndarray, step_m: float = 0.015) -> np.ndar
     local_o = np.column_stack([X, Y, np.full(len(X), hand.centres[k, 2] + hand.halves[k, 2])])
     dist, _, _ = _cast(shape, _rays(T, local_o, np.tile([0.0, 0.0, 1.0], (len(X), 1))))
     return dist.reshape(len(T), -1).min(axis=1)
+
+
+def fingers_clear(shape: PartShape, T: np.ndarray, width_m: float, margin_m: float, clearance_m: float) -> bool:
+    """Whether no surface point of the part lies where a finger is, grown by ``margin_m``, at any opening
+    from ``width_m`` plus ``clearance_m`` each side to full, at the TCP pose ``T`` (4, 4), model frame (the
+    pads' rays, ``pad_step_m`` apart, can miss a sliver of the part between them; these points lie ~0.6 mm
+    apart). The part's own contact faces, within half the clearance of the contacts, are left out."""
+    g = GRIPPER
+    R, t = np.asarray(T[:3, :3], dtype=float), np.asarray(T[:3, 3], dtype=float)
+    L = R.T @ shape.surface - (R.T @ t)[:, None]  # (3, S): the points in the TCP frame, row-wise tests
+    hx = g.finger_width / 2 + margin_m
+    z_lo, z_hi = g.palm_depth - TCP_OFFSET_M - margin_m, g.palm_depth + g.finger_length - TCP_OFFSET_M + margin_m
+    y_in = width_m / 2 + clearance_m / 2
+    y_out = g.max_opening / 2 + g.finger_thickness + margin_m
+    ay = np.abs(L[1])
+    return not np.any((np.abs(L[0]) <= hx) & (L[2] >= z_lo) & (L[2] <= z_hi) & (ay >= y_in) & (ay <= y_out))

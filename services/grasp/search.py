@@ -1,6 +1,6 @@
 """The search on one target. All candidates (the five patterns along the grasp axis; for a mesh part its
 grasp set, and the patterns only along a declared axis) get the cheap checks at once (too wide; on a mesh
-part: no grip, the hand in the part; the table); the survivors then go in rank order, a chunk at a time,
+part: no grip, a finger where the part is; the table); the survivors then go in rank order, a chunk at a time,
 through the hand vs the cloud at the grasp (Fig. 9), the swept approach vs the cloud, the hand and the
 approach vs the fitted objects and bin walls (fcl), IK with the joint limits, and the arm at grasp and
 pre-grasp, stopping once enough grasps are found.
@@ -24,7 +24,7 @@ import numpy as np
 
 from common.collision.hand_cloud import hand_point_indices
 from common.messages.grasp import PATTERN_NAMES
-from common.parts import CylinderModel
+from common.parts import SquarePillarModel
 from common.robot import GRIPPER
 from services.grasp.antipodal import grasp_set
 from services.grasp.candidates import IN_PART, NO_GRIP, grip_geometry, is_mesh
@@ -50,9 +50,9 @@ def _near_axis(cloud: np.ndarray, origin: np.ndarray, d: np.ndarray, half: float
     return cloud[np.einsum("ij,ij->i", off_axis, off_axis) <= radius * radius]
 
 
-def _back_off(cands: Candidates, table_z_m: float, h, shallow_m: float, depth: str) -> tuple[
+def _back_off(cands: Candidates, table_z_m: float, h, shallow_m: float, depth: str, limit_m: float) -> tuple[
         Candidates, np.ndarray, np.ndarray, np.ndarray]:
-    """Lift TCPs whose fingertips would come within the table margin, by up to ``max_backoff_m`` along -Z_E.
+    """Lift TCPs whose fingertips would come within the table margin, by up to ``limit_m`` along -Z_E.
     ``depth`` 'full': those; 'shallow': only their shallow copies (backed off ``shallow_m``, of those backed
     off less); 'both': the two, the copies appended. (candidates, shift [m], is a shallow copy, and the TCP
     position (N, 3) each ranks by: a copy ranks at its full-depth original's distance)."""
@@ -60,7 +60,7 @@ def _back_off(cands: Candidates, table_z_m: float, h, shallow_m: float, depth: s
     need = table_z_m + h.table_margin_m - zmin
     down = -cands.T[:, 2, 2]  # how much backing off along -Z_E raises the hand, per metre
     shift = np.where((need > 0) & (down > 1e-3), need / np.maximum(down, 1e-3), 0.0)
-    shift = np.where(shift <= h.max_backoff_m, shift, 0.0)  # beyond the limit: left for the table check
+    shift = np.where(shift <= limit_m, shift, 0.0)  # beyond the limit: left for the table check
     rank_p = cands.T[:, :3, 3] - shift[:, None] * cands.T[:, :3, 2]
     extra = np.flatnonzero(shift < shallow_m - 1e-9) if shallow_m > 0 and depth != "full" else np.zeros(0, int)
     full = np.arange(len(shift)) if depth != "shallow" else np.zeros(0, int)
@@ -90,17 +90,14 @@ def _prepare(tg: Target, cfg: GraspConfig, frame, pre_m: float, check_arm: bool)
                                                                    h.cloud.cloud_margin_m), pre_m)), axis=2).max())
     span = max(abs(frame.span[0]), abs(frame.span[1]))
     rad = span + reach_m + h.max_backoff_m + h.neighbourhood_m
-    mesh = is_mesh(tg.model)
-    if mesh:  # a grasp of its grasp set may sit anywhere on the part, off the axis
-        rad += tg.model.bounding_radius_m
+    if is_mesh(tg.model):  # a grasp of its grasp set may sit anywhere on the part, off the axis
+        rad += tg.model.bounding_radius_m + max(0.0, h.max_backoff_mesh_m - h.max_backoff_m)
     lo, hi = frame.origin - rad, frame.origin + rad
     lo[2] = max(lo[2], tg.table_z_m + h.cloud.table_band_m)  # the table's points: the table is checked exactly
     near = _near_axis(crop(tg.cloud, lo, hi), frame.origin, frame.direction, span, rad - span)
     obstacles = build_obstacles(tg.others, tg.bin, tg.table_z_m, h.object_margin_m)
-    # a mesh target is checked against its own mesh and convex pieces with the cheap checks (``candidates``;
-    # exact, where its obstacle primitive is its bounding box)
-    target_obs = build_obstacles([] if mesh else [(tg.object_id, tg.model, tg.T_base_object)], None,
-                                 tg.table_z_m, h.object_margin_m)
+    target_obs = build_obstacles([(tg.object_id, tg.model, tg.T_base_object)], None, tg.table_z_m,
+                                 h.object_margin_m)
     # what the fitted target and obstacles explain is left to their own (exact) checks: the policy the
     # path planner applies to the approach too (common.collision.hand_cloud)
     bare = build_obstacles(tg.others, tg.bin, tg.table_z_m, 0.0)
@@ -134,8 +131,11 @@ def _candidates(tg: Target, cfg: GraspConfig, patterns, depth: str, cache: dict 
         made = frame, cands
         if cache is not None:
             cache["candidates"] = made
-    shallow_m = h.shallow_backoff_m if isinstance(tg.model, CylinderModel) else h.shallow_backoff_flat_m
-    return (made[0], *_back_off(made[1], tg.table_z_m, h, shallow_m, depth))
+    # the flat-sided pillar's deeper copies; a mesh part's contacts lie on its TCP's line, 20 mm from the
+    # fingertips: 15 mm back keeps them under the pads
+    shallow_m = h.shallow_backoff_flat_m if isinstance(tg.model, SquarePillarModel) else h.shallow_backoff_m
+    limit = h.max_backoff_mesh_m if is_mesh(tg.model) else h.max_backoff_m
+    return (made[0], *_back_off(made[1], tg.table_z_m, h, shallow_m, depth, limit))
 
 
 def _cheap_checks(tg: Target, h, T: np.ndarray, grip, pre_m: float, rejects: list[Reject]) -> np.ndarray:
@@ -178,7 +178,7 @@ def search(tg: Target, cfg: GraspConfig, patterns: tuple[str, ...] | None, pre_m
     frame, cands, backoff, shallow, rank_p = _candidates(tg, cfg, patterns, depth, cache)
     anti = cands.pattern == PATTERN_NAMES.index("antipodal")
     grip = grip_geometry(tg.model, tg.T_base_object, cands.T, h, cfg.antipodal,
-                         np.where(anti & (backoff == 0), cands.width, np.nan), anti)
+                         np.where(anti & (backoff == 0), cands.width, np.nan))
     T = cands.T
     rejects: list[Reject] = []
     alive = _cheap_checks(tg, h, T, grip, pre_m, rejects)
