@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+import queue
 import threading
 import time
 from collections.abc import Callable
@@ -21,35 +22,89 @@ from common.bus_config import BusConfig, check_endpoint
 from common.errors import BusError, CallTimeout
 from common.messages import REGISTRY, wire_name
 from common.messages.base import Message, Reply, Request
+from common.messages.infra import ErrorReply
 from common.rpc import PREFIX, decode_reply, full_key, handle_request, split_service_key, tap_keys
+from common.security.credentials import Credentials
+from common.security.policy import render_acl
+from common.security.tls import tls_files
 
-__all__ = ["ALIVE_PREFIX", "Bus", "RawSample", "inspect_zenoh_config", "zenoh_config"]
+__all__ = ["ALIVE_PREFIX", "Bus", "RawSample", "RawSession", "inspect_zenoh_config", "zenoh_config"]
 
 log = logging.getLogger(__name__)
 M = TypeVar("M", bound=Message)
 ALIVE_PREFIX = PREFIX + "alive/"
 _BLOCK = zenoh.CongestionControl.BLOCK
+_DROP = zenoh.CongestionControl.DROP
+
+
+def _wake(q: queue.Queue) -> None:
+    """Tell a worker to stop: its queue may be full, so make room for the ``None`` it waits for."""
+    while True:
+        try:
+            q.put_nowait(None)
+            return
+        except queue.Full:
+            try:
+                q.get_nowait()
+            except queue.Empty:
+                pass
+
+
+def _request_id_of(query: zenoh.Query) -> str:
+    try:
+        rid = json.loads(query.payload.to_bytes()).get("request_id", "") if query.payload is not None else ""
+        return rid if isinstance(rid, str) and len(rid) <= 128 else ""
+    except (ValueError, AttributeError):
+        return ""
 
 
 def zenoh_config(cfg: BusConfig) -> zenoh.Config:
-    """The Zenoh config for ``cfg``: its JSON5 base file, then the resolved endpoints; multicast always off."""
+    """The Zenoh config for ``cfg``: its JSON5 base file, then the resolved endpoints, the credentials (and for
+    a router its users file and access control, rendered for the namespace), TLS for ``tls/`` endpoints;
+    multicast always off."""
     try:
         zc = zenoh.Config.from_file(str(cfg.base_file()))
     except Exception as exc:
         raise BusError(f"cannot read Zenoh config '{cfg.base_file()}': {exc}") from exc
     zc.insert_json5("mode", json.dumps(cfg.mode))
     zc.insert_json5("scouting/multicast/enabled", "false")
+    tls = cfg.tls
     if cfg.keep_file_endpoints:
         info = inspect_zenoh_config(str(cfg.base_file()))
         for ep in info["listen"] + info["connect"]:
             check_endpoint(ep, cfg.allow_remote)
+        tls = any(ep.startswith("tls/") for ep in info["listen"] + info["connect"])
     else:
-        listen = list(cfg.listen) or (["tcp/127.0.0.1:0"] if cfg.mode == "peer" else [])
-        zc.insert_json5("listen/endpoints", json.dumps(listen))
+        zc.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
         zc.insert_json5("connect/endpoints", json.dumps(list(cfg.connect)))
     if cfg.namespace:
         zc.insert_json5("namespace", json.dumps(cfg.namespace))
+    _secure(zc, cfg, tls)
     return zc
+
+
+def _secure(zc: zenoh.Config, cfg: BusConfig, tls: bool) -> None:
+    """Authentication, access control (router) and TLS: always on, there is no open mode."""
+    cred = Credentials(cfg.security_dir)
+    usrpwd: dict[str, str] = {}
+    if cfg.mode == "router":
+        cred.check_private(cred.users_file)
+        usrpwd["dictionary_file"] = str(cred.users_file)
+        zc.insert_json5("access_control", json.dumps(render_acl(cred.policy(), cfg.namespace)))
+        if cred.identity_file("router").exists():  # to join other routers (multi-host)
+            usrpwd.update(cred.identity("router")._asdict())
+    else:
+        usrpwd.update(cred.identity(cfg.identity)._asdict())
+    zc.insert_json5("transport/auth/usrpwd", json.dumps(usrpwd))
+    if tls:
+        files = tls_files(cred.tls_dir)
+        for f in (files.ca, *((files.cert, files.key) if cfg.mode == "router" else ())):
+            cred.check_private(f)
+        link = {"root_ca_certificate": str(files.ca), "verify_name_on_connect": True}
+        if cfg.mode == "router":
+            link.update(listen_certificate=str(files.cert), listen_private_key=str(files.key),
+                        connect_certificate=str(files.cert), connect_private_key=str(files.key))
+        zc.insert_json5("transport/link/tls", json.dumps(link))
 
 
 def inspect_zenoh_config(path: str) -> dict[str, Any]:
@@ -92,14 +147,18 @@ class Bus:
         try:
             self._session = zenoh.open(zenoh_config(cfg))
         except zenoh.ZError as exc:
-            raise BusError(f"cannot join the bus as {cfg.mode} (connect {list(cfg.connect)}, listen "
-                           f"{list(cfg.listen)}): {exc}. Is the router running? (`binpick up`)") from exc
+            who = f" as '{cfg.identity}'" if cfg.identity else ""
+            raise BusError(f"cannot join the bus as {cfg.mode}{who} (connect {list(cfg.connect)}, listen "
+                           f"{list(cfg.listen)}): {exc}. Is the router running (`binpick up`), and were the "
+                           f"credentials in {cfg.security_dir} rotated since it started?") from exc
         self._lock = threading.Lock()
-        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._publishers: dict[tuple[str, str], zenoh.Publisher] = {}  # (key, schema): a key may carry several
         self._queriers: dict[tuple[str, float], zenoh.Querier] = {}
         self._keep: list[Any] = []  # declared entities live as long as the bus
         self._threads: list[threading.Thread] = []
+        self._stops: list[Callable[[], None]] = []
         self._closing = threading.Event()
+        self._published: dict[str, int] = {}  # key -> samples put (the lossless-shutdown count)
 
     # -- lifecycle ---------------------------------------------------------------------------------------
     def __enter__(self) -> Bus:
@@ -117,39 +176,67 @@ class Bus:
                 ent.undeclare()
             except Exception:  # already gone with the session
                 pass
+        for stop in self._stops:
+            stop()
         self._session.close()
         for t in self._threads:
             t.join(timeout=2.0)
 
     # -- pub/sub -----------------------------------------------------------------------------------------
     def _publisher(self, key: str, cls: type[Message]) -> zenoh.Publisher:
+        ck = (key, cls.__name__)
         with self._lock:
-            pub = self._publishers.get(key)
+            pub = self._publishers.get(ck)
             if pub is None:
                 pub = self._session.declare_publisher(key, encoding=_encoding(cls), congestion_control=_BLOCK)
-                self._publishers[key] = pub
+                self._publishers[ck] = pub
                 self._keep.append(pub)
             return pub
 
+    def _count(self, key: str) -> None:
+        with self._lock:
+            self._published[key] = self._published.get(key, 0) + 1
+
+    def published(self) -> dict[str, int]:
+        """Samples this bus has put so far, by key (namespace not included, as the recorder stores keys)."""
+        with self._lock:
+            return dict(self._published)
+
+    def wait_subscriber(self, key: str, cls: type[Message], timeout_s: float) -> bool:
+        """Block until some subscriber matches ``key`` (e.g. the recorder's ``binpick/**``), at most
+        ``timeout_s``; whether one does."""
+        pub = self._publisher(full_key(key), cls)
+        deadline = time.monotonic() + timeout_s
+        while not pub.matching_status.matching:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
     def publish(self, key: str, msg: Message) -> None:
         """Publish a typed message on ``key`` (relative keys get the ``binpick/`` prefix)."""
-        self._publisher(full_key(key), type(msg)).put(msg.model_dump_json().encode())
+        key = full_key(key)
+        self._publisher(key, type(msg)).put(msg.model_dump_json().encode())
+        self._count(key)
 
     def _put_raw(self, key: str, cls: type[Message], payload: bytes) -> None:
         self._publisher(key, cls).put(payload)
+        self._count(key)
 
     def publish_raw(self, key: str, schema_name: str, payload: bytes) -> None:
         """Publish recorded bytes as they were (replay); the schema name goes into the encoding."""
         key = full_key(key)
+        ck = (key, "raw:" + schema_name)
         with self._lock:
-            pub = self._publishers.get(key)
+            pub = self._publishers.get(ck)
             if pub is None:
                 enc = zenoh.Encoding.APPLICATION_JSON.with_schema(schema_name) if schema_name else \
                     zenoh.Encoding.APPLICATION_JSON
                 pub = self._session.declare_publisher(key, encoding=enc, congestion_control=_BLOCK)
-                self._publishers[key] = pub
+                self._publishers[ck] = pub
                 self._keep.append(pub)
         pub.put(payload)
+        self._count(key)
 
     def subscribe(self, key: str, cls: type[M], callback: Callable[[M], None]) -> None:
         """Call ``callback(message)`` for each valid sample on ``key`` (wildcards allowed)."""
@@ -176,19 +263,31 @@ class Bus:
 
     # -- RPC ---------------------------------------------------------------------------------------------
     def serve(self, key: str, request_type: type[Request], handler: Callable[[Any], Reply],
-              capacity: int = 64) -> None:
-        """Answer queries on ``key`` one at a time in a worker thread; taps every request and reply."""
+              capacity: int = 16) -> None:
+        """Answer queries on ``key`` one at a time in a worker thread of its own; taps every request and reply.
+
+        Back-pressure: at most ``capacity`` queries wait for the worker. Zenoh's callback only queues a query
+        (it never blocks, so a flood on one key does not hold up the session's other keys); when the queue is
+        full the caller gets an immediate ``busy`` error reply (tapped, dropped rather than blocking if the
+        network is congested)."""
         key = full_key(key)
         split_service_key(key)
         taps = tap_keys(key)
-        queryable = self._session.declare_queryable(key, zenoh.handlers.FifoChannel(capacity))
+        work_queue: queue.Queue = queue.Queue(maxsize=capacity)
+
+        def on_query(query: zenoh.Query) -> None:
+            try:
+                work_queue.put_nowait(query)
+            except queue.Full:
+                self._busy(query, key, taps["error"], capacity)
+
+        queryable = self._session.declare_queryable(key, on_query)
         self._keep.append(queryable)
 
         def work() -> None:
-            while not self._closing.is_set():
-                try:
-                    query = queryable.recv()
-                except Exception:  # the queryable was undeclared: the bus is closing
+            while True:
+                query = work_queue.get()
+                if query is None:
                     return
                 payload = query.payload.to_bytes() if query.payload is not None else b""
                 out = handle_request(key, payload, request_type, handler, self.cfg.max_payload_bytes,
@@ -210,6 +309,21 @@ class Bus:
         t = threading.Thread(target=work, name=f"serve:{key}", daemon=True)
         t.start()
         self._threads.append(t)
+        self._stops.append(lambda: _wake(work_queue))
+
+    def _busy(self, query: zenoh.Query, key: str, tap: str, capacity: int) -> None:
+        """The immediate answer to a query that found its key's queue full (runs on zenoh's callback thread:
+        nothing here may block)."""
+        err = ErrorReply(key=key, kind="busy", error=f"{key} is busy: {capacity} requests are waiting; "
+                         "try again later", request_id=_request_id_of(query))
+        body = err.model_dump_json().encode()
+        try:
+            query.reply_err(body, encoding=_encoding(ErrorReply))
+            query.drop()
+            self._session.put(tap, body, encoding=_encoding(ErrorReply), congestion_control=_DROP)
+            self._count(tap)
+        except Exception:  # the caller is gone, or the session closing
+            pass
 
     def _querier(self, key: str, timeout_s: float) -> zenoh.Querier:
         with self._lock:
@@ -282,6 +396,72 @@ class Bus:
 
         self._keep.append(self._session.liveliness().declare_subscriber(
             ALIVE_PREFIX + "**", on_sample, history=history))
+
+
+class RawSession:
+    """A Zenoh session as any local process could open one: the given user and password or none, no binpick
+    contract, no checks of its own. What it may do is what the router's access control lets through; the
+    security tests use it to show each denial (``tests/test_security_acl.py``)."""
+
+    def __init__(self, endpoint: str, namespace: str = "", user: str | None = None, password: str | None = None,
+                 ca_file: str | None = None, connect_timeout_ms: int = 3000):
+        check_endpoint(endpoint)
+        zc = zenoh.Config()
+        zc.insert_json5("mode", json.dumps("client"))
+        zc.insert_json5("scouting/multicast/enabled", "false")
+        zc.insert_json5("connect/endpoints", json.dumps([endpoint]))
+        zc.insert_json5("connect/timeout_ms", str(connect_timeout_ms))
+        if namespace:
+            zc.insert_json5("namespace", json.dumps(namespace))
+        if user is not None:
+            zc.insert_json5("transport/auth/usrpwd", json.dumps({"user": user, "password": password or ""}))
+        if ca_file:
+            zc.insert_json5("transport/link/tls", json.dumps({"root_ca_certificate": ca_file}))
+        try:
+            self._s = zenoh.open(zc)
+        except zenoh.ZError as exc:
+            raise BusError(f"cannot open a session on {endpoint} as {user or 'nobody'}: {exc}") from exc
+        self._keep: list[Any] = []
+
+    def put(self, key: str, payload: bytes, schema: str = "") -> None:
+        enc = zenoh.Encoding.APPLICATION_JSON.with_schema(schema) if schema else zenoh.Encoding.APPLICATION_JSON
+        self._s.put(full_key(key), payload, encoding=enc, congestion_control=_BLOCK)
+
+    def get(self, key: str, payload: bytes = b"{}", timeout_s: float = 1.0) -> list[tuple[bool, bytes]]:
+        """Every reply as (ok, payload) ([] when nothing answered, e.g. denied)."""
+        return [(r.ok is not None, (r.ok or r.err).payload.to_bytes())
+                for r in self._s.get(full_key(key), payload=payload, timeout=timeout_s)]
+
+    def flood(self, key: str, payload: bytes, n: int, timeout_s: float = 30.0) -> list[list[tuple[bool, bytes]]]:
+        """Send ``n`` queries at once (none waits for another), then collect every one's replies."""
+        k = full_key(key)
+        handles = [self._s.get(k, payload=payload, timeout=timeout_s) for _ in range(n)]
+        return [[(r.ok is not None, (r.ok or r.err).payload.to_bytes()) for r in h] for h in handles]
+
+    def serve(self, key: str, payload: bytes) -> None:
+        """Declare a queryable on ``key`` answering ``payload`` to everything (a forger)."""
+        k = full_key(key)
+        self._keep.append(self._s.declare_queryable(k, lambda q: q.reply(k, payload)))
+
+    def token(self, key: str) -> None:
+        self._keep.append(self._s.liveliness().declare_token(full_key(key)))
+
+    def subscribe(self, key: str, callback: Callable[[str, bytes], None]) -> None:
+        self._keep.append(self._s.declare_subscriber(
+            full_key(key), lambda s: callback(str(s.key_expr), s.payload.to_bytes())))
+
+    def alive(self, timeout_s: float = 1.0) -> list[str]:
+        return sorted(str(r.ok.key_expr).rsplit("alive/", 1)[-1]
+                      for r in self._s.liveliness().get(ALIVE_PREFIX + "**", timeout=timeout_s) if r.ok)
+
+    def close(self) -> None:
+        self._s.close()
+
+    def __enter__(self) -> RawSession:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def schema_class(name: str) -> type[Message] | None:

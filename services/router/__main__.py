@@ -11,6 +11,8 @@ import sys
 
 from common.bus_config import DEFAULT_ROUTER, BusConfig
 from common.errors import ConfigError
+from common.messages.base import Reply
+from common.messages.infra import StatusRequest
 from common.service_main import stop_event
 
 log = logging.getLogger("services.router")
@@ -40,8 +42,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     stop = stop_event()
     with Bus(cfg, "router") as bus:
+        # the recorder's barrier at shutdown: a reply from here follows what the router already forwarded
+        bus.serve("router/drain", StatusRequest, lambda _r: Reply())
         bus.announce("router")
-        log.info("router listening on %s", ", ".join(cfg.listen))
+        if cfg.keep_file_endpoints:
+            from common.bus import inspect_zenoh_config
+
+            eps = inspect_zenoh_config(str(cfg.base_file()))
+            log.info("router listening on %s, joining %s (from %s)", ", ".join(eps["listen"]),
+                     ", ".join(eps["connect"]) or "none", cfg.base_file())
+        else:
+            log.info("router listening on %s", ", ".join(cfg.listen))
         stop.wait()
     return 0
 
