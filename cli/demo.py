@@ -38,8 +38,14 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 def add_demo_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="the main job: clear the paper's scene (three cylinders, one across two)")
+    p = sub.add_parser("demo", help="the main job: clear the paper's scene (three cylinders, one across two), "
+                       "or a pile of one part (--part)")
     _common(p)
+    p.add_argument("--part", default=None, metavar="NAME",
+                   help="clear a pile of this part instead (a part of the catalogue; an example part - hex_bolt, "
+                   "l_angle, t_pipe, bracket - is added to the catalogue first when it is not there)")
+    p.add_argument("--objects", type=int, default=4, help="--part: parts in the pile")
+    p.add_argument("--seed", type=int, default=0, help="--part: the pile's seed")
     p.set_defaults(func=cmd_demo, scene=None, record=None, session="demo")
     r = sub.add_parser("run", help="clear any scene spec (JSON, see `binpick scene`)")
     r.add_argument("--scene", required=True, help="a SceneSpec JSON file")
@@ -61,12 +67,34 @@ def _progress(ev: CellEvent) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
+def _part_pile(args: argparse.Namespace):
+    """The pile of ``--part`` (the example part added to the catalogue first if it is missing); the
+    catalogue directory is made explicit in ``args`` so every service reads the same one."""
+    from cli.part import add_part
+    from common.parts import default_catalogue_dir, load_catalogue
+    from common.parts.examples import EXAMPLES, write_example_stl
+    from sim.scene import random_pile_scene
+
+    root = Path(args.catalogue).expanduser().resolve() if args.catalogue else default_catalogue_dir()
+    if args.part not in load_catalogue(root if root.exists() else None):
+        if args.part not in EXAMPLES:
+            raise ConfigError(f"no part '{args.part}' in the catalogue {root}; add it with `binpick part add FILE "
+                              f"--name {args.part}`, or use an example part: {', '.join(EXAMPLES)}")
+        print(f"[0/4] adding the example part '{args.part}' to {root}", file=sys.stderr, flush=True)
+        add_part(write_example_stl(args.part, root / "_sources" / f"{args.part}.stl"), args.part, root)
+    args.catalogue, args.models = str(root), args.part
+    args.session = f"demo_{args.part}"
+    return random_pile_scene(args.objects, args.seed, models=(args.part,))
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from common.bus import Bus
     from services.cell.table import render_session
     from sim.scene import check_models, load_scene, scene_models
 
     scene = load_scene(args.scene) if args.scene else None
+    if getattr(args, "part", None):
+        scene = _part_pile(args)
     catalogue, _, models = catalogue_from_args(args)
     if scene is not None:
         bad = check_models(scene, catalogue)

@@ -44,6 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     from cli.credentials import add_credentials_parser
     from cli.demo import add_demo_parser
     from cli.paper import add_paper_parser
+    from cli.part import add_part_parser
     from cli.replay import add_replay_parser
     from cli.scanset import add_scanset_parser
     from cli.scene import add_scene_parser
@@ -51,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_demo_parser(sub)
     add_paper_parser(sub)
     add_credentials_parser(sub)
+    add_part_parser(sub)
     add_scene_parser(sub)
     add_scanset_parser(sub)
     add_replay_parser(sub)

@@ -3,10 +3,13 @@ catalogue that names them. ``from common.parts import CylinderModel, load_catalo
 
 from common.parts.catalogue import (
     BUILTIN_CATALOGUE,
+    CATALOGUE_ENV,
     DEFAULT_CATALOGUE,
     PART_FILE,
     Catalogue,
+    default_catalogue_dir,
     load_catalogue,
+    open_catalogue,
     read_part_file,
 )
 from common.parts.mesh import MESH_SUFFIXES, MeshModel

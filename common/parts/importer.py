@@ -198,9 +198,8 @@ def import_mesh(path: str | Path, unit: str = "mm", limits: SizeLimits | None = 
     ext = model.max(axis=0) - model.min(axis=0)
     longest, narrowest = float(ext[2]), float(ext[0])
     if longest > limits.max_length_m:
-        hint = "; is it in another unit than --unit " + unit + "?" if longest > 3 * limits.max_length_m else ""
-        raise PartError(f"'{name}': {longest:.3g} m long in {unit}, larger than the bin allows "
-                        f"({limits.max_length_m:.2f} m){hint}")
+        raise PartError(f"'{name}': {longest:.3g} m long read in {unit}, larger than the bin allows "
+                        f"({limits.max_length_m:.2f} m); is the file in another unit (--unit mm, cm or m)?")
     if longest < limits.min_length_m:
         raise PartError(f"'{name}': {longest * 1e3:.3g} mm long in {unit}, smaller than the cell can see and take "
                         f"({limits.min_length_m * 1e3:.0f} mm); is it in another unit than --unit {unit}?")
