@@ -1,4 +1,5 @@
-"""Shared fixtures: a Zenoh router on a free loopback port, buses in a unique namespace per test."""
+"""Shared fixtures: a Zenoh router on a free loopback port, buses in a unique namespace per test, and simulated
+scan sets (the tests make their own data; nothing reads ../shared)."""
 
 from __future__ import annotations
 
@@ -75,3 +76,27 @@ def wait_until(pred, timeout_s: float = 10.0, step_s: float = 0.02) -> bool:
             return True
         time.sleep(step_s)
     return pred()
+
+
+@pytest.fixture(scope="session")
+def scan_set(tmp_path_factory):
+    """Factory ``scan_set(kind, seed, sigma_mm, walls="keep")`` -> the path of a simulated scan set in the
+    recognition-bench format (``sim.scanset``: the pile settled by the sim, its LRF cast from the bench's four
+    viewpoints), generated once per session (~0.3 s each) and deterministic given the arguments."""
+    root = tmp_path_factory.mktemp("scansets")
+    made: dict[tuple, Path] = {}
+    core = []
+
+    def make(kind: str, seed: int, sigma_mm: float, walls: str = "keep") -> Path:
+        key = (kind, seed, sigma_mm, walls)
+        if key not in made:
+            from sim.core import SimCore
+            from sim.scanset import file_name, generate, write
+
+            if not core:
+                core.append(SimCore())
+            s = generate(kind, seed, sigma_mm / 1000.0, core=core[0], walls=walls)
+            made[key] = write(root / walls / file_name(kind, seed, sigma_mm / 1000.0), s)
+        return made[key]
+
+    return make

@@ -4,8 +4,6 @@ accepts."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -21,7 +19,6 @@ from services.path.scene import build_world, hand_sweep_free
 from services.path.sequence import grasp_frames
 
 CAT = Catalogue.from_specs(BENCH_MODELS)
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "bench" / "recognition"
 
 
 def test_the_sparse_filter_grid_is_fixed_in_base_so_a_crop_agrees_inside():
@@ -63,15 +60,15 @@ def test_the_swept_check_is_exact_along_the_approach():
     assert swept_counts(T[None], p, 0.08, 0.02, pol).sum() == 0  # a shorter approach does not reach it
 
 
-@pytest.mark.skipif(not SHARED.exists(), reason="shared bench scans not present")
-@pytest.mark.parametrize("name", ["clutter_s2mm_90000.npz", "clutter_s2mm_90001.npz"])
-def test_every_returned_grasp_has_an_approach_the_path_planner_accepts(name):
-    """Real LRF scans of a cluttered bin (truth poses as the fitted objects): the hand's approach of every
-    grasp the grasp planner returns is free for the path planner's exact check of the same policy."""
+@pytest.mark.parametrize("seed", [90000, 90001])
+def test_every_returned_grasp_has_an_approach_the_path_planner_accepts(seed, scan_set):
+    """Simulated LRF scans of a cluttered bin, its walls' points kept (truth poses as the fitted objects): the
+    hand's approach of every grasp the grasp planner returns is free for the path planner's exact check of the
+    same policy."""
     gcfg, pcfg = GraspConfig(), PathConfig()
     assert gcfg.hand.cloud_policy() == pcfg.hand_cloud  # the defaults are one policy
     n = 0
-    for req in bench_requests(SHARED / name)[:6]:
+    for req in bench_requests(scan_set("clutter", seed, 2, walls="keep"))[:6]:
         rep = plan_grasps(req, gcfg)
         objs = [PathObject(object_id=o.object_id, model_id=o.model_id, T_base_object=o.T_base_object)
                 for o in req.objects]

@@ -1,4 +1,5 @@
-"""The grasp bench: figures from a scan set in the shared format, JSON-able, rendered as a table."""
+"""The grasp bench: figures from a scan set in the bench format, JSON-able, rendered as a table; its default
+scan sets are simulated (no ../shared needed)."""
 
 from __future__ import annotations
 
@@ -6,10 +7,12 @@ import argparse
 import json
 
 import numpy as np
+import pytest
 
+from common.errors import ConfigError
 from common.se3 import make_T, rot_y
 from services.grasp import bench
-from services.grasp.scenes import BENCH_MODELS, sampled_cloud
+from services.grasp.scenes import BENCH_MODELS, bench_requests, sampled_cloud
 
 
 def test_grasp_figures_on_a_scan_set(tmp_path):
@@ -30,3 +33,19 @@ def test_grasp_figures_on_a_scan_set(tmp_path):
     assert s["time_ms_median"] > 0 and figures["grasp"]["all"]["objects"] == 2
     assert s["no_grasp_ms_median"] is None  # both have a grasp
     assert "two_s2mm" in bench.render(figures)
+
+
+def test_default_scan_sets_are_simulated_clutter_with_the_bin(tmp_path):
+    files = bench.scan_files(bench.SIMULATED, tmp_path)
+    assert [f.name for f in files] == ["clutter_s2mm_90000.npz", "clutter_s2mm_90001.npz", "clutter_s2mm_90002.npz"]
+    reqs = bench_requests(files[0])
+    assert len(reqs) == 5 and reqs[0].bin is not None and len(reqs[0].cloud) == 12000
+    assert bench.scan_files("", tmp_path) == []
+
+
+def test_a_scan_dir_without_scan_sets_is_named(tmp_path):
+    p = argparse.ArgumentParser()
+    bench.add_arguments(p)
+    args = p.parse_args(["--grasp-scans", str(tmp_path / "nowhere"), "--no-grasp-sim"])
+    with pytest.raises(ConfigError, match="nowhere"):
+        bench.run(args)

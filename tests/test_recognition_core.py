@@ -1,7 +1,7 @@
-"""The recognition core on a shared bench scene, bad input, and the service over the in-memory bus."""
+"""The recognition core on simulated bench scenes (the paper's pile at 1 mm noise; clutter with bin walls and
+outliers), bad input, and the service over the in-memory bus."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,14 +13,11 @@ from services.recognition.core import recognize
 from services.recognition.score import score_scene
 from services.recognition.service import KEY, register
 
-BENCH = Path(__file__).resolve().parents[2] / "shared" / "bench" / "recognition"
-SCENE = BENCH / "paper_s1mm_80000.npz"
 
-
-def _scene():
-    if not SCENE.exists():
-        pytest.skip(f"shared bench scene {SCENE} not present")
-    d = np.load(SCENE)
+@pytest.fixture
+def paper(scan_set):
+    """(arrays, models) of the paper's pile, 1 mm range noise."""
+    d = np.load(scan_set("paper", 80000, 1))
     return d, json.loads(str(d["models"]))
 
 
@@ -28,8 +25,8 @@ def _request(points, origins, model_ids=("cylinder",), **kw):
     return RecognizeRequest(scans=[Scan(points=points, origins=origins)], model_ids=list(model_ids), **kw)
 
 
-def test_known_poses_recovered_upper_first():
-    d, models = _scene()
+def test_known_poses_recovered_upper_first(paper):
+    d, models = paper
     rep = recognize(_request(d["points"], d["origins"], models=models), RecognitionConfig())
     assert rep.ok, rep.reason
     dets = [(x.model_id, x.T_base_object.to_matrix()) for x in rep.detections]
@@ -42,8 +39,8 @@ def test_known_poses_recovered_upper_first():
     assert rep.timings.total_s > 0
 
 
-def test_deterministic_given_seed():
-    d, models = _scene()
+def test_deterministic_given_seed(paper):
+    d, models = paper
     req = _request(d["points"], d["origins"], models=models, seed=3)
     a, b = recognize(req, RecognitionConfig()), recognize(req, RecognitionConfig())
     assert [x.T_base_object for x in a.detections] == [x.T_base_object for x in b.detections]
@@ -76,8 +73,8 @@ def test_bad_input_is_ok_false_with_reason(case):
     assert words[case] in rep.reason
 
 
-def test_service_on_memory_bus_keeps_serving():
-    d, models = _scene()
+def test_service_on_memory_bus_keeps_serving(paper):
+    d, models = paper
     with MemoryBus() as bus:
         register(bus, RecognitionConfig())
         bad = bus.call(KEY, _request(d["points"][:0], d["origins"][:0], models=models), RecognizeReply, 10)
@@ -87,11 +84,8 @@ def test_service_on_memory_bus_keeps_serving():
         assert good.ok and good.request_id == req.request_id and len(good.detections) == 3
 
 
-def test_clutter_scene_walls_and_outliers_make_no_false_detections():
-    path = BENCH / "clutter_s2mm_90002.npz"
-    if not path.exists():
-        pytest.skip(f"shared bench scene {path} not present")
-    d = np.load(path)
+def test_clutter_scene_walls_and_outliers_make_no_false_detections(scan_set):
+    d = np.load(scan_set("clutter", 90002, 2, walls="keep"))  # the bin walls' points kept: ~85 % of the cloud
     models = json.loads(str(d["models"]))
     rep = recognize(_request(d["points"], d["origins"], sorted(models), models=models), RecognitionConfig())
     dets = [(x.model_id, x.T_base_object.to_matrix()) for x in rep.detections]
@@ -100,8 +94,8 @@ def test_clutter_scene_walls_and_outliers_make_no_false_detections():
     assert s["false"] == 0 and all(t["found"] for t in s["truths"])
 
 
-def test_paper_mode_reports_its_counts():
-    d, models = _scene()
+def test_paper_mode_reports_its_counts(paper):
+    d, models = paper
     rep = recognize(_request(d["points"], d["origins"], models=models, mode="paper"), RecognitionConfig())
     assert rep.ok and rep.mode == "paper"
     assert rep.counts.tried == RecognitionConfig().search.paper_starts

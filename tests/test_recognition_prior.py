@@ -2,17 +2,13 @@
 and what it covered is searched again."""
 
 import json
-from pathlib import Path
 
 import numpy as np
-import pytest
 
 from common.messages.recognition import RecognizeRequest, Scan
 from services.recognition.config import RecognitionConfig
 from services.recognition.core import recognize
 from services.recognition.score import score_scene
-
-SCENE = Path(__file__).resolve().parents[2] / "shared" / "bench" / "recognition" / "paper_s1mm_80000.npz"
 
 
 def _run(points, origins, models, prior=()):
@@ -27,10 +23,8 @@ def _truth(d):
     return list(zip([str(m) for m in d["truth_model"]], d["truth_T"], strict=False))
 
 
-def test_prior_is_reused_and_a_vanished_one_dropped():
-    if not SCENE.exists():
-        pytest.skip(f"shared bench scene {SCENE} not present")
-    d = np.load(SCENE)
+def test_prior_is_reused_and_a_vanished_one_dropped(scan_set):
+    d = np.load(scan_set("paper", 80000, 1))
     models = json.loads(str(d["models"]))
     cold = _run(d["points"], d["origins"], models)
     warm = _run(d["points"], d["origins"], models, cold.detections)

@@ -2,7 +2,6 @@
 
 import json
 import threading
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,8 +12,6 @@ from common.messages.recognition import RecognizeReply, RecognizeRequest, Scan
 from conftest import wait_until
 from services.recognition.config import PreprocessConfig, RecognitionConfig
 from services.recognition.service import KEY, register
-
-SCENE = Path(__file__).resolve().parents[2] / "shared" / "bench" / "recognition" / "paper_s2mm_90000.npz"
 
 
 @pytest.fixture(params=["zenoh", "memory"])
@@ -32,9 +29,7 @@ def rec_bus(request):
     return client, server
 
 
-def test_contract_reply_errors_expected_failures_and_taps(rec_bus):
-    if not SCENE.exists():
-        pytest.skip(f"shared bench scene {SCENE} not present")
+def test_contract_reply_errors_expected_failures_and_taps(rec_bus, scan_set):
     client, _ = rec_bus
     seen: set[tuple[str, str]] = set()
     lock = threading.Lock()
@@ -44,7 +39,7 @@ def test_contract_reply_errors_expected_failures_and_taps(rec_bus):
             seen.add((sample.key, sample.schema))
 
     client.subscribe_raw("binpick/tap/**", on)
-    d = np.load(SCENE)
+    d = np.load(scan_set("paper", 90000, 2))
     req = RecognizeRequest(scans=[Scan(points=d["points"], origins=d["origins"])], model_ids=["cylinder"],
                            models=json.loads(str(d["models"])))
     rep = client.call(KEY, req, RecognizeReply, timeout_s=60)

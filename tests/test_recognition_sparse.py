@@ -2,7 +2,6 @@
 isolated-voxel filter's radius (sparse scans: found where fixed radii missed them, still no false ones)."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +13,6 @@ from services.recognition.nn import Index
 from services.recognition.score import score_scene
 from services.recognition.verify import coverage_radius
 
-SCENE = Path(__file__).resolve().parents[2] / "shared" / "bench" / "recognition" / "paper_s1mm_80000.npz"
 FIXED = RecognitionConfig(preprocess=PreprocessConfig(outlier_spacing_factor=0),
                           search=SearchConfig(support_spacing_factor=0))
 
@@ -42,10 +40,8 @@ def _found_false(points, origins, models, truth, cfg):
     return sum(t["found"] for t in s["truths"]), s["false"]
 
 
-def test_sparse_pile_is_found_where_fixed_radii_missed_it():
-    if not SCENE.exists():
-        pytest.skip(f"shared bench scene {SCENE} not present")
-    d = np.load(SCENE)
+def test_sparse_pile_is_found_where_fixed_radii_missed_it(scan_set):
+    d = np.load(scan_set("paper", 80000, 1))
     models = json.loads(str(d["models"]))
     truth = list(zip([str(m) for m in d["truth_model"]], d["truth_T"], strict=True))
     i = np.sort(np.random.default_rng(0).choice(len(d["points"]), 1000, replace=False))  # 1/9 of the scan

@@ -1,7 +1,9 @@
 """Grasp search figures for ``binpick bench planning`` (combined by ``services/path/bench.py``).
 
-Scenes: the shared recognition scan sets (``--grasp-scans DIR``: measured clouds with the truth poses as
-the fitted objects, moved to x = 540 mm in front of the robot; the clutter sets with their bin's walls),
+Scenes: recognition scan sets in the bench format (``--grasp-scans``: by default three simulated clutter sets,
+``sim.scanset`` seeds 90000-90002 at 2 mm noise with their bin's walls, made on the spot; or a directory of
+``.npz`` files such as ../shared/bench/recognition; clouds with the truth poses as the fitted objects, moved
+to x = 540 mm in front of the robot),
 and simulator scans (``sim.core.SimCore``: the paper scene and ``--grasp-piles`` seeded random piles in a
 bin, settled by physics and scanned from the four viewpoints, table points included; the settled truth
 poses as the fitted objects). One grasp request per object.
@@ -15,35 +17,55 @@ Timings are wall time on this machine (shared cores: read medians).
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from common.errors import ConfigError
 from common.messages.grasp import REJECTION_REASONS, GraspRequest
 from services.grasp.config import GraspConfig
 from services.grasp.core import plan_grasps
 from services.grasp.scenes import bench_requests, request
 
-__all__ = ["add_arguments", "grasp_figures", "render", "run"]
+__all__ = ["SIMULATED", "add_arguments", "grasp_figures", "render", "run", "scan_files"]
 
-DEFAULT_SCANS = Path(__file__).resolve().parents[3] / "shared" / "bench" / "recognition"
+SIMULATED = "sim"
+"""``--grasp-scans`` value for the simulated clutter sets (``SIM_SEEDS`` at ``SIM_SIGMA_M``)."""
+SIM_SEEDS = range(90000, 90003)
+SIM_SIGMA_M = 0.002
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--grasp-scans", default=str(DEFAULT_SCANS), metavar="DIR",
-                        help="directory of shared scan-set .npz files ('' to skip)")
+    parser.add_argument("--grasp-scans", default=SIMULATED, metavar="DIR",
+                        help="directory of scan-set .npz files (the bench format), 'sim' (default: three "
+                        "simulated clutter sets, seeds 90000-90002 at 2 mm) or '' to skip")
     parser.add_argument("--grasp-repeat", type=int, default=3, help="timed runs per request (median kept)")
     parser.add_argument("--grasp-sim", action=argparse.BooleanOptionalAction, default=True,
                         help="also simulator scans: the paper scene and random piles (default: yes)")
     parser.add_argument("--grasp-piles", type=int, default=2, help="random piles of 6 objects [count]")
 
 
+def scan_files(scans: str, tmp: Path) -> list[Path]:
+    """The scan-set files ``--grasp-scans`` names (simulated ones written into ``tmp``)."""
+    if not scans:
+        return []
+    if scans == SIMULATED:
+        from sim.scanset import write_scansets
+
+        return [p for p, _ in write_scansets("clutter", SIM_SEEDS, SIM_SIGMA_M, tmp)]
+    files = sorted(Path(scans).glob("*.npz"))
+    if not Path(scans).is_dir() or not files:
+        raise ConfigError(f"--grasp-scans: no scan-set .npz files in '{scans}' (give a directory of them, "
+                          f"'{SIMULATED}' for simulated ones, or '' to skip)")
+    return files
+
+
 def _sets(args: argparse.Namespace) -> dict[str, list[GraspRequest]]:
     sets: dict[str, list[GraspRequest]] = {}
-    scans = getattr(args, "grasp_scans", str(DEFAULT_SCANS))
-    if scans and Path(scans).is_dir():
-        for f in sorted(Path(scans).glob("*.npz")):
+    with tempfile.TemporaryDirectory(prefix="binpick-scans-") as tmp:
+        for f in scan_files(getattr(args, "grasp_scans", SIMULATED), Path(tmp)):
             sets.setdefault(f.stem.rsplit("_", 1)[0], []).extend(bench_requests(f))
     if getattr(args, "grasp_sim", True):
         sets.update(_sim_sets(int(getattr(args, "grasp_piles", 2))))

@@ -1,6 +1,6 @@
 """Grasp requests from scenes, for tests and the bench: objects placed by hand (their cloud sampled from the
-models), and the shared recognition scan sets (../shared/bench/recognition/*.npz, truth poses as fitted
-objects, moved in front of the robot). Lengths [m].
+models), and recognition scan sets in the bench format (``sim.scanset`` or ../shared/bench/recognition/*.npz,
+truth poses as fitted objects, moved in front of the robot). Lengths [m].
 """
 
 from __future__ import annotations

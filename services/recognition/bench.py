@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from common.errors import ConfigError
 from common.messages.recognition import RecognizeRequest, Scan
 from services.recognition.config import RecognitionConfig
 from services.recognition.core import prepare, recognize
@@ -72,6 +73,9 @@ def _summarise(rows: list[dict]) -> dict:
 def run(args: argparse.Namespace) -> dict:
     """Run both methods on every scene of ``args.dir``; JSON-able figures with every detection."""
     files = sorted(Path(args.dir).glob("*.npz"))
+    if not files:
+        raise ConfigError(f"no scan-set .npz files in '{args.dir}' (write some with: binpick scanset --kind paper "
+                          f"--seeds 0:3 --sigma-mm 2 -o {args.dir})")
     methods = {"ours": lambda s: _ours(s, args.seed, getattr(args, "mode", "robust"))}
     if args.baseline:
         methods["baseline"] = lambda s: _baseline(s, args.seed)
