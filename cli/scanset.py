@@ -25,12 +25,15 @@ def add_scanset_parser(sub: argparse._SubParsersAction) -> None:
 
 def cmd_scanset(args: argparse.Namespace) -> int:
     from common.errors import ConfigError
+    from common.progress import progress
     from sim.scanset import parse_seeds, write_scansets
 
     if args.sigma_mm < 0:
         raise ConfigError(f"--sigma-mm must be >= 0, got {args.sigma_mm}")
-    for path, s in write_scansets(args.kind, parse_seeds(args.seeds), args.sigma_mm / 1000.0, args.output,
-                                  walls=args.walls):
+    seeds = parse_seeds(args.seeds)
+    written = write_scansets(args.kind, progress(seeds, "scan sets", total=len(seeds), unit="set"),
+                             args.sigma_mm / 1000.0, args.output, walls=args.walls)
+    for path, s in written:
         print(f"wrote {path}: {len(s.points)} points ({s.n_outliers} outliers), {len(s.truth_T)} objects, "
               f"settled={s.settled} (moved <= {s.settle_drift_m * 1000:.1f} mm)")
     return 0

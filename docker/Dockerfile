@@ -1,7 +1,7 @@
 # One image for every binpick service; the command picks the service (see compose.yaml).
 FROM python:3.11-slim-bookworm
 WORKDIR /opt/binpick
-COPY pyproject.toml README.md Makefile ./
+COPY pyproject.toml constraints.txt README.md Makefile ./
 COPY docker/setup.sh docker/setup.sh
 COPY common common
 COPY services services

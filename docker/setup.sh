@@ -2,8 +2,9 @@
 # Idempotent set-up from nothing, shared by the Makefile (fresh machine, CI) and the Dockerfile:
 #   - the Debian packages the stack needs (open3d needs libusb; MuJoCo offscreen needs EGL/OSMesa; the
 #     headless Rerun viewer needs Mesa's Vulkan driver), installed only when missing;
-#   - a virtual environment at .venv with the package and its test extras, reinstalled only when
-#     pyproject.toml changed.
+#   - a virtual environment at .venv with the package and its test extras at the versions pinned in
+#     constraints.txt (the whole environment the suite passes on), reinstalled only when pyproject.toml or
+#     constraints.txt changed.
 # A second run installs nothing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,10 +28,10 @@ if [ ! -x .venv/bin/python ]; then
   echo "setup: creating .venv" >&2
   "$PY" -m venv .venv
 fi
-want="$(sha256sum pyproject.toml | cut -c1-16)"
+want="$(cat pyproject.toml constraints.txt | sha256sum | cut -c1-16)"
 if [ "$(cat .venv/.binpick-installed 2>/dev/null || true)" != "$want" ]; then
   echo "setup: installing binpick and its dependencies into .venv (first run: a few minutes)" >&2
   .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip
-  .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test]'
+  .venv/bin/python -m pip install -q --disable-pip-version-check -c constraints.txt -e '.[test]'
   echo "$want" > .venv/.binpick-installed
 fi

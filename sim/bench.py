@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from common.messages.sim import ResetRequest, ScanRequest
+from common.progress import progress
 from sim.config import SimConfig
 from sim.core import SimCore
 from sim.scene import random_pile_scene
@@ -50,7 +51,7 @@ def run(args: argparse.Namespace) -> dict:
     pick = pick_request(w.robot.q, top_down_grasp_pose(w.object_poses()[k]), "cyl_top", hold_s=2.0)
     ex = core.execute(pick)
     settle_wall, settle_sim, settled = [], [], 0
-    for seed in range(args.piles):
+    for seed in progress(range(args.piles), "settling piles", unit="pile"):
         t0 = time.perf_counter()
         rep = core.reset(ResetRequest(scene=random_pile_scene(10, seed)))
         settle_wall.append(time.perf_counter() - t0)

@@ -31,5 +31,5 @@ def test_bench_finds_the_simulated_paper_piles(scan_set, tmp_path):
 
 
 def test_a_directory_without_scan_sets_is_named(tmp_path):
-    with pytest.raises(ConfigError, match="no scan-set .npz files in .*empty"):
+    with pytest.raises(ConfigError, match=r"no scan-set \.npz files in .*empty"):
         bench.run(_args(str(tmp_path / "empty")))

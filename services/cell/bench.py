@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import socket
-import sys
 import tempfile
 import time
 import uuid
@@ -17,6 +16,7 @@ import numpy as np
 
 from common.bus_config import BusConfig
 from common.messages.cell import RunReply, RunRequest
+from common.progress import note, progress
 from common.supervisor import SERVICES, StackSpec, Supervisor
 
 __all__ = ["add_arguments", "peak_rss_mb", "render", "run"]
@@ -66,16 +66,15 @@ def run(args: argparse.Namespace) -> dict:
     try:
         with Bus(BusConfig.client(spec.router, namespace=spec.namespace), "bench") as bus:
             bus.wait_alive(list(spec.services), timeout_s=120)
-            for i in range(args.piles):
+            for i in progress(range(args.piles), "clearing piles", unit="pile"):
                 scene = random_pile_scene(args.objects, args.seed + i)
                 t0 = time.perf_counter()
                 r = bus.call("cell/run", RunRequest(scene=scene, session=f"pile{i}"), RunReply,
                              timeout_s=args.session_timeout)
                 wall.append(time.perf_counter() - t0)
                 replies.append(r)
-                print(f"  pile {i + 1}/{args.piles} ({scene.name}): picked {r.picked}/{r.objects_in_scene} in "
-                      f"{r.attempts} attempts ({r.unplanned} targets unplanned), {wall[-1]:.0f} s; {r.stop_reason}",
-                      file=sys.stderr, flush=True)
+                note(f"  pile {i + 1}/{args.piles} ({scene.name}): picked {r.picked}/{r.objects_in_scene} in "
+                     f"{r.attempts} attempts ({r.unplanned} targets unplanned), {wall[-1]:.0f} s; {r.stop_reason}")
         memory = {p.name: round(peak_rss_mb(p.pid), 1) for p in sup.processes() if p.pid}
     finally:
         sup.stop()

@@ -25,6 +25,7 @@ import numpy as np
 
 from common.errors import ConfigError
 from common.messages.grasp import REJECTION_REASONS, GraspRequest
+from common.progress import progress
 from services.grasp.config import GraspConfig
 from services.grasp.core import plan_grasps
 from services.grasp.scenes import bench_requests, request
@@ -113,7 +114,7 @@ def grasp_figures(args: argparse.Namespace) -> dict:
         times, cpu, fail_t, cands, checked, ok = [], [], [], [], [], 0
         rejected = dict.fromkeys(REJECTION_REASONS, 0)
         n_full = 0
-        for req in reqs:
+        for req in progress(reqs, f"grasp {name}", unit="object"):
             dts, cts = [], []
             for _ in range(repeat):
                 t, c = time.perf_counter(), time.process_time()

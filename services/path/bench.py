@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from common.progress import progress
 from common.robot import Q_WAIT
 from services.path.config import PathConfig
 from services.path.core import plan_path
@@ -81,7 +82,7 @@ def _stats(times_s: list[float], ok: list[bool]) -> dict:
 def _plan_figures(queries, cfg: PathConfig, repeat: int) -> dict:
     cat = default_catalogue(None)
     rows = []
-    for name, req in queries:
+    for name, req in progress(queries, "planning queries", unit="query"):
         dts, cpu, rep = [], [], None
         for _ in range(repeat):
             t, c = time.perf_counter(), time.process_time()
@@ -135,7 +136,7 @@ def _route_query(req, cfg: PathConfig):
 def _route_figures(queries, cfg: PathConfig, fallback_s: float, seed: int) -> dict:
     paper_t, paper_ok, both_t, both_ok, plain_t, plain_ok, fb_t, fb_ok, hard_t, hard_ok = ([] for _ in range(10))
     paper_cost, plain_cost = [], []
-    for k, (_, req) in enumerate(queries):
+    for k, (_, req) in enumerate(progress(queries, "route queries", unit="query")):
         q = _route_query(req, cfg)
         if q is None:
             continue

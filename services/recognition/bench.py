@@ -13,6 +13,7 @@ import numpy as np
 
 from common.errors import ConfigError
 from common.messages.recognition import RecognizeRequest, Scan
+from common.progress import progress
 from services.recognition.config import RecognitionConfig
 from services.recognition.core import prepare, recognize
 from services.recognition.score import score_scene
@@ -82,7 +83,7 @@ def run(args: argparse.Namespace) -> dict:
     out: dict = {"dir": str(args.dir), "seed": args.seed, "methods": {}}
     for name, fn in methods.items():
         rows = []
-        for f in files:
+        for f in progress(files, f"recognition ({name})", unit="scene"):
             sc = _load(f)
             dets, dt = fn(sc)
             shapes = {k: v.get("shape", "") for k, v in sc["models"].items()}
