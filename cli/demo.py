@@ -1,12 +1,14 @@
-"""``binpick demo`` (the main job: the paper's scene) and ``binpick run --scene FILE [--record PATH]``.
+"""binpick demo (the main job: the paper's scene) and binpick run --scene FILE [--record PATH].
 
 Starts every service under supervisord, has the cell clear the scene, prints a row per pick attempt and a
-summary, stops everything (the recorder finishes the MCAP) and writes a Rerun ``.rrd`` beside the MCAP.
+summary (or, with --json, the session's reply as one JSON object), stops everything (the recorder finishes the
+MCAP) and writes a Rerun .rrd beside the MCAP.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -25,13 +27,15 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--session-timeout", type=float, default=1800.0, help="bound on the whole session [s]")
     p.add_argument("--max-cycles", type=int, default=None, help="bound on scan-recognise cycles")
     p.add_argument("--no-view", action="store_true", help="skip the .rrd conversion")
+    p.add_argument("--json", action="store_true", help="print one JSON object (the session's reply, the "
+                   "recording, the .rrd) on stdout instead of the table")
 
 
 def add_demo_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="the main job: clear the paper's scene (three cylinders, one across two)")
     _common(p)
     p.set_defaults(func=cmd_demo, scene=None, record=None, session="demo")
-    r = sub.add_parser("run", help="clear any scene spec (JSON, see `binpick scene`)")
+    r = sub.add_parser("run", help="clear any scene spec (JSON, see binpick scene)")
     r.add_argument("--scene", required=True, help="a SceneSpec JSON file")
     r.add_argument("--record", help="write the MCAP to this path (default recordings/<stamp>_<session>.mcap)")
     r.add_argument("--session", default="run", help="session name")
@@ -78,11 +82,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
     finally:
         print("[4/4] stopping the services", file=sys.stderr, flush=True)
         sup.stop()
-    print(render_session(reply))
-    print(f"\nrecording: {status.path}")
+    rrd = None
     if not args.no_view:
         from common.view import convert
 
-        st = convert(status.path)
-        print(f"rerun view: {st.path}  (open with `.venv/bin/rerun {st.path}`)")
+        rrd = convert(status.path).path
+    if args.json:
+        print(json.dumps({"recording": status.path, "rrd": rrd, "run": json.loads(reply.model_dump_json())}))
+    else:
+        print(render_session(reply))
+        print(f"\nrecording: {status.path}")
+        if rrd:
+            print(f"rerun view: {rrd}  (open with: .venv/bin/rerun {rrd}; in Foxglove: open the MCAP itself)")
     return 0 if reply.ok and reply.remaining_detected == 0 else 1

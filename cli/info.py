@@ -1,10 +1,11 @@
-"""``binpick info FILE [--recover]``: channels, counts, time span, schemas and metadata of a recording."""
+"""binpick info FILE [--recover] [--json]: channels, counts, time span, schemas and metadata of a recording."""
 
 from __future__ import annotations
 
 import argparse
 import json
 
+from cli.files import check_recording
 from common.recording import read_summary
 
 __all__ = ["cmd_info", "render_summary"]
@@ -26,7 +27,7 @@ def render_summary(s) -> str:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    s = read_summary(args.file, recover=args.recover)
+    s = read_summary(check_recording(args.file), recover=args.recover)
     if args.json:
         print(json.dumps(s._asdict()))
     else:

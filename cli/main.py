@@ -1,8 +1,9 @@
-"""``binpick``: start the cell, inspect recordings, run benchmarks. ``binpick <command> --help`` for each."""
+"""binpick: start the cell, inspect recordings, run benchmarks. binpick COMMAND --help for each."""
 
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import logging
 import sys
 
@@ -11,13 +12,22 @@ from cli.info import cmd_info
 from cli.stack import add_stack_arguments, cmd_down, cmd_status, cmd_up
 from common.errors import BinpickError
 
-__all__ = ["build_parser", "main"]
+__all__ = ["build_parser", "main", "version"]
+
+
+def version() -> str:
+    try:
+        return importlib.metadata.version("binpick")
+    except importlib.metadata.PackageNotFoundError:  # run from a checkout that was never installed
+        return "unknown (not installed)"
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="binpick", description=__doc__)
-    p.add_argument("--log-level", default="WARNING")
-    sub = p.add_subparsers(dest="command", required=True)
+    p.add_argument("--version", action="version", version=f"binpick {version()}")
+    p.add_argument("--log-level", default="WARNING", help="log level of the command itself: DEBUG (also shows "
+                   "tracebacks), INFO, WARNING (default), ERROR")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     up = sub.add_parser("up", help="start every service under supervisord and wait until all are alive")
     add_stack_arguments(up)
@@ -32,20 +42,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     st = sub.add_parser("status", help="process states and liveliness")
     add_stack_arguments(st)
+    st.add_argument("--json", action="store_true", help="print one JSON object (running, services) on stdout")
     st.set_defaults(func=cmd_status)
 
     info = sub.add_parser("info", help="channels, counts, span, schemas and metadata of a recording")
-    info.add_argument("file")
+    info.add_argument("file", help="the MCAP recording")
     info.add_argument("--recover", action="store_true", help="read an unfinished (crashed) file")
-    info.add_argument("--json", action="store_true")
+    info.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     info.set_defaults(func=cmd_info)
 
     from cli.demo import add_demo_parser
+    from cli.parts import add_parts_parser
     from cli.replay import add_replay_parser
     from cli.scanset import add_scanset_parser
     from cli.scene import add_scene_parser
     from cli.view import add_view_parser
     add_demo_parser(sub)
+    add_parts_parser(sub)
     add_scene_parser(sub)
     add_scanset_parser(sub)
     add_replay_parser(sub)
@@ -54,15 +67,25 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def one_line(text: str) -> str:
+    """A message on one line (a validation error's lines joined by '; ')."""
+    return "; ".join(line.strip() for line in str(text).splitlines() if line.strip())
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=args.log_level, format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=args.log_level.upper(), format="%(levelname)s %(name)s: %(message)s")
     try:
         if args.command == "bench":
             return cmd_bench(args)
         return int(args.func(args) or 0)
-    except BinpickError as exc:
-        print(f"binpick: {exc}", file=sys.stderr)
+    except (BinpickError, OSError) as exc:  # user errors, and files that cannot be read or written
+        if logging.getLogger().isEnabledFor(logging.DEBUG):
+            raise
+        if isinstance(exc, OSError) and exc.filename is not None:
+            print(f"binpick: cannot use '{exc.filename}': {exc.strerror or exc}", file=sys.stderr)
+        else:
+            print(f"binpick: {one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -1,4 +1,4 @@
-"""``binpick replay FILE [--speed X] [--keys REGEX]`` and ``binpick replay FILE --drive SERVICE``."""
+"""binpick replay FILE [--speed X] [--keys REGEX] and binpick replay FILE --drive SERVICE."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 
+from cli.files import check_recording
 from cli.stack import add_stack_arguments, bus_for
 from common.replay import drive_service, republish
 
@@ -28,6 +29,7 @@ def add_replay_parser(sub: argparse._SubParsersAction) -> None:
 def cmd_replay(args: argparse.Namespace) -> int:
     from common.bus import Bus
 
+    check_recording(args.file)
     with Bus(bus_for(args), "replay") as bus:
         if not args.drive:
             n = republish(bus, args.file, args.speed, args.keys,

@@ -8,7 +8,7 @@ __all__ = ["add_scene_parser"]
 
 
 def add_scene_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("scene", help="write a seeded random pile scene spec (JSON) for `binpick run`")
+    p = sub.add_parser("scene", help="write a seeded random pile scene spec (JSON) for binpick run")
     p.add_argument("--objects", type=int, default=10, help="number of objects")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("-o", "--output", required=True, help="the JSON file to write")

@@ -1,8 +1,9 @@
-"""``binpick up`` / ``down`` / ``status``: the services under supervisord, checked by liveliness."""
+"""binpick up / down / status: the services under supervisord, checked by liveliness."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -10,8 +11,8 @@ from pathlib import Path
 from common.bus_config import BusConfig
 from common.supervisor import SERVICES, StackSpec, Supervisor
 
-__all__ = ["add_stack_arguments", "cmd_down", "cmd_status", "cmd_up", "spec_from_args", "status_table",
-           "wait_stack_alive"]
+__all__ = ["add_stack_arguments", "cmd_down", "cmd_status", "cmd_up", "spec_from_args", "status_json",
+           "status_table", "wait_stack_alive"]
 
 DEFAULT_RUN_DIR = Path(".binpick/run")
 
@@ -83,13 +84,26 @@ def cmd_down(args: argparse.Namespace) -> int:
     return 0
 
 
+def status_json(sup: Supervisor, alive: list[str] | None) -> dict:
+    """What ``binpick status --json`` prints: whether the stack runs, and each process with its liveliness."""
+    if alive is None:
+        return {"running": False, "run_dir": str(sup.run_dir), "services": []}
+    return {"running": True, "run_dir": str(sup.run_dir),
+            "services": [{"name": p.name, "state": p.state, "pid": p.pid, "uptime_s": p.uptime_s,
+                          "alive": p.name in alive} for p in sup.processes()]}
+
+
 def cmd_status(args: argparse.Namespace) -> int:
     from common.bus import Bus
 
     sup = Supervisor(args.run_dir)
     if not sup.running():
-        print(f"no stack running in {sup.run_dir}")
+        if args.json:
+            print(json.dumps(status_json(sup, None)))
+        else:
+            print(f"no stack running in {sup.run_dir}")
         return 1
     with Bus(bus_for(args), "cli") as bus:
-        print(status_table(sup, bus.alive(timeout_s=1.0)))
+        alive = bus.alive(timeout_s=1.0)
+    print(json.dumps(status_json(sup, alive)) if args.json else status_table(sup, alive))
     return 0

@@ -1,7 +1,9 @@
-"""End to end: `binpick up` starts the services under supervisord, `status`, `down`; the MCAP is readable."""
+"""End to end: `binpick up` starts the services under supervisord, `status` (and `status --json`), `down`; the
+MCAP is readable."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -28,6 +30,12 @@ def test_up_status_down_leaves_a_readable_recording(tmp_path):
         assert st.returncode == 0, st.stderr
         for line in st.stdout.splitlines()[1:]:
             assert "RUNNING" in line and line.rstrip().endswith("yes"), st.stdout
+        js = _binpick("status", "--json", *common)
+        status = json.loads(js.stdout)
+        assert js.returncode == 0 and status["running"] is True
+        assert {s["name"] for s in status["services"]} == {"router", "recorder", "sim", "recognition", "grasp",
+                                                           "path", "cell"}
+        assert all(s["state"] == "RUNNING" and s["alive"] and s["pid"] > 0 for s in status["services"])
     finally:
         down = _binpick("down", *common)
     assert down.returncode == 0, down.stderr
