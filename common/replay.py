@@ -117,11 +117,13 @@ def drive_service(bus: Any, path: str | Path, service: str, timeout_s: float = 6
 
 def republish(bus: Any, path: str | Path, speed: float = 1.0, keys: str | None = None,
               progress: Callable[[int], None] | None = None) -> int:
-    """Publish the recording's messages on their keys with their recorded spacing / ``speed``
-    (``speed <= 0``: as fast as possible). Returns the number published."""
+    """Publish the recording's bus messages (``binpick/...``) on their keys with their recorded spacing /
+    ``speed`` (``speed <= 0``: as fast as possible). Returns the number published."""
     pattern = re.compile(keys) if keys else None
     n, t_start, first = 0, time.monotonic(), None
     for m in iter_messages(path):
+        if not m.topic.startswith("binpick/"):  # derived channels (Foxglove's) are not bus traffic
+            continue
         if pattern and not pattern.search(m.topic):
             continue
         if first is None:

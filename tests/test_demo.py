@@ -1,5 +1,6 @@
-"""End to end: `binpick demo` clears the paper's scene through every real process; the recording, its Rerun
-view and replaying each planning service on it (the replies reproduced exactly)."""
+"""End to end: `binpick demo` clears the paper's scene through every real process; the recording (its binpick
+and Foxglove channels), its Rerun view and replaying each planning service on it (the replies reproduced
+exactly)."""
 
 from __future__ import annotations
 
@@ -8,17 +9,30 @@ import re
 import subprocess
 import sys
 import time
+from pathlib import Path
+from typing import NamedTuple
 
+import numpy as np
 import pytest
 
+from common.kinematics import lrf_pose, tcp_pose
+from common.messages.sim import ScanReply
 from common.recording import iter_messages, read_summary
 from common.view import rrd_entities
 from conftest import REPO, free_port
+from foxglove_checks import cloud_points, entities, foxglove_channels, frame_in_base, pose_matrix, robot_description
 
 
 def _binpick(*args: str, timeout: float) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "cli.main", *args], cwd=REPO, capture_output=True,
                           text=True, timeout=timeout)
+
+
+class DemoRun(NamedTuple):
+    out: subprocess.CompletedProcess
+    wall: float
+    mcaps: list[Path]
+    tmp: Path
 
 
 @pytest.fixture(scope="module")
@@ -29,12 +43,12 @@ def demo(tmp_path_factory):
                    "--recordings", str(tmp / "rec"), timeout=300)
     wall = time.monotonic() - t0
     mcaps = list((tmp / "rec").glob("*_demo.mcap"))
-    return out, wall, mcaps, tmp
+    return DemoRun(out, wall, mcaps, tmp)
 
 
 @pytest.mark.slow
 def test_demo_clears_the_paper_scene_without_touching_non_targets(demo):
-    out, wall, mcaps, _ = demo
+    out, wall, mcaps = demo.out, demo.wall, demo.mcaps
     assert out.returncode == 0, out.stdout + out.stderr
     assert "picked 3 of 3 objects" in out.stdout, out.stdout
     assert "contacts with non-targets: 0" in out.stdout
@@ -45,7 +59,7 @@ def test_demo_clears_the_paper_scene_without_touching_non_targets(demo):
 
 @pytest.mark.slow
 def test_demo_recording_holds_every_exchange(demo):
-    _, _, mcaps, _ = demo
+    mcaps = demo.mcaps
     s = read_summary(mcaps[0])
     for key in ("sim/reset", "sim/scan", "sim/execute", "recognition/recognize", "grasp/plan", "path/plan",
                 "cell/run"):
@@ -59,7 +73,7 @@ def test_demo_recording_holds_every_exchange(demo):
 
 @pytest.mark.slow
 def test_demo_rrd_holds_the_expected_entities(demo):
-    _, _, mcaps, _ = demo
+    mcaps = demo.mcaps
     rrd = mcaps[0].with_suffix(".rrd")
     assert rrd.exists()
     ents = rrd_entities(rrd)
@@ -85,8 +99,84 @@ def live_stack(tmp_path_factory):
 @pytest.mark.slow
 @pytest.mark.parametrize("service", ["recognition", "grasp", "path"])
 def test_replay_drive_reproduces_recorded_replies(demo, live_stack, service):
-    _, _, mcaps, _ = demo
+    mcaps = demo.mcaps
     out = _binpick("replay", str(mcaps[0]), "--drive", service, "--json", *live_stack, timeout=300)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     res = json.loads(out.stdout)
     assert res["requests"] >= 3 and res["identical"] == res["requests"]
+
+
+@pytest.mark.slow
+def test_demo_mcap_holds_valid_foxglove_channels_and_the_urdf(demo):
+    """Every message of every foxglove.* channel decodes with the schema stored in the file (foxglove-sdk's),
+    and carries what the binpick messages beside it say: the scans, the arm's links, the cell, the fitted
+    parts, the grasps, the path and the logs; the URDF (channel and attachment) names the links /tf moves."""
+    import pinocchio as pin
+
+    mcaps = demo.mcaps
+    fox = foxglove_channels(mcaps[0])
+    rec = {}
+    for m in iter_messages(mcaps[0]):
+        if m.topic.startswith("binpick/"):
+            rec.setdefault(m.topic, []).append(m.json())
+    # scans per view and the merged cloud: the same float32 points
+    scans = rec["binpick/tap/sim/scan/reply"]
+    for view in ("front", "up", "left", "right"):
+        assert len(fox[f"/scan/{view}"]) == len(scans)
+    s0 = ScanReply.model_validate(scans[0])
+    k = s0.view_names.index("up")
+    start = sum(s0.view_counts[:k])
+    assert np.array_equal(cloud_points(fox["/scan/up"][0]), s0.points[start:start + s0.view_counts[k]])
+    merged = [cloud_points(pc) for pc in fox["/recognition/merged"]]
+    assert len(merged) == len(rec["binpick/tap/recognition/recognize/request"]) and len(merged[0]) > 10_000
+    # the arm's links: one FrameTransforms per joint state, composing to the kinematics' TCP and LRF poses
+    states = rec["binpick/sim/joint_state"]
+    assert len(fox["/tf"]) == len(states)
+    for tfs, js in list(zip(fox["/tf"], states, strict=True))[::50]:
+        q = np.array(js["q_rad"])
+        assert np.allclose(frame_in_base(tfs, "tcp"), tcp_pose(q), atol=1e-9)
+        assert np.allclose(frame_in_base(tfs, "lrf"), lrf_pose(q), atol=1e-9)
+    links = {t.child_frame_id for t in fox["/tf"][0].transforms} | {"base_link"}
+    # the cell, the fitted parts (the catalogue's cylinder at the detection), grasps by reason, the TCP path
+    assert set(entities(fox["/scene/cell"][0])) == {"table", "dropoff"}
+    det = rec["binpick/tap/recognition/recognize/reply"][0]["detections"][0]
+    cyl = entities(fox["/scene/fitted"][0])["obj0"].cylinders[0]
+    assert (cyl.size.x, cyl.size.y, cyl.size.z) == pytest.approx((0.06, 0.06, 0.15))
+    assert np.allclose(pose_matrix(cyl.pose)[:3, 3], det["T_base_object"]["position_m"], atol=1e-9)
+    for upd, g in zip(fox["/scene/grasps"], rec["binpick/tap/grasp/plan/reply"], strict=True):
+        ents = entities(upd)
+        assert len(ents["ranked"].arrows) == len(g["grasps"]) > 0 and ents["chosen_hand"].cubes
+        rejected = ents["rejected"].lines[0]
+        assert len(rejected.points) == len(rejected.colors) == 2 * len(g["rejections"]["reason"])
+        assert len({(c.r, c.g, c.b) for c in rejected.colors}) >= 2  # coloured by reason
+    paths = [entities(u)["tcp"] for u in fox["/scene/path"]]
+    assert len(paths) == len(rec["binpick/tap/path/plan/reply"]) and all(len(p.lines) >= 3 for p in paths)
+    assert {e for u in fox["/scene/truth"] for e in entities(u)} == {"cyl_left", "cyl_right", "cyl_top"}
+    # logs: every service's log records and the cell's events, with valid levels
+    logs = fox["/log"]
+    assert {x.name for x in logs} >= {"sim", "recognition", "grasp", "path", "cell", "recorder"}
+    assert all(1 <= x.level <= 5 and x.message for x in logs)
+    assert sum(x.file == "pick_result" for x in logs) == 3
+    # the URDF: on /robot_description and attached, pinocchio reads it, its links are the frames /tf moves
+    urdf, attached = robot_description(mcaps[0])
+    assert urdf == attached and urdf.count("<visual") >= 9
+    model = pin.buildModelFromXML(urdf)
+    assert model.nq == 6 and links <= {f.name for f in model.frames}
+
+
+@pytest.mark.slow
+def test_the_foxglove_layout_names_what_the_demo_records(demo):
+    """docs/foxglove/layout.json: every panel it places is configured, and every topic its panels read is in
+    the demo's recording."""
+    layout = json.loads((REPO / "docs" / "foxglove" / "layout.json").read_text())
+
+    def panels(node):
+        return [node] if isinstance(node, str) else panels(node["first"]) + panels(node["second"])
+
+    placed = panels(layout["layout"])
+    assert set(placed) == set(layout["configById"]) and any(p.startswith("3D!") for p in placed)
+    cfg = layout["configById"]
+    wanted = set(cfg["3D!cell"]["topics"]) | {cfg["RosOut!log"]["topicToRender"]}
+    wanted |= {re.match(r'"([^"]+)"', p["value"]).group(1) for p in cfg["Plot!timings"]["paths"]}
+    recorded = set(read_summary(demo.mcaps[0]).counts)
+    assert wanted <= recorded, wanted - recorded

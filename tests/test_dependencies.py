@@ -13,7 +13,7 @@ from functools import lru_cache
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-FIRST_PARTY = {"cli", "common", "services", "sim", "tests", "conftest"}
+FIRST_PARTY = {"cli", "common", "services", "sim", "tests", "conftest", "foxglove_checks", "live_clients"}
 # Installed by cmeel (the Python modules live under cmeel.prefix), so their metadata names no top-level module.
 CMEEL_MODULES = {"coal": "coal", "pinocchio": "pin"}
 # Declared but never imported by name, and why.

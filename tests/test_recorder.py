@@ -1,4 +1,5 @@
-"""The recorder under a burst over the real bus, a SIGKILL with recovery, and the writer in memory."""
+"""The recorder under a burst over the real bus, a SIGKILL with recovery, the writer in memory, and the Foxglove
+channels it writes beside the bus traffic."""
 
 from __future__ import annotations
 
@@ -10,13 +11,18 @@ import time
 
 import jsonschema
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 
+from common.bus_memory import MemoryBus
+from common.foxglove.robot import viewer_urdf
 from common.messages import register_message
 from common.messages.base import Float32Array, Message
 from common.messages.infra import LogRecord, RecorderStatus, StatusRequest
+from common.messages.sim import JointState
 from common.recording import iter_messages, read_summary
 from conftest import run_module, wait_until
+from foxglove_checks import foxglove_channels, robot_description
 from services.recorder.config import RecorderConfig
 from services.recorder.service import register
 from services.recorder.writer import McapSessionWriter
@@ -72,8 +78,8 @@ def test_burst_is_recorded_whole_and_valid(make_bus, tmp_path, router):
         pub.publish("burst/log", _log(i))
         if i % 200 == 0:
             pub.publish("burst/cloud", BurstCloud(points=clouds[i // 200]))
-    # the status calls themselves are recorded too (request + reply taps)
-    assert _wait_recording(rec_bus, pub, base + 10_050, 60)
+    # the status calls themselves are recorded too (request + reply taps); each log record also as a foxglove.Log
+    assert _wait_recording(rec_bus, pub, base + 10_050 + 10_000, 60)
     status = pub.call("recorder/status", StatusRequest(), RecorderStatus, 5)
     assert status.dropped == 0
     finish()
@@ -82,6 +88,8 @@ def test_burst_is_recorded_whole_and_valid(make_bus, tmp_path, router):
     assert summary.complete
     assert summary.counts["binpick/burst/log"] == 10_000
     assert summary.counts["binpick/burst/cloud"] == 50
+    alive = sum(n for t, n in summary.counts.items() if t.startswith("binpick/alive/"))
+    assert summary.counts["/log"] == 10_000 + summary.counts["binpick/probe"] + alive
     validators = {}
     n_logs, n_clouds = 0, 0
     with open(path, "rb") as f:
@@ -131,3 +139,31 @@ def test_sigkill_loses_at_most_the_last_seconds(make_bus, router, namespace, tmp
     assert summary.counts.get("binpick/crash/log") == 2000
     msgs = [m for m in iter_messages(files[0], topics=["binpick/crash/log"])]
     assert [json.loads(m.data)["message"] for m in msgs] == [f"m{i}" for i in range(2000)]
+
+
+@pytest.mark.parametrize("foxglove", [True, False])
+def test_foxglove_channels_and_the_urdf_beside_the_bus_traffic(tmp_path, foxglove):
+    """The recorder maps what it records into Foxglove channels (decodable with the stored schemas) and writes
+    the URDF as a channel and an attachment; ``foxglove=false`` leaves only the bus traffic."""
+    path = tmp_path / "s.mcap"
+    with MemoryBus() as bus:
+        finish = register(bus, RecorderConfig(path=path, foxglove=foxglove))
+        bus.announce("sim")
+        for i in range(5):
+            bus.publish("sim/joint_state", JointState(t_sim_s=0.01 * i, q_rad=(0.1 * i,) * 6, qd_rad_s=(0.0,) * 6,
+                                                      gripper_opening_m=0.08))
+        bus.publish("log/sim", LogRecord(service="sim", level="WARNING", logger="sim.core", message="slow", pid=1))
+        finish()
+    s = read_summary(path)
+    assert s.counts["binpick/sim/joint_state"] == 5 and s.counts["binpick/log/sim"] == 1
+    if not foxglove:
+        assert not [t for t in s.counts if not t.startswith("binpick/")] and "foxglove" not in s.metadata
+        return
+    fox = foxglove_channels(path)
+    assert len(fox["/tf"]) == 5 and len(fox["/tf"][0].transforms) == 9
+    assert [(x.name, x.level, x.message) for x in fox["/log"] if x.file == "sim.core"] == [("sim", 3, "slow")]
+    assert any(x.message == "sim appeared" for x in fox["/log"])  # liveliness, as the recorder saw it
+    urdf, attached = robot_description(path)
+    assert urdf == attached == viewer_urdf()
+    # the URDF, 5 /tf, the log record, the liveliness change
+    assert s.metadata["foxglove"] == {"written": str(1 + 5 + 1 + 1), "dropped": "0", "unmapped": "0"}

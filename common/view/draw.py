@@ -14,13 +14,6 @@ from common.se3 import matrix_to_quat_wxyz
 
 __all__ = ["arm_link_poses", "draw_hand", "draw_object", "log_robot_geometry", "rr_quat"]
 
-REASON_COLORS = {
-    "ok": (40, 200, 60), "too_wide": (150, 150, 150), "table": (120, 80, 40), "hand_cloud": (230, 60, 50),
-    "hand_object": (240, 150, 30), "bin_wall": (160, 60, 200), "approach": (240, 90, 160),
-    "unreachable": (90, 90, 230), "joint_limit": (60, 160, 230), "arm_grasp": (250, 220, 40),
-    "arm_pregrasp": (200, 200, 90),
-}
-
 
 def rr_quat(R: np.ndarray) -> rr.Quaternion:
     w, x, y, z = matrix_to_quat_wxyz(R)

@@ -6,8 +6,9 @@ import numpy as np
 import rerun as rr
 
 from common.messages.grasp import GraspReply
+from common.palette import REASON_COLORS
 from common.view.convert import ViewContext, mapper
-from common.view.draw import REASON_COLORS, draw_hand
+from common.view.draw import draw_hand
 
 
 @mapper("binpick.GraspReply")

@@ -7,10 +7,8 @@ import rerun as rr
 
 from common.kinematics import tcp_poses
 from common.messages.path import PathReply
+from common.palette import SEGMENT_COLORS
 from common.view.convert import ViewContext, mapper
-
-SEGMENT_COLORS = {"to_pregrasp": (255, 255, 255), "approach": (255, 80, 80), "lift": (255, 160, 60),
-                  "to_place": (120, 220, 120), "retreat": (150, 150, 255), "to_wait": (200, 200, 200)}
 
 
 @mapper("binpick.PathReply")

@@ -6,10 +6,9 @@ import numpy as np
 import rerun as rr
 
 from common.messages.sim import JointState, ScanReply, Truth
+from common.palette import VIEW_COLORS
 from common.view.convert import ViewContext, mapper
 from common.view.draw import arm_link_poses, draw_object, log_robot_geometry, rr_quat
-
-VIEW_COLORS = [(66, 135, 245), (245, 166, 35), (80, 200, 120), (220, 80, 200), (200, 200, 60), (60, 200, 200)]
 
 
 @mapper("binpick.ScanReply")

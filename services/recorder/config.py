@@ -20,3 +20,5 @@ class RecorderConfig(BaseModel):
     flush_s: float = Field(default=1.0, gt=0, le=10, description="longest time between chunk flushes [s]; "
                                                                    "bounds what a crash loses")
     queue_size: int = Field(default=500_000, gt=0, description="samples buffered before drops [count]")
+    foxglove: bool = Field(default=True, description="also write Foxglove channels (scans, the arm's links, the "
+                           "cell, fitted parts, grasps, path, logs) and the robot's URDF (common.foxglove)")

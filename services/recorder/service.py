@@ -1,4 +1,5 @@
-"""Recorder wiring: ``binpick/**`` and liveliness changes -> one MCAP file per session."""
+"""Recorder wiring: ``binpick/**`` and liveliness changes -> one MCAP file per session, with Foxglove channels
+beside the binpick ones (``services.recorder.foxglove``) and the robot's URDF attached."""
 
 from __future__ import annotations
 
@@ -10,14 +11,18 @@ import socket
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from common.errors import BusError
+from common.foxglove import schema_specs
+from common.foxglove.robot import viewer_urdf
 from common.messages import wire_name
 from common.messages.infra import LivelinessChange, RecorderStatus, ServiceConfig, StatusRequest
 from services.recorder.config import RecorderConfig
+from services.recorder.foxglove import FoxgloveTap
 from services.recorder.writer import McapSessionWriter
 
 __all__ = ["git_revision", "register", "session_path"]
@@ -53,16 +58,29 @@ def register(bus: Any, cfg: RecorderConfig) -> Callable[[], None]:
         "started_utc": dt.datetime.now(dt.UTC).isoformat(), "recorder_config": cfg.model_dump_json(),
         "namespace": getattr(getattr(bus, "cfg", None), "namespace", ""),
     }}
-    writer = McapSessionWriter(path, metadata=meta, queue_size=cfg.queue_size, flush_s=cfg.flush_s)
+    fox_schemas, attachments = None, None
+    if cfg.foxglove:
+        fox_schemas, attachments = schema_specs(), [("robot.urdf", "application/xml", viewer_urdf().encode())]
+    writer = McapSessionWriter(path, metadata=meta, queue_size=cfg.queue_size, flush_s=cfg.flush_s,
+                               schemas=fox_schemas, attachments=attachments)
+    fox = FoxgloveTap(writer) if cfg.foxglove else None
     log.info("recording %s to %s", cfg.keys, path)
 
-    bus.subscribe_raw(cfg.keys, lambda s: writer.put(s.key, s.schema, s.payload, s.stamp_ns))
+    def on_sample(s) -> None:
+        writer.put(s.key, s.schema, s.payload, s.stamp_ns)
+        if fox is not None:
+            fox.offer(s.key, s.schema, s.payload, s.stamp_ns)
+
+    bus.subscribe_raw(cfg.keys, on_sample)
 
     asks: queue.Queue[str | None] = queue.Queue()
 
     def on_alive(service: str, alive: bool) -> None:
         msg = LivelinessChange(service=service, alive=alive)
-        writer.put(f"binpick/alive/{service}", wire_name(LivelinessChange), msg.model_dump_json().encode())
+        payload, now = msg.model_dump_json().encode(), time.time_ns()
+        writer.put(f"binpick/alive/{service}", wire_name(LivelinessChange), payload, now)
+        if fox is not None:
+            fox.offer(f"binpick/alive/{service}", wire_name(LivelinessChange), payload, now)
         if alive and service not in ("router", "recorder"):
             asks.put(service)
 
@@ -87,6 +105,8 @@ def register(bus: Any, cfg: RecorderConfig) -> Callable[[], None]:
 
     def finish() -> None:
         asks.put(None)
+        if fox is not None:  # its last messages go to the writer before it drains
+            writer.add_metadata("foxglove", fox.close())
         st = writer.close()
         log.info("recording finished: %s (%d messages, %d dropped)", path, st.written, st.dropped)
 

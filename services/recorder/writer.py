@@ -1,6 +1,9 @@
 """A thin typed MCAP writer for bus traffic: one channel per key, the pydantic JSON schema of each message as the
 channel schema (``jsonschema``), ``json`` message encoding, zstd chunks. One writer thread fed by a bounded
-queue; chunks are flushed at least every ``flush_s`` so a SIGKILL loses at most that much (STYLE 11)."""
+queue; chunks are flushed at least every ``flush_s`` so a SIGKILL loses at most that much (STYLE 11).
+
+Channels of other schemas (Foxglove's, ``common.foxglove``) are written with the schema record and message
+encoding given for them in ``schemas``; ``attachments`` (e.g. the robot's URDF) are written at the start."""
 
 from __future__ import annotations
 
@@ -11,7 +14,7 @@ import re
 import threading
 import time
 from pathlib import Path
-from typing import BinaryIO, NamedTuple
+from typing import Any, BinaryIO, NamedTuple
 
 from mcap.writer import CompressionType, Writer
 
@@ -38,7 +41,8 @@ class McapSessionWriter:
     """
 
     def __init__(self, out: str | Path | BinaryIO, metadata: dict[str, dict[str, str]] | None = None,
-                 queue_size: int = 200_000, flush_s: float = 1.0, chunk_size: int = 1 << 20):
+                 queue_size: int = 200_000, flush_s: float = 1.0, chunk_size: int = 1 << 20,
+                 schemas: dict[str, Any] | None = None, attachments: list[tuple[str, str, bytes]] | None = None):
         self._own = not hasattr(out, "write")
         self._stream: BinaryIO = open(out, "wb") if self._own else out
         self.path = None if not self._own else Path(out)
@@ -46,6 +50,11 @@ class McapSessionWriter:
         self._writer.start(profile="", library="binpick")
         for name, data in (metadata or {}).items():
             self._writer.add_metadata(name, data)
+        now = time.time_ns()
+        for name, media_type, data in attachments or ():
+            self._writer.add_attachment(create_time=now, log_time=now, name=name, media_type=media_type, data=data)
+        # schema name -> record (``.encoding``, ``.data``, ``.message_encoding``: a common.foxglove.SchemaSpec)
+        self._foreign = dict(schemas or {})
         self._queue: queue.Queue = queue.Queue(maxsize=queue_size)
         self._flush_s = flush_s
         self._schemas: dict[str, int] = {}
@@ -83,7 +92,10 @@ class McapSessionWriter:
         sid = self._schemas.get(schema_name)
         if sid is None:
             cls = REGISTRY.get(schema_name)
-            if cls is None:
+            foreign = self._foreign.get(schema_name)
+            if foreign is not None:
+                sid = self._writer.register_schema(schema_name, encoding=foreign.encoding, data=foreign.data)
+            elif cls is None:
                 sid = 0  # not one of ours: a schema-less JSON channel
             else:
                 data = json.dumps(cls.model_json_schema()).encode()
@@ -95,7 +107,9 @@ class McapSessionWriter:
         ck = f"{key}\0{schema_name}"
         cid = self._channels.get(ck)
         if cid is None:
-            cid = self._writer.register_channel(topic=key, message_encoding="json",
+            foreign = self._foreign.get(schema_name)
+            encoding = foreign.message_encoding if foreign is not None else "json"
+            cid = self._writer.register_channel(topic=key, message_encoding=encoding,
                                                 schema_id=self._schema_id(schema_name),
                                                 metadata={"schema_name": schema_name})
             self._channels[ck] = cid
