@@ -1,29 +1,67 @@
-"""binpick view FILE [-o out.rrd] [--png DIR] [--json]: a recording as a Rerun recording, and PNG snapshots."""
+"""binpick view FILE [-o out.rrd] [--png DIR]: a recording as a Rerun recording, and PNG snapshots.
+binpick view --live [--connect URL] / --foxglove [--ws-port P]: a running stack, live, in Rerun or Foxglove."""
 
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import json
 import sys
+import time
+from urllib.parse import urlparse
 
+from cli.stack import add_stack_arguments, bus_for
 from common.errors import ConfigError
 
-__all__ = ["add_view_parser", "cmd_view"]
+__all__ = ["add_view_parser", "check_loopback_url", "cmd_view"]
 
 
 def add_view_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("view", help="convert a recording to a Rerun .rrd (and PNG snapshots)")
-    p.add_argument("file", nargs="?", help="the MCAP recording to convert")
+    p = sub.add_parser("view", help="a recording as a Rerun .rrd (and PNG snapshots), or a running stack live in "
+                       "Rerun (--live) or Foxglove (--foxglove)",
+                       description="Convert a recording to a Rerun .rrd, or stream a running stack (binpick up, "
+                       "binpick demo) live: to a Rerun viewer with the same drawings as the .rrd (--live), and/or "
+                       "over the Foxglove WebSocket protocol on 127.0.0.1 with the channels a recording holds "
+                       "(--foxglove). The live views run until Ctrl-C.")
+    p.add_argument("file", nargs="?", help="the MCAP recording to convert (not with --live or --foxglove)")
     p.add_argument("-o", "--output", help="the .rrd to write (default: beside the MCAP)")
     p.add_argument("--png", metavar="DIR", help="also save PNG snapshots through a headless Rerun viewer")
     p.add_argument("--recover", action="store_true", help="read an unfinished (crashed) recording")
     p.add_argument("--json", action="store_true", help="print one JSON object (the .rrd, what was drawn) on stdout")
+    live = p.add_argument_group("live views of a running stack")
+    live.add_argument("--live", action="store_true", help="stream the stack to a Rerun viewer")
+    live.add_argument("--connect", metavar="URL", help="with --live: the Rerun viewer or server to stream to, on "
+                      "this machine (e.g. rerun+http://127.0.0.1:9876/proxy); default: spawn a viewer")
+    live.add_argument("--foxglove", action="store_true", help="serve the stack over the Foxglove WebSocket "
+                      "protocol on 127.0.0.1 (open ws://127.0.0.1:PORT in Foxglove)")
+    live.add_argument("--ws-port", type=int, default=8765, help="with --foxglove: the WebSocket port (0: any free "
+                      "one; default 8765)")
+    add_stack_arguments(p)
     p.set_defaults(func=cmd_view)
 
 
+def check_loopback_url(url: str) -> str:
+    """``url`` if its host is on this machine (127.0.0.0/8, ::1, localhost), else a ConfigError naming it."""
+    host = urlparse(url).hostname or ""
+    try:
+        ok = host == "localhost" or ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ConfigError(f"--connect {url}: the host '{host}' is not on this machine; live views stay on loopback "
+                          "(e.g. rerun+http://127.0.0.1:9876/proxy)")
+    return url
+
+
 def cmd_view(args: argparse.Namespace) -> int:
+    if args.live or args.foxglove:
+        if args.file:
+            raise ConfigError(f"give a recording ({args.file}) or --live / --foxglove, not both")
+        return _live(args)
     if not args.file:
-        raise ConfigError("give a recording FILE to convert")
+        raise ConfigError("give a recording FILE to convert, or --live / --foxglove for a running stack")
+    if args.connect:
+        raise ConfigError("--connect goes with --live")
     from cli.files import check_recording
     from common.view import convert, snapshot
 
@@ -43,4 +81,53 @@ def cmd_view(args: argparse.Namespace) -> int:
     for p in shots:
         print(f"snapshot {p}")
     print(f"open it with: rerun {st.path}")
+    return 0
+
+
+def _live(args: argparse.Namespace) -> int:
+    from common.bus import Bus
+    from common.live import LiveFeed
+    from common.service_main import stop_event
+
+    stop = stop_event()  # Ctrl-C or SIGTERM ends the stream cleanly (the Rerun stream flushed)
+    sinks, closers = [], []
+    try:
+        if args.foxglove:
+            from common.foxglove.server import FoxgloveLive
+
+            fox = FoxgloveLive(args.ws_port)
+            sinks.append(fox.feed)
+            closers.append(fox.stop)
+            print(f"foxglove: serving on ws://127.0.0.1:{fox.port} (in Foxglove: Open connection, Foxglove "
+                  "WebSocket; layout docs/foxglove/layout.json)", file=sys.stderr, flush=True)
+        if args.live:
+            import rerun as rr
+
+            from common.view import RerunMapper
+            from common.view.blueprint import blueprint
+
+            rec = rr.RecordingStream("binpick", recording_id=f"live-{time.strftime('%Y%m%dT%H%M%S')}")
+            if args.connect:
+                rec.connect_grpc(check_loopback_url(args.connect), default_blueprint=blueprint())
+            else:
+                rec.spawn(default_blueprint=blueprint())
+            view = RerunMapper(rec)
+            sinks.append(view.draw)
+            closers.append(lambda: (rec.flush(), rec.disconnect()))
+            print(f"rerun: streaming to {args.connect or 'a new viewer'}", file=sys.stderr, flush=True)
+
+        def sink(topic: str, schema_name: str, payload: bytes, log_time_ns: int) -> None:
+            for s in sinks:
+                s(topic, schema_name, payload, log_time_ns)
+
+        with Bus(bus_for(args), "view") as bus:
+            feed = LiveFeed(bus, sink)
+            print(f"live: following the stack on tcp/127.0.0.1:{args.port} (namespace '{args.namespace}'); "
+                  "Ctrl-C to stop", file=sys.stderr, flush=True)
+            stop.wait()
+            st = feed.close()
+    finally:
+        for close in reversed(closers):
+            close()
+    print(f"streamed {st.delivered} of {st.received} messages ({st.dropped} dropped, {st.failed} failed)")
     return 0

@@ -105,9 +105,11 @@ def test_parts_lists_the_catalogue(capsys):
     assert code == 0 and "cylinder_r30_l150" in out and "40 x 40 x 150" in out
 
 
-def test_view_needs_a_file(capsys):
+def test_view_needs_a_file_or_a_live_source(capsys):
     code, _, err = _run(capsys, "view")
-    assert code == 2 and "FILE" in err
+    assert code == 2 and "--live" in err
+    code, _, err = _run(capsys, "view", "--live", "--connect", "rerun+http://10.1.2.3:9876/proxy")
+    assert code == 2 and "not on this machine" in err
 
 
 def test_scanset_json_lists_the_files_it_wrote(tmp_path, capsys):

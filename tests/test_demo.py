@@ -1,11 +1,12 @@
 """End to end: `binpick demo` clears the paper's scene through every real process; the recording (its binpick
-and Foxglove channels), its Rerun view and replaying each planning service on it (the replies reproduced
-exactly)."""
+and Foxglove channels), its Rerun view, the live views that watched it (Rerun and Foxglove clients counting what
+they got) and replaying each planning service on it (the replies reproduced exactly)."""
 
 from __future__ import annotations
 
 import json
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -21,6 +22,7 @@ from common.recording import iter_messages, read_summary
 from common.view import rrd_entities
 from conftest import REPO, free_port
 from foxglove_checks import cloud_points, entities, foxglove_channels, frame_in_base, pose_matrix, robot_description
+from live_clients import FoxgloveClient, RerunSink
 
 
 def _binpick(*args: str, timeout: float) -> subprocess.CompletedProcess:
@@ -33,17 +35,48 @@ class DemoRun(NamedTuple):
     wall: float
     mcaps: list[Path]
     tmp: Path
+    rerun: str  # what `binpick view --live` printed
+    live_rrd: Path  # what the Rerun sink it streamed to saved
+    foxglove: str  # what `binpick view --foxglove` printed
+    ws: FoxgloveClient  # the WebSocket client that watched it
+
+
+def _stop(proc: subprocess.Popen, timeout_s: float = 60.0) -> str:
+    """End a live view by its PID with Ctrl-C (it flushes and says what it streamed); its output."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        out, _ = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate(timeout=10)
+    return out
 
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
+    """`binpick demo`, watched live while it runs: `binpick view --live` streaming to a Rerun sink and
+    `binpick view --foxglove` serving a WebSocket client, both on loopback, both started before the stack."""
     tmp = tmp_path_factory.mktemp("demo")
-    t0 = time.monotonic()
-    out = _binpick("demo", "--run-dir", str(tmp / "run"), "--port", str(free_port()), "--namespace", "demotest",
-                   "--recordings", str(tmp / "rec"), timeout=300)
-    wall = time.monotonic() - t0
+    stack = ["--port", str(free_port()), "--namespace", "demotest"]
+    sink = RerunSink(tmp / "live.rrd", free_port())
+    ws_port = free_port()
+    views = [subprocess.Popen([sys.executable, "-m", "cli.main", "view", *args, *stack], cwd=REPO, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+             for args in (["--live", "--connect", sink.url], ["--foxglove", "--ws-port", str(ws_port)])]
+    ws = FoxgloveClient(ws_port, timeout_s=300)
+    ws.start()
+    try:
+        t0 = time.monotonic()
+        out = _binpick("demo", "--run-dir", str(tmp / "run"), *stack, "--recordings", str(tmp / "rec"),
+                       timeout=300)
+        wall = time.monotonic() - t0
+    finally:
+        rerun, foxglove = (_stop(v) for v in views)
+        ws.stop()
+        sink.stop()
     mcaps = list((tmp / "rec").glob("*_demo.mcap"))
-    return DemoRun(out, wall, mcaps, tmp)
+    return DemoRun(out, wall, mcaps, tmp, rerun, tmp / "live.rrd", foxglove, ws)
 
 
 @pytest.mark.slow
@@ -180,3 +213,54 @@ def test_the_foxglove_layout_names_what_the_demo_records(demo):
     wanted |= {re.match(r'"([^"]+)"', p["value"]).group(1) for p in cfg["Plot!timings"]["paths"]}
     recorded = set(read_summary(demo.mcaps[0]).counts)
     assert wanted <= recorded, wanted - recorded
+
+
+def _rrd_rows(rrd: Path) -> int:
+    """The rows an .rrd holds (``rerun rrd stats``, Overview)."""
+    exe = Path(sys.executable).with_name("rerun")
+    out = subprocess.run([str(exe), "rrd", "stats", str(rrd)], capture_output=True, text=True, timeout=120,
+                         check=True).stdout
+    digits = re.search(r"^num_rows = (.+)$", out, flags=re.M).group(1)
+    return int(re.sub(r"\D", "", digits))  # printed with thin-space thousands separators
+
+
+@pytest.mark.slow
+def test_binpick_view_live_streamed_the_demo_to_a_rerun_server(demo):
+    """The Rerun sink `binpick view --live` streamed to holds what the offline view draws: the scans, the merged
+    cloud, the fitted parts, the path, the arm moving and the logs, as they happened."""
+    assert demo.out.returncode == 0
+    m = re.search(r"streamed (\d+) of (\d+) messages \((\d+) dropped, (\d+) failed\)", demo.rerun)
+    assert m, demo.rerun
+    delivered, received, dropped, failed = map(int, m.groups())
+    assert delivered == received > 1000 and dropped == failed == 0
+    ents = rrd_entities(demo.live_rrd)
+    expected = {"/world/scan/front", "/world/scan/up", "/world/merged", "/world/fitted/obj0", "/world/path/tcp",
+                "/world/robot/wrist_3_link", "/world/truth/cyl_top", "/timings/phase/recognize", "/logs/cell"}
+    assert expected <= ents, expected - ents
+    joint_states = read_summary(demo.mcaps[0]).counts["binpick/sim/joint_state"]
+    assert _rrd_rows(demo.live_rrd) > joint_states  # every joint state moves seven links
+
+
+@pytest.mark.slow
+def test_binpick_view_foxglove_served_the_demo_to_a_websocket_client(demo):
+    """A Foxglove WebSocket client of `binpick view --foxglove` got the Foxglove channels (decodable with the
+    schemas the server advertised) and the binpick ones, as the recording holds them."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    ws = demo.ws
+    assert ws.error is None and ws.server_info.get("name") == "binpick", (ws.error, demo.foxglove)
+    assert "ws://127.0.0.1:" in demo.foxglove and "streamed" in demo.foxglove
+    counts = ws.counts
+    for topic in ("/scan/front", "/scan/up", "/recognition/merged", "/scene/cell", "/scene/fitted",
+                  "/scene/grasps", "/scene/path", "/robot_description"):
+        assert counts[topic] >= 1, (topic, dict(counts))
+    assert counts["/tf"] > 100 and counts["/log"] > 10 and counts["binpick/cell/event"] > 10
+    assert ws.channels["/tf"]["schemaName"] == "foxglove.FrameTransforms"
+    fds = descriptor_pb2.FileDescriptorSet.FromString(ws.schema("/tf"))
+    pool = descriptor_pool.DescriptorPool()
+    for f in fds.file:
+        pool.Add(f)
+    tfs = message_factory.GetMessageClass(pool.FindMessageTypeByName("foxglove.FrameTransforms"))
+    last = tfs.FromString(ws.last["/tf"])
+    assert [t.child_frame_id for t in last.transforms][-3:] == ["flange", "tcp", "lrf"]
+    assert json.loads(ws.last["/robot_description"])["data"].startswith("<?xml")

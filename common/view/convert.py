@@ -1,5 +1,6 @@
 """Convert a recording into a Rerun recording. Each message type has one mapping function, registered with
 ``@mapper("binpick.<Model>")``; messages are timed from their own stamps on the ``time`` timeline.
+``RerunMapper`` draws samples on any recording stream: the offline conversion and the live view share it.
 
 A mapping function is ``fn(rec, msg, ctx)``: ``rec`` the ``rr.RecordingStream``, ``msg`` the validated
 pydantic message, ``ctx`` a ``ViewContext`` (the topic, and state shared between mappings such as the last
@@ -21,7 +22,7 @@ import rerun as rr
 from common.messages import REGISTRY
 from common.recording import iter_messages
 
-__all__ = ["MAPPERS", "ConvertStats", "ViewContext", "convert", "mapper", "rrd_entities"]
+__all__ = ["MAPPERS", "ConvertStats", "RerunMapper", "ViewContext", "convert", "mapper", "rrd_entities"]
 
 log = logging.getLogger(__name__)
 MAPPERS: dict[str, Callable[[rr.RecordingStream, Any, ViewContext], None]] = {}
@@ -69,46 +70,61 @@ def _load_mappings() -> None:
                 raise
 
 
+class RerunMapper:
+    """Draws binpick samples on one Rerun recording stream (a file, a viewer or a server): the mapping the
+    offline conversion and the live view (``binpick view --live``) share."""
+
+    def __init__(self, rec: rr.RecordingStream) -> None:
+        _load_mappings()
+        self.rec = rec
+        self.ctx = ViewContext()
+        self.messages = 0
+        self.drawn, self.skipped, self.failed = Counter(), Counter(), Counter()
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+
+    def draw(self, topic: str, schema_name: str, data: bytes, publish_time_ns: int) -> bool:
+        """Draw one sample, timed by its own stamp on the ``time`` timeline; False if it has no mapping or
+        could not be drawn (counted)."""
+        self.messages += 1
+        fn, cls = MAPPERS.get(schema_name), REGISTRY.get(schema_name)
+        if fn is None or cls is None:
+            self.skipped[schema_name or topic] += 1
+            return False
+        try:
+            msg = cls.model_validate_json(data)
+        except ValueError:
+            self.failed[schema_name] += 1
+            return False
+        self.ctx.topic = topic
+        self.ctx.stamp_ns = getattr(msg, "stamp_ns", 0) or publish_time_ns
+        self.rec.set_time("time", timestamp=np.datetime64(self.ctx.stamp_ns, "ns"))
+        try:
+            fn(self.rec, msg, self.ctx)
+        except Exception:
+            log.exception("could not draw %s on %s", schema_name, topic)
+            self.failed[schema_name] += 1
+            return False
+        self.drawn[schema_name] += 1
+        return True
+
+
 def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, recover: bool | None = None,
             progress: Callable[[int], None] | None = None) -> ConvertStats:
     """Write ``rrd_path`` (default: beside the MCAP) with the blueprint; returns what was drawn."""
     from common.view.blueprint import blueprint
 
-    _load_mappings()
     mcap_path = Path(mcap_path)
     rrd_path = Path(rrd_path) if rrd_path else mcap_path.with_suffix(".rrd")
     rec = rr.RecordingStream("binpick", recording_id=mcap_path.stem)
     rec.save(str(rrd_path), default_blueprint=blueprint())
-    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    ctx = ViewContext()
-    drawn, skipped, failed = Counter(), Counter(), Counter()
-    n = 0
+    view = RerunMapper(rec)
     for m in iter_messages(mcap_path, recover=recover):
-        n += 1
-        fn = MAPPERS.get(m.schema_name)
-        cls = REGISTRY.get(m.schema_name)
-        if fn is None or cls is None:
-            skipped[m.schema_name or m.topic] += 1
-            continue
-        try:
-            msg = cls.model_validate_json(m.data)
-        except ValueError:
-            failed[m.schema_name] += 1
-            continue
-        ctx.topic = m.topic
-        ctx.stamp_ns = getattr(msg, "stamp_ns", 0) or m.publish_time_ns
-        rec.set_time("time", timestamp=np.datetime64(ctx.stamp_ns, "ns"))
-        try:
-            fn(rec, msg, ctx)
-            drawn[m.schema_name] += 1
-        except Exception:
-            log.exception("could not draw %s on %s", m.schema_name, m.topic)
-            failed[m.schema_name] += 1
-        if progress and n % 200 == 0:
-            progress(n)
+        view.draw(m.topic, m.schema_name, m.data, m.publish_time_ns)
+        if progress and view.messages % 200 == 0:
+            progress(view.messages)
     rec.flush()
     rec.disconnect()
-    return ConvertStats(str(rrd_path), n, drawn, skipped, failed, ctx.moments)
+    return ConvertStats(str(rrd_path), view.messages, view.drawn, view.skipped, view.failed, view.ctx.moments)
 
 
 def rrd_entities(rrd_path: str | Path) -> set[str]:
