@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import base64
 import json
+import re
 import signal
 import socket
 import struct
@@ -69,6 +70,7 @@ class FoxgloveClient(threading.Thread):
         self.last: dict[str, bytes] = {}
         self.server_info: dict = {}
         self.error: str | None = None
+        self.refused: Counter[int] = Counter()  # channel id -> subscriptions the server refused
         self._halt = threading.Event()
 
     def stop(self, timeout_s: float = 20.0) -> None:
@@ -109,6 +111,14 @@ class FoxgloveClient(threading.Thread):
     def _control(self, ws, msg: dict, by_sub: dict[int, str]) -> None:
         if msg.get("op") == "serverInfo":
             self.server_info = msg
+        elif msg.get("op") == "status" and (m := re.match(r"Unknown channel ID: (\d+)", msg.get("message", ""))):
+            # foxglove-sdk 0.30 can refuse a subscription sent right after a new channel's advertisement: again
+            cid = int(m.group(1))
+            self.refused[cid] += 1
+            sub = next((s for s, t in by_sub.items() if self.channels.get(t, {}).get("id") == cid), None)
+            if sub is not None and self.refused[cid] <= 5:
+                time.sleep(0.05 * self.refused[cid])
+                ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": sub, "channelId": cid}]}))
         elif msg.get("op") == "advertise":
             subs = []
             for ch in msg["channels"]:

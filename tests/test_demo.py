@@ -256,6 +256,8 @@ def test_binpick_view_foxglove_served_the_demo_to_a_websocket_client(demo):
         assert counts[topic] >= 1, (topic, dict(counts))
     assert counts["/tf"] > 100 and counts["/log"] > 10 and counts["binpick/cell/event"] > 10
     assert ws.channels["/tf"]["schemaName"] == "foxglove.FrameTransforms"
+    # the 3-D channels exist before a client connects, so none of its subscriptions to them was refused
+    assert not [t for t, ch in ws.channels.items() if t.startswith("/") and ws.refused[ch["id"]]], ws.refused
     fds = descriptor_pb2.FileDescriptorSet.FromString(ws.schema("/tf"))
     pool = descriptor_pool.DescriptorPool()
     for f in fds.file:

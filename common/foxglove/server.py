@@ -1,7 +1,12 @@
 """A live stack over the Foxglove WebSocket protocol (foxglove-sdk's server, on 127.0.0.1 only): the Foxglove
 channels the mappings make (``common.foxglove``) and the binpick JSON channels beside them, as a recording holds
 them, plus the URDF on /robot_description. A client that subscribes to a channel first gets its last message
-again (the URDF, the cell, the last scan...), so a viewer opened mid-session sees the scene at once."""
+again (the URDF, the cell, the last scan...), so a viewer opened mid-session sees the scene at once.
+
+Two races in foxglove-sdk 0.30's server shape this: a subscription sent right after a channel's advertisement
+can be refused ("Unknown channel ID"), so the 3-D channels are all created at start (a client that connects
+gets them in its first advertisement); and ``on_subscribe`` can run before the client's sink is registered
+(foxglove-sdk pull request 533), so the last message is sent again a moment later."""
 
 from __future__ import annotations
 
@@ -13,12 +18,19 @@ from functools import cache
 
 import foxglove
 
-from common.foxglove.mapping import FoxgloveMapper, FoxMessage, SchemaSpec
+from common.foxglove.mapping import FoxgloveMapper, FoxMessage, SchemaSpec, schema_specs
 from common.messages import REGISTRY
 
 __all__ = ["FoxgloveLive"]
 
 log = logging.getLogger(__name__)
+REPLAY_DELAY_S = 0.25  # after a subscription, before its channel's last message is sent again (see above)
+STATIC_TOPICS = {"/robot_description": "std_msgs/String", "/tf": "foxglove.FrameTransforms", "/log": "foxglove.Log",
+                 **{f"/scan/{v}": "foxglove.PointCloud" for v in ("front", "up", "left", "right")},
+                 "/recognition/merged": "foxglove.PointCloud",
+                 **{f"/scene/{s}": "foxglove.SceneUpdate" for s in ("cell", "fitted", "grasps", "path", "truth",
+                                                                     "scan")}}
+"""The Foxglove channels the mappings write (the sim's default views), created before any client connects."""
 
 
 @cache
@@ -35,7 +47,7 @@ class _Listener(foxglove.websocket.ServerListener):
         self._live = live
 
     def on_subscribe(self, client, channel) -> None:
-        self._live.replay_last(channel.topic)
+        threading.Timer(REPLAY_DELAY_S, self._live.replay_last, args=(channel.topic,)).start()
 
 
 class FoxgloveLive:
@@ -53,6 +65,9 @@ class FoxgloveLive:
                                              server_listener=_Listener(self), message_backlog_size=20_000)
         self.port = self._server.port
         self.sent = 0
+        specs = schema_specs()
+        for topic, schema in STATIC_TOPICS.items():
+            self._channel(topic, specs[schema])
         self._log(self._mapper.robot_description(time.time_ns()))
 
     def _channel(self, topic: str, spec: SchemaSpec | None) -> foxglove.Channel:
