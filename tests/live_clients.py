@@ -11,7 +11,6 @@ import signal
 import socket
 import struct
 import subprocess
-import sys
 import threading
 import time
 from collections import Counter
@@ -19,6 +18,8 @@ from pathlib import Path
 
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
+
+from common.view.snapshot import rerun_executable
 
 MESSAGE_DATA = 0x01  # the Foxglove WebSocket protocol's server binary opcode for a message
 
@@ -33,10 +34,9 @@ class RerunSink:
     """``rerun --save PATH --port PORT``: a gRPC server on 127.0.0.1 writing every message it gets to PATH."""
 
     def __init__(self, path: Path, port: int, timeout_s: float = 30.0):
-        exe = Path(sys.executable).with_name("rerun")
         self.path, self.port = Path(path), port
-        self.proc = subprocess.Popen([str(exe), "--save", str(self.path), "--bind", "127.0.0.1", "--port", str(port)],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.proc = subprocess.Popen([rerun_executable(), "--save", str(self.path), "--bind", "127.0.0.1", "--port",
+                                      str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         deadline = time.monotonic() + timeout_s
         while not _port_open(port):
             if self.proc.poll() is not None or time.monotonic() > deadline:

@@ -71,10 +71,12 @@ def demo(tmp_path_factory):
         out = _binpick("demo", "--run-dir", str(tmp / "run"), *stack, "--recordings", str(tmp / "rec"),
                        timeout=300)
         wall = time.monotonic() - t0
-    finally:
-        rerun, foxglove = (_stop(v) for v in views)
-        ws.stop()
-        sink.stop()
+    finally:  # every one of them ended, whatever failed
+        try:
+            rerun, foxglove = [_stop(v) for v in views]
+        finally:
+            ws.stop()
+            sink.stop()
     mcaps = list((tmp / "rec").glob("*_demo.mcap"))
     return DemoRun(out, wall, mcaps, tmp, rerun, tmp / "live.rrd", foxglove, ws)
 

@@ -84,6 +84,13 @@ def test_viewer_urdf_is_the_kinematic_robot_with_a_visual_per_shape():
     visuals = {link.get("name"): len(link.findall("visual")) for link in root.iter("link")}
     assert all(visuals[link] >= 1 for link in LINKS) and visuals["flange"] == 4  # palm, two fingers, LRF
     assert {g.tag for g in root.iter("geometry") for g in g} == {"box", "cylinder", "sphere"}
+    from common.robot import GRIPPER
+
+    palm = next(v for v in root.iter("visual") if v.get("name") == "palm")
+    assert [float(x) for x in palm.find("geometry/box").get("size").split()] == pytest.approx(
+        [2 * h for h in GRIPPER.palm_half])
+    assert [float(x) for x in palm.find("origin").get("xyz").split()] == pytest.approx(
+        [0.0, 0.0, GRIPPER.palm_depth / 2])
 
 
 def test_scan_reply_gives_one_cloud_per_view_with_its_points():

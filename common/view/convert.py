@@ -115,6 +115,7 @@ def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, recover: 
 
     mcap_path = Path(mcap_path)
     rrd_path = Path(rrd_path) if rrd_path else mcap_path.with_suffix(".rrd")
+    rrd_path.parent.mkdir(parents=True, exist_ok=True)  # an unwritable place fails here, as an OSError naming it
     rec = rr.RecordingStream("binpick", recording_id=mcap_path.stem)
     rec.save(str(rrd_path), default_blueprint=blueprint())
     view = RerunMapper(rec)

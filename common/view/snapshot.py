@@ -15,7 +15,7 @@ from pathlib import Path
 
 from common.errors import BinpickError
 
-__all__ = ["snapshot"]
+__all__ = ["rerun_executable", "snapshot"]
 
 
 def _free_port() -> int:
@@ -24,11 +24,21 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _rerun_exe() -> str:
+def rerun_executable() -> str:
+    """The rerun binary itself (rerun-sdk's ``rerun_cli``), not the ``rerun`` script that runs it as a child:
+    a signal sent to its PID then reaches the process that holds the port and the files."""
+    try:
+        import rerun_cli
+
+        exe = Path(rerun_cli.__file__).with_name("rerun")
+        if exe.exists():
+            return str(exe)
+    except ImportError:
+        pass
     cand = Path(sys.executable).with_name("rerun")
     exe = str(cand) if cand.exists() else shutil.which("rerun")
     if not exe:
-        raise BinpickError("the `rerun` executable (rerun-sdk) is not installed")
+        raise BinpickError("the rerun executable (rerun-sdk) is not installed")
     return exe
 
 
@@ -42,7 +52,7 @@ def snapshot(rrd: str | Path, out_dir: str | Path, moments: list[tuple[str, int]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     port = _free_port()
-    proc = subprocess.Popen([_rerun_exe(), "--headless", "--bind", "127.0.0.1", "--port", str(port)],
+    proc = subprocess.Popen([rerun_executable(), "--headless", "--bind", "127.0.0.1", "--port", str(port)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + timeout_s
