@@ -103,7 +103,7 @@ def add_part_parser(sub: argparse._SubParsersAction) -> None:
     catalogue(add)
     add.set_defaults(func=cmd_add)
 
-    ls = ps.add_parser("list", help="the parts of the catalogue")
+    ls = ps.add_parser("list", help="the part models of the catalogue: shape, size, symmetry, pieces, grasps")
     ls.add_argument("--json", action="store_true", help="one JSON object on stdout")
     catalogue(ls)
     ls.set_defaults(func=cmd_list)
@@ -133,23 +133,42 @@ def cmd_add(args: argparse.Namespace) -> int:
     return 0
 
 
+def _symmetry_words(sym) -> str:
+    words = ["continuous about z" if sym.continuous_z else f"{sym.z_order}-fold about z" if sym.z_order > 1 else "",
+             "end for end" if sym.flip else ""]
+    return " + ".join(w for w in words if w) or "none"
+
+
 def cmd_list(args: argparse.Namespace) -> int:
+    """Every model of the catalogue the cell would read (``--catalogue``, else ``./parts`` when it exists, else
+    the built-in primitives), a user part with its pieces, grasps and source."""
+    from common.parts import open_catalogue
     from common.parts.store import list_parts
 
-    root = _catalogue_dir(args)
-    parts = list_parts(root)
+    cat, root = open_catalogue(args.catalogue)
+    stored = {p.name: p for p in list_parts(root)} if root is not None and root.is_dir() else {}
+    rows = []
+    for mid in cat.ids:
+        model, spec, part = cat.get(mid), cat.spec(mid), stored.get(mid)
+        sym = model.symmetry
+        rows.append({"name": mid, "shape": spec.get("shape", "?"),
+                     "extents_mm": [round(2000 * h, 3) for h in model.half_extents_m],
+                     "symmetry": {"continuous_z": sym.continuous_z, "z_order": sym.z_order, "flip": sym.flip},
+                     "symmetry_text": _symmetry_words(sym), "convex_pieces": len(spec.get("convex") or ()),
+                     "grasps": part.n_grasps if part else 0, "source": part.source if part else "",
+                     "path": str(part.path) if part else ""})
+    where = str(root) if root is not None else "built-in (common/parts/catalogue.json)"
     if args.json:
-        print(json.dumps({"catalogue": str(root), "parts": [
-            {"name": p.name, "path": str(p.path), "extents_mm": list(p.extents_mm), "convex_pieces": p.n_pieces,
-             "grasps": p.n_grasps, "symmetry": p.symmetry, "source": p.source} for p in parts]}))
+        print(json.dumps({"catalogue": where, "parts": rows}))
         return 0
-    if not parts:
+    print(f"catalogue: {where}")
+    print(f"{'name':<20} {'shape':<14} {'extents [mm]':<18} {'pieces':>6} {'grasps':>6}  symmetry")
+    for r in rows:
+        ext = " x ".join(f"{x:.0f}" for x in r["extents_mm"])
+        print(f"{r['name']:<20} {r['shape']:<14} {ext:<18} {r['convex_pieces']:>6} {r['grasps']:>6}  "
+              f"{r['symmetry_text']}")
+    if root is not None and not rows:
         print(f"no parts in {root} (binpick part add FILE --name NAME)")
-        return 0
-    print(f"{'name':<20} {'extents [mm]':<22} {'pieces':>6} {'grasps':>6}  symmetry")
-    for p in parts:
-        ext = " x ".join(f"{x:.0f}" for x in p.extents_mm)
-        print(f"{p.name:<20} {ext:<22} {p.n_pieces:>6} {p.n_grasps:>6}  {p.symmetry}")
     return 0
 
 

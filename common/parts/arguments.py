@@ -11,7 +11,7 @@ __all__ = ["add_catalogue_arguments", "catalogue_from_args"]
 def add_catalogue_arguments(p: argparse.ArgumentParser) -> None:
     """--catalogue and --models, for the commands that start a stack or run a bench on parts."""
     p.add_argument("--catalogue", default=None, metavar="DIR",
-                   help="the parts catalogue every service reads (a directory `binpick part add` writes, or a "
+                   help="the parts catalogue every service reads (a directory that binpick part add writes, or a "
                    "catalogue JSON file); default: $BINPICK_CATALOGUE, else ./parts if it exists, else the "
                    "built-in cylinder and square pillar")
     p.add_argument("--models", default=None, metavar="A,B",

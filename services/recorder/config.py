@@ -22,3 +22,5 @@ class RecorderConfig(BaseModel):
     queue_size: int = Field(default=500_000, gt=0, description="samples buffered before drops [count]")
     drain_s: float = Field(default=5.0, ge=0, le=60, description="at stop, longest wait for the other services' "
                            "liveliness to end before the file closes [s]")
+    foxglove: bool = Field(default=True, description="also write Foxglove channels (scans, the arm's links, the "
+                           "cell, fitted parts, grasps, path, logs) and the robot's URDF (common.foxglove)")
