@@ -1,6 +1,6 @@
 """``binpick part add | list | show | remove | examples``: a user's CAD parts in a catalogue directory.
 
-``part add FILE --name NAME [--unit mm|cm|m] [--catalogue DIR] [--force]`` reads an STL, OBJ or PLY file, checks
+``part add FILE --name NAME [--unit mm|cm|m|in] [--catalogue DIR] [--force]`` reads an STL, OBJ or PLY file, checks
 it (watertight, manifold, not degenerate, fits the gripper and the bin; ``common.parts.importer``), moves it
 into the model frame in metres, decomposes it into convex pieces (CoACD), samples its antipodal grasps
 (``services.grasp.antipodal``), renders a preview and writes the part atomically (``common.parts.store``).
@@ -97,7 +97,8 @@ def add_part_parser(sub: argparse._SubParsersAction) -> None:
     add = ps.add_parser("add", help="import an STL, OBJ or PLY file as a part")
     add.add_argument("file", help="the mesh file (a watertight solid)")
     add.add_argument("--name", required=True, help="the part's name (a letter, then letters, digits, _)")
-    add.add_argument("--unit", choices=("mm", "cm", "m"), default="mm", help="the file's length unit (default mm)")
+    add.add_argument("--unit", choices=("mm", "cm", "m", "in"), default="mm",
+                     help="the file's length unit (in: inches; default mm)")
     add.add_argument("--force", action="store_true", help="replace a part of the same name")
     add.add_argument("--no-preview", action="store_true", help="skip the preview picture")
     catalogue(add)

@@ -96,7 +96,7 @@ def test_demo_clears_the_paper_scene_without_touching_non_targets(demo):
 def test_the_demos_stop_loses_nothing(demo):
     """Every service says at its stop how many samples it put on each key; the recording holds exactly that
     many (from start-up to the stop: 0 lost), and each service's liveliness ending."""
-    _, _, mcaps, _ = demo
+    mcaps = demo.mcaps
     s = read_summary(mcaps[0])
     services = ("sim", "recognition", "grasp", "path", "cell")
     stopped = {m.json()["service"]: m.json() for m in iter_messages(mcaps[0], topics=[

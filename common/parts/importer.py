@@ -21,7 +21,8 @@ from common.parts.symmetry import NO_SYMMETRY, Symmetry
 
 __all__ = ["UNITS", "ImportedMesh", "PartError", "SizeLimits", "detect_symmetry", "import_mesh", "read_mesh"]
 
-UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
+UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "in": 0.0254}
+MERGE_SHARE = 1e-6  # corners closer than this share of the bounding diagonal are one vertex
 SUFFIXES = (".stl", ".obj", ".ply")
 
 
@@ -70,6 +71,12 @@ def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     mesh = o3d.io.read_triangle_mesh(str(p))
     if len(mesh.triangles) == 0:
         raise PartError(f"'{p}': holds no triangles (an empty or unreadable {p.suffix[1:].upper()} file)")
+    # A CAD export writes each triangle's corners apart, and the copies of one corner can differ in the last
+    # digits (a trimesh sample STL: 44-576 edges open when merged exactly, none at 1e-8 of its diagonal): merge
+    # corners closer than MERGE_SHARE of the diagonal, far below any feature a cell could see.
+    v0 = np.asarray(mesh.vertices)
+    if np.isfinite(v0).all():
+        mesh.merge_close_vertices(MERGE_SHARE * float(np.linalg.norm(v0.max(axis=0) - v0.min(axis=0))))
     mesh.remove_duplicated_vertices()
     mesh.remove_degenerate_triangles()
     mesh.remove_duplicated_triangles()
@@ -199,7 +206,7 @@ def import_mesh(path: str | Path, unit: str = "mm", limits: SizeLimits | None = 
     longest, narrowest = float(ext[2]), float(ext[0])
     if longest > limits.max_length_m:
         raise PartError(f"'{name}': {longest:.3g} m long read in {unit}, larger than the bin allows "
-                        f"({limits.max_length_m:.2f} m); is the file in another unit (--unit mm, cm or m)?")
+                        f"({limits.max_length_m:.2f} m); is the file in another unit (--unit mm, cm, m or in)?")
     if longest < limits.min_length_m:
         raise PartError(f"'{name}': {longest * 1e3:.3g} mm long in {unit}, smaller than the cell can see and take "
                         f"({limits.min_length_m * 1e3:.0f} mm); is it in another unit than --unit {unit}?")

@@ -82,7 +82,11 @@ def register(bus: Any, cfg: RecorderConfig) -> Callable[[], None]:
     fox = FoxgloveTap(writer) if cfg.foxglove else None
     log.info("recording %s to %s", cfg.keys, path)
 
+    closing = threading.Event()
+
     def on_sample(s) -> None:
+        if closing.is_set() and s.key.rsplit("/", 1)[-1] == "recorder":
+            return  # the recorder's own logs and stop notice while its file closes cannot be in that file
         writer.put(s.key, s.schema, s.payload, s.stamp_ns)
         if fox is not None:
             fox.offer(s.key, s.schema, s.payload, s.stamp_ns)
@@ -124,6 +128,7 @@ def register(bus: Any, cfg: RecorderConfig) -> Callable[[], None]:
     def finish() -> None:
         asks.put(None)
         drain(bus, alive_now, cfg.drain_s)
+        closing.set()
         if fox is not None:  # its last messages go to the writer before it drains
             writer.add_metadata("foxglove", fox.close())
         st = writer.close()

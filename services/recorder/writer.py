@@ -72,6 +72,8 @@ class McapSessionWriter:
         """Queue one sample; returns False (and counts a drop) if the queue is full or closed."""
         if self._closed:
             self._dropped += 1
+            if not key.endswith("/recorder"):  # its own log would come back here: no loop
+                log.warning("a sample on %s came after the file closed: dropped", key)
             return False
         try:
             self._queue.put_nowait((key, schema_name, payload, log_time_ns or time.time_ns()))
