@@ -263,3 +263,23 @@ def test_the_broad_phase_passes_every_cloud_contact_to_the_exact_test():
         assert got == want, i
         n_hits += bool(want)
     assert 40 < n_hits < 360  # a mix of free and grazing configurations
+
+
+def test_a_thin_long_piece_beside_the_arm_gets_a_cover_of_its_own_length():
+    """A held plate's piece 127 mm long and 2 mm across needs more spheres than the arm's parts: the broad
+    phase pads every part to the longest cover (it crashed on the first pick of such a part)."""
+    import itertools
+
+    from scipy.spatial import ConvexHull
+
+    from common.parts import ConvexPiece
+    from services.path.broadphase import part_arrays
+
+    arm = robot_parts(0.09)
+    corners = np.array(list(itertools.product((-0.001, 0.001), (-0.001, 0.001), (-0.0635, 0.0635))))
+    piece = ConvexPiece.from_hull(corners, ConvexHull(corners).simplices)
+    plate = arm[0]._replace(name="held:plate", kind="convex", size=(0.001, 0.001, 0.0635), piece=piece)
+    pa = part_arrays([*arm, plate])
+    _, r = sphere_cover("convex", plate.size)
+    assert len(r) > 12 and pa.s_local.shape[:2] == pa.s_r.shape == (len(arm) + 1, len(r))
+    np.testing.assert_allclose(pa.s_r[-1], r)

@@ -126,6 +126,9 @@ def part_arrays(parts: list[Part], key: tuple | None = None) -> _PartArrays:
     got = _PART_CACHE.get(key)
     if got is None:
         cover = [_padded_cover(p.kind, p.size) for p in parts]
+        k = max(len(r) for _, r in cover)  # a long thin piece (a plate's edge) needs more than _K spheres
+        cover = [(c[np.minimum(np.arange(k), len(r) - 1)], r[np.minimum(np.arange(k), len(r) - 1)])
+                 for c, r in cover]
         links = np.array([p.link for p in parts])
         T_lp = np.stack([p.T_link_part for p in parts])
         got = _PartArrays(np.array([p.radius_m for p in parts]), np.stack([c for c, _ in cover]),
