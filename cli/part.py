@@ -49,9 +49,11 @@ def add_part(path: str | Path, name: str, catalogue_dir: str | Path, unit: str =
     ext = mesh.extents_m * 1e3
     note(f"  read {path}: {len(mesh.faces)} triangles, {ext[0]:.1f} x {ext[1]:.1f} x {ext[2]:.1f} mm, "
          f"{mesh.volume_m3 * 1e9:.0f} mm^3, symmetry: {_symmetry_text(mesh.symmetry)}")
-    note("  convex decomposition (CoACD) ...")
+    note(f"  convex decomposition (CoACD; seconds for a simple part, minutes for {len(mesh.faces)} triangles of "
+         "fine detail) ..." if len(mesh.faces) > 2000 else "  convex decomposition (CoACD) ...")
+    t1 = time.perf_counter()
     pieces = decompose(mesh.vertices, mesh.faces)
-    note(f"  {len(pieces)} convex pieces")
+    note(f"  {len(pieces)} convex pieces in {time.perf_counter() - t1:.0f} s")
     with tempfile.TemporaryDirectory(prefix="binpick-part-") as tmp:
         staged = write_part(tmp, name, mesh.vertices, mesh.faces, mesh.symmetry, pieces, [], {})
         model = load_catalogue(tmp).get(name)

@@ -8,6 +8,7 @@ import ipaddress
 import json
 import sys
 import time
+from pathlib import Path
 from urllib.parse import urlparse
 
 from cli.stack import add_stack_arguments, bus_for
@@ -36,6 +37,8 @@ def add_view_parser(sub: argparse._SubParsersAction) -> None:
                       "protocol on 127.0.0.1 (open ws://127.0.0.1:PORT in Foxglove)")
     live.add_argument("--ws-port", type=int, default=8765, help="with --foxglove: the WebSocket port (0: any free "
                       "one; default 8765)")
+    live.add_argument("--wait-s", type=float, default=120.0, help="how long to wait for the stack's credentials "
+                      "when started before it [s] (default 120)")
     add_stack_arguments(p)
     p.set_defaults(func=cmd_view)
 
@@ -84,6 +87,21 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _wait_for_stack(args: argparse.Namespace, stop) -> None:
+    """A live view may start before the stack it watches (``binpick demo`` in another terminal): wait, up to
+    ``--wait-s``, for the stack's credentials in its run directory (the first ``binpick up`` writes them)."""
+    from common.security.credentials import Credentials
+
+    cred = Credentials(Path(args.run_dir) / "security")
+    deadline = time.monotonic() + args.wait_s
+    if not cred.identity_file("readonly").exists():
+        print(f"live: waiting up to {args.wait_s:.0f} s for a stack in {Path(args.run_dir).resolve()} (binpick up "
+              "or binpick demo with the same --run-dir)", file=sys.stderr, flush=True)
+    while not cred.identity_file("readonly").exists() and time.monotonic() < deadline and not stop.is_set():
+        stop.wait(0.2)
+    cred.identity("readonly")  # there now, or the one-line error naming the directory
+
+
 def _live(args: argparse.Namespace) -> int:
     from common.bus import Bus
     from common.live import LiveFeed
@@ -120,6 +138,7 @@ def _live(args: argparse.Namespace) -> int:
             for s in sinks:
                 s(topic, schema_name, payload, log_time_ns)
 
+        _wait_for_stack(args, stop)
         with Bus(bus_for(args), "view") as bus:
             feed = LiveFeed(bus, sink)
             print(f"live: following the stack on tcp/127.0.0.1:{args.port} (namespace '{args.namespace}'); "

@@ -12,6 +12,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -19,7 +20,7 @@ from typing import Any, TypeVar
 from pydantic import BaseModel
 
 from common.bus_config import BusConfig, add_bus_arguments
-from common.errors import BinpickError, ConfigError
+from common.errors import BinpickError, BusError, ConfigError
 from common.messages.infra import LogRecord, ServiceConfig, ServiceStarted, ServiceStopped, StatusRequest
 
 __all__ = ["BusLogHandler", "StopEvent", "load_config", "main_parser", "run_service", "stop_event"]
@@ -48,6 +49,16 @@ class BusLogHandler(logging.Handler):
             pass
         finally:
             self._local.busy = False
+
+
+def _await_recorder(bus: Any, name: str, timeout_s: float) -> bool:
+    """Whether the recorder is alive and its subscription matches ``config/<name>`` within ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    try:
+        bus.wait_alive(["recorder"], timeout_s=timeout_s)
+    except BusError:
+        return False
+    return bus.wait_subscriber(f"config/{name}", ServiceStarted, max(0.1, deadline - time.monotonic()))
 
 
 def load_config(cfg_type: type[C], path: str | None) -> C:
@@ -115,9 +126,11 @@ def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[
         return 2
     stop = stop_event()
     with Bus(bus_cfg, name) as bus:
-        # in a stack with a recorder, publish nothing before it listens (nothing is lost at start-up either)
+        # in a stack with a recorder, publish nothing before it listens (nothing is lost at start-up either):
+        # the recorder's liveliness token comes after its subscription, and it must be the recorder's, not a
+        # live viewer's (`binpick view --live` subscribes to everything too and may have been there first)
         await_s = float(os.environ.get("BINPICK_AWAIT_RECORDER_S", "0") or 0)
-        if await_s > 0 and not bus.wait_subscriber(f"config/{name}", ServiceStarted, await_s):
+        if await_s > 0 and not _await_recorder(bus, name, await_s):
             log.warning("no recorder listening after %.0f s; starting anyway", await_s)
         handler = BusLogHandler(bus, name)
         logging.getLogger().addHandler(handler)

@@ -61,14 +61,16 @@ def demo(tmp_path_factory):
     stack = ["--port", str(free_port()), "--namespace", "demotest"]
     sink = RerunSink(tmp / "live.rrd", free_port())
     ws_port = free_port()
-    views = [subprocess.Popen([sys.executable, "-m", "cli.main", "view", *args, *stack], cwd=REPO, text=True,
+    run_dir = ["--run-dir", str(tmp / "run")]  # the stack's credentials, which the views wait for
+    views = [subprocess.Popen([sys.executable, "-m", "cli.main", "view", *args, *stack, *run_dir], cwd=REPO,
+                              text=True,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
              for args in (["--live", "--connect", sink.url], ["--foxglove", "--ws-port", str(ws_port)])]
     ws = FoxgloveClient(ws_port, timeout_s=300)
     ws.start()
     try:
         t0 = time.monotonic()
-        out = _binpick("demo", "--run-dir", str(tmp / "run"), *stack, "--recordings", str(tmp / "rec"),
+        out = _binpick("demo", *run_dir, *stack, "--recordings", str(tmp / "rec"),
                        timeout=300)
         wall = time.monotonic() - t0
     finally:  # every one of them ended, whatever failed
