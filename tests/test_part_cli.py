@@ -60,7 +60,8 @@ def test_a_cad_export_goes_in_and_is_listed_shown_and_removed(tmp_path):
     assert len(model.convex_pieces) >= 2 and len(model.grasps) > 10  # the legs apart; grasps sampled
     assert np.allclose(sorted(2 * np.abs(model.vertices).max(axis=0) * 1e3)[-1], 90.0, atol=15)
     listed = json.loads(binpick("part", "list", "--json", "--catalogue", str(cat)).stdout)
-    assert [p["name"] for p in listed["parts"]] == ["angle"] and listed["parts"][0]["grasps"] > 10
+    mine = [p for p in listed["parts"] if p["shape"] == "mesh"]  # beside the built-in primitives
+    assert [p["name"] for p in mine] == ["angle"] and mine[0]["grasps"] > 10 and mine[0]["convex_pieces"] >= 2
     shown = json.loads(binpick("part", "show", "angle", "--json", "--catalogue", str(cat)).stdout)
     assert shown["info"]["unit"] == "mm" and "mesh.stl" in shown["files"]
     _one_line_error(binpick("part", "add", str(stl), "--name", "angle", "--catalogue", str(cat)), "exists already")
@@ -111,4 +112,4 @@ def test_relative_paths_mean_the_same_from_any_working_directory(tmp_path):
     finally:
         os.chdir(REPO)
     listed = json.loads(binpick("part", "list", "--json", "--catalogue", "../work/parts", cwd=elsewhere).stdout)
-    assert [p["name"] for p in listed["parts"]] == ["angle"]
+    assert [p["name"] for p in listed["parts"] if p["shape"] == "mesh"] == ["angle"]
