@@ -19,6 +19,7 @@ import numpy as np
 from common.errors import ConfigError
 from common.messages.recognition import RecognizeRequest, Scan
 from common.parts.arguments import add_catalogue_arguments, catalogue_from_args
+from common.progress import progress
 from services.recognition.config import RecognitionConfig
 from services.recognition.core import prepare, recognize
 from services.recognition.score import score_scene
@@ -133,7 +134,8 @@ def run(args: argparse.Namespace) -> dict:
             raise ConfigError(f"'{directory}' is not a directory of scan sets")
         scenes = list(_scan_set_scenes(directory))
         if not scenes:
-            raise ConfigError(f"'{directory}' holds no scan-set .npz files (binpick scanset writes them)")
+            raise ConfigError(f"no scan-set .npz files in '{directory}' (write some with: binpick scanset --kind paper "
+                              f"--seeds 0:3 --sigma-mm 2 -o {directory})")
     else:
         raise ConfigError("bench recognition needs a DIR of scan sets or --models A,B (piles the sim makes)")
     methods = {"ours": lambda s: _ours(s, args.seed, getattr(args, "mode", "robust"))}
@@ -142,7 +144,7 @@ def run(args: argparse.Namespace) -> dict:
     out: dict = {"dir": str(args.dir), "models": getattr(args, "models", None), "seed": args.seed, "methods": {}}
     for name, fn in methods.items():
         rows = []
-        for scene_name, set_name, sc in scenes:
+        for scene_name, set_name, sc in progress(scenes, f"recognition ({name})", unit="scene"):
             dets, dt, stages = fn(sc)
             shapes = {k: v.get("shape", "") for k, v in sc["models"].items()}
             truth = list(zip(sc["truth_model"], sc["truth_T"], strict=True))
