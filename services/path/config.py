@@ -79,6 +79,9 @@ class PathConfig(BaseModel):
     held_shrink_m: float = Field(0.004, ge=0.0, description="the held object is shrunk by this, so contact "
                                  "with the objects it rested on is not a collision [m]")
     self_collision: bool = True
+    escape_m: float = Field(0.015, ge=0.0, le=0.05, description="how far the lift may move the held object out "
+                            "of the fitted neighbours it already overlaps at the grasp (fits a few mm off where "
+                            "parts touch) before every pair is checked again; 0: never [m] (services.path.escape)")
     # -- straight approach, lift, retreat ---------------------------------------------------------------
     cartesian_step_m: float = Field(0.005, gt=0.0, le=0.05, description="IK sample spacing on a line [m]")
     max_ik_jump_rad: float = Field(0.2, gt=0.0, description="larger joint jump between samples: singular")

@@ -188,9 +188,11 @@ def closed_opening(model: ObjectModel, opening_m: float) -> float:
 
 
 def held_checker(world: World, q_grasp: np.ndarray, opening_m: float, cfg: PathConfig,
-                 T_base_object: np.ndarray | None = None, width_m: float | None = None) -> SceneChecker:
+                 T_base_object: np.ndarray | None = None, width_m: float | None = None,
+                 allow: tuple[tuple[str, str], ...] = ()) -> SceneChecker:
     """The hand closed on the target at ``q_grasp`` (6,) [rad] (finger gap ``width_m``, default from the
-    model), the target carried with the flange."""
+    model), the target carried with the flange; ``allow``: (part, obstacle) pairs not checked (the contacts a
+    lift escapes from, ``services.path.escape``)."""
     T_obj = world.T_base_target if T_base_object is None else T_base_object
     T_flange = link_poses(np.asarray(q_grasp, dtype=float)[None])[0, 7]
     T_flange_obj = np.linalg.solve(T_flange, T_obj)
@@ -198,6 +200,11 @@ def held_checker(world: World, q_grasp: np.ndarray, opening_m: float, cfg: PathC
     held = held_parts(world.model, T_flange_obj, cfg.held_shrink_m, name)
     gap = min(width_m, opening_m) if width_m is not None else closed_opening(world.model, opening_m)
     parts = [*robot_parts(gap), *held]
-    skip = _split_skips(parts, (*_HAND, name), ("hand_cloud",))
+    skip = _split_skips(parts, (*_HAND, name), ("hand_cloud",)) + tuple(allow)
     env = _env(world, False) + ([world.held_cloud] if world.held_cloud is not None else [])
     return _checker(parts, env, cfg, skip, world.grid)
+
+
+def object_names(world: World) -> set[str]:
+    """The ids of the fitted objects among the world's obstacles (not the bin's or the drop-off's walls)."""
+    return {e.name for e in world.others if not e.name.startswith(("bin_", "dropoff_"))}

@@ -14,6 +14,7 @@ import numpy as np
 
 from common.messages.path import PathGrasp, PathRejection
 from services.path.config import PathConfig
+from services.path.escape import escape_check, initial_contacts
 from services.path.inputs import Resolved, ik_branches
 from services.path.pick import Budget, PlannedSegment, Refusal, line_segment, plan_route_segment
 from services.path.scene import (
@@ -23,6 +24,7 @@ from services.path.scene import (
     free_checker,
     hand_sweep_free,
     held_checker,
+    object_names,
     transit_checker,
 )
 
@@ -74,6 +76,24 @@ def _place_tail(q_lift: np.ndarray, held, world: World, res: Resolved, cfg: Path
         opened = PlannedSegment("open", "gripper", (), [], pb, seg.phi_s_rad, 0.0, 0, cfg.gripper_open_s)
         return [seg, opened, retreat, back]
     return None
+
+
+def _escaping_lift(world, q_grasp, T_grasp, a, grasp: PathGrasp, held, cfg: PathConfig, branch: int,
+                   q_wait) -> PlannedSegment | None:
+    """The lift out of the fitted neighbours the held part overlaps at the grasp (``services.path.escape``),
+    or None when there is none or it stays in one."""
+    name = "held:" + world.target_id
+
+    def rebuild(pairs):
+        return held_checker(world, q_grasp, grasp.opening_m, cfg, width_m=grasp.object_width_m, allow=pairs)
+
+    pairs = initial_contacts(held, q_grasp, name, object_names(world), rebuild)
+    if not pairs:
+        return None
+    lift = lift_segment(q_grasp, T_grasp, a, rebuild(pairs), cfg, branch, q_wait)
+    if isinstance(lift, Refusal) or escape_check(lift, held, cfg) is not None:
+        return None
+    return lift
 
 
 def lift_segment(q_grasp: np.ndarray, T_grasp: np.ndarray, a: np.ndarray, held, cfg: PathConfig, branch: int,
@@ -153,6 +173,8 @@ def plan_pick(gi: int, grasp: PathGrasp, world: World, res: Resolved, cfg: PathC
         q_grasp = approach.polylines[0][-1]
         held = held_checker(world, q_grasp, grasp.opening_m, cfg, width_m=grasp.object_width_m)
         lift = lift_segment(q_grasp, T_grasp, a, held, cfg, b, res.q_wait)
+        if isinstance(lift, Refusal) and cfg.escape_m > 0:
+            lift = _escaping_lift(world, q_grasp, T_grasp, a, grasp, held, cfg, b, res.q_wait) or lift
         if isinstance(lift, Refusal):
             reject(b, "lift", lift.reason)
             continue
