@@ -62,7 +62,8 @@ class StackSpec(NamedTuple):
 
 def _value(s: object, expansions: int = 1) -> str:
     """A config value supervisord reads back as ``s``: it expands ``%(name)s`` in values when it reads them,
-    and ``stdout_logfile`` and ``environment`` a second time, so a literal % is doubled once per expansion."""
+    and ``stdout_logfile`` a second time, so a literal % is doubled once per expansion (``environment`` is
+    expanded once: a security directory under 'my runs, 5%' reached the router as '5%%')."""
     return str(s).replace("%", "%" * 2 ** expansions)
 
 
@@ -76,7 +77,7 @@ def _environment(env: dict[str, str]) -> str:
     bad = {k: v for k, v in env.items() if '"' in str(v)}
     if bad:
         raise BinpickError(f"environment values cannot hold a double quote in a supervisord config: {bad}")
-    return ",".join(f'{k}="{_value(v, 2)}"' for k, v in env.items())
+    return ",".join(f'{k}="{_value(v)}"' for k, v in env.items())
 
 
 class ProcessInfo(NamedTuple):

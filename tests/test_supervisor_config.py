@@ -47,6 +47,7 @@ def test_supervisord_reads_back_every_path_and_value_whole(tmp_path):
     assert recorder.stdout_logfile == str(run_dir / "logs" / "recorder.log")
     assert recorder.environment["BINPICK_NAMESPACE"] == "ns one"
     assert recorder.environment["BINPICK_ROUTER"] == "tcp/127.0.0.1:7999"
+    assert recorder.environment["BINPICK_SECURITY_DIR"] == str((run_dir / "security").resolve())
 
 
 @pytest.mark.slow
@@ -54,12 +55,14 @@ def test_a_stack_starts_and_stops_in_a_directory_with_spaces(tmp_path):
     run_dir = tmp_path / AWKWARD
     port = free_port()
     sup = Supervisor(run_dir)
-    sup.start(StackSpec(run_dir=run_dir, port=port, namespace="spaced", services=("router", "recorder"),
-                        recordings=tmp_path / "my recordings", session="spaced"))
+    spec = StackSpec(run_dir=run_dir, port=port, namespace="spaced", services=("router", "recorder"),
+                     recordings=tmp_path / "my recordings", session="spaced")
+    sup.start(spec)
     try:
-        with Bus(BusConfig.client(f"tcp/127.0.0.1:{port}", namespace="spaced"), "probe") as bus:
+        with Bus(BusConfig.client(f"tcp/127.0.0.1:{port}", namespace="spaced", security_dir=spec.security_dir,
+                                  identity="readonly"), "probe") as bus:
             assert "recorder" in bus.wait_alive(["router", "recorder"], timeout_s=60)
-        assert all(p.state == "RUNNING" for p in sup.processes())
+        assert wait_until(lambda: all(p.state == "RUNNING" for p in sup.processes()), 15)  # after startsecs
         assert (run_dir / "logs" / "recorder.log").exists()
     finally:
         sup.stop()

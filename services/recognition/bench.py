@@ -131,7 +131,8 @@ def run(args: argparse.Namespace) -> dict:
     elif args.dir:
         directory = Path(args.dir)
         if not directory.is_dir():
-            raise ConfigError(f"'{directory}' is not a directory of scan sets")
+            raise ConfigError(f"no scan-set .npz files in '{directory}': no such directory (write some with: "
+                              f"binpick scanset --kind paper --seeds 0:3 --sigma-mm 2 -o {directory})")
         scenes = list(_scan_set_scenes(directory))
         if not scenes:
             raise ConfigError(f"no scan-set .npz files in '{directory}' (write some with: binpick scanset --kind paper "
