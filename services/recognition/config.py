@@ -80,6 +80,9 @@ class SearchConfig(BaseModel):
     ppf_starts: int = Field(40, gt=0, description="of those, the starts fitted (most points near their surface)")
     ppf_gate_m: float = Field(0.012, gt=0, description="first correspondence gate of the coarse fit of a PPF "
                               "start [m] (the axis seeds' coarse_gate_m is wider)")
+    turns_refitted: int = Field(3, ge=0, description="turns of a selected fit of a part that is not axial "
+                                "(half and quarter turns about its axes, ``turns.py``) refitted, those "
+                                "explaining the most points as they are; 0: none")
     e_threshold_mm: float = Field(10.0, gt=0, description="the paper's e threshold (Eq. 1), LRF precision")
     paper_starts: int = Field(48, gt=0, description="random starts of the paper's multi-start ICP")
     paper_iterations: int = Field(40, gt=0, description="ICP iterations per start of the paper mode")

@@ -18,9 +18,9 @@ from services.recognition.nn import Index
 from services.recognition.ppf import PPFModel, ppf_seeds
 from services.recognition.preprocess import Scene, estimate_normals, voxel_downsample
 from services.recognition.prior import near_prior, prior_starts, residue_mask
-from services.recognition.score import symmetry_rotations
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained, same_object
-from services.recognition.verify import evaluate, ray_set
+from services.recognition.turns import axis_turns
+from services.recognition.verify import evaluate, explained_mask, ray_set
 from services.recognition.visibility import eq1_error_mm, visible_mask
 
 __all__ = ["SearchOutcome", "axial_models", "joint_refine", "search_robust"]
@@ -141,6 +141,20 @@ def _swaps(cands: list[Candidate], infos: dict, scene: Scene) -> list[tuple[str,
     return out
 
 
+def _verified(mid: str, m, mc: ModelCloud, T: np.ndarray, scene: Scene, cfg: SearchConfig,
+              rays: tuple[np.ndarray, ...]) -> Candidate | None:
+    """The pose as a candidate when it passes the full verification (enough explained points, support, free
+    space, not behind nor into the removed table or walls), else None."""
+    ev = evaluate(m, mc, T, scene.points, scene.normals, scene.origins, scene.viewpoints, cfg.inlier_dist_m,
+                  rays, scene.env_points, cfg.support_spacing_factor, scene.index)
+    if (ev.n_explained >= cfg.min_inliers and ev.support >= cfg.min_support
+            and ev.see_through <= cfg.max_see_through
+            and not scene.behind_environment(T[:3, 3], 0.5 * m.bounding_radius_m)
+            and not scene.penetrates_environment(mc.points @ T[:3, :3].T + T[:3, 3], cfg.penetration_depth_m)):
+        return Candidate(mid, T, ev.explained, ev.support, ev.see_through, ev.score)
+    return None
+
+
 def _fine(cands: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg: SearchConfig,
           rng: np.random.Generator, rays: tuple[np.ndarray, ...]) -> list[Candidate]:
     """Axial search and fine fit of each coarse candidate on the full cloud, then full verification."""
@@ -154,15 +168,9 @@ def _fine(cands: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg:
         T = axial_search(m, mc, c.T, scene.points[sl], scene.normals[sl], cfg.inlier_dist_m)
         fit = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations,
                      0.015, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
-        ev = evaluate(m, mc, fit.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                      cfg.inlier_dist_m, rays, scene.env_points, cfg.support_spacing_factor, scene.index)
-        if (ev.n_explained >= cfg.min_inliers and ev.support >= cfg.min_support
-                and ev.see_through <= cfg.max_see_through
-                and not scene.behind_environment(fit.T[:3, 3], 0.5 * m.bounding_radius_m)
-                and not scene.penetrates_environment(mc.points @ fit.T[:3, :3].T + fit.T[:3, 3],
-                                                     cfg.penetration_depth_m)):
-            fine.append(Candidate(c.model_id, fit.T, ev.explained, ev.support, ev.see_through,
-                                  ev.score))
+        v = _verified(c.model_id, m, mc, fit.T, scene, cfg, rays)
+        if v is not None:
+            fine.append(v)
     return fine
 
 
@@ -292,8 +300,8 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     fine = nms_(known + _fine(cands, models, clouds, scene, cfg, rng, rays))
     t3 = time.perf_counter()
     out.chosen = greedy_select(fine, models, cfg.min_inliers, cfg.max_penetration, max_objects)
-    out.chosen = [c if c.model_id in axial else _unflipped(c, models[c.model_id], clouds[c.model_id][1], scene, cfg,
-                                                             rng) for c in out.chosen]
+    out.chosen = [c if c.model_id in axial else _turned(c, models[c.model_id], clouds[c.model_id], scene, sp, so,
+                                                          cfg, rng, rays) for c in out.chosen]
     t4 = time.perf_counter()
     out.chosen = joint_refine(out.chosen, models, clouds, scene, cfg, rng)
     out.times = {"hypotheses_s": t_seed, "coarse_s": t2 - t0 - t_seed - t_fine,
@@ -301,38 +309,50 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     return out
 
 
-_HALF_TURNS = (np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0]))
-
-
-def _unflipped(c: Candidate, model, mf: ModelCloud, scene: Scene, cfg: SearchConfig,
-               rng: np.random.Generator) -> Candidate:
-    """The fit, or the half turn of it about one of its model axes that, refitted, explains the measured points
-    better: a part fitted end for end (a bolt's head where its shaft ends) explains most points within the
-    inlier distance too, and only a comparison with the turned pose tells the two apart. Half turns the part's
-    symmetry maps onto the part are skipped (the same pose)."""
-    sym = symmetry_rotations(model.symmetry)
-    turns = [H for H in _HALF_TURNS if not any(np.allclose(H, S, atol=1e-6) for S in sym)]
-    if not turns:
+def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: Scene, sp: np.ndarray,
+            so: np.ndarray, cfg: SearchConfig, rng: np.random.Generator, rays: tuple[np.ndarray, ...]) -> Candidate:
+    """The fit, or the turn of it (``turns.axis_turns``: half and quarter turns about its model axes) that,
+    refitted, explains the measured points better: a part fitted end for end or with one arm where another
+    is explains most points within the inlier distance too, and only a comparison with the turned pose tells
+    the two apart. The turns that explain the most points as they are (``turns_refitted`` of them) get a coarse
+    fit on the thinned cloud and the cheap score; the best of them,
+    when it beats the fit's own cheap score, the fine fit and the full verification, and it replaces the fit
+    when its full score is higher."""
+    mc, mf = clouds
+    c_loc = _local(sp, c.T[:3, 3], model.bounding_radius_m + 0.015, cfg.coarse_max_points, rng)
+    if len(c_loc) < 10:
         return c
-    loc = _local(scene.full_points, c.T[:3, 3], model.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
 
-    def fitted(T: np.ndarray) -> tuple[np.ndarray, float]:
-        T = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations, 0.015,
-                   cfg.inlier_dist_m, free_roll=model.symmetry.continuous_z).T
-        return T, evaluate(model, mf, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                           cfg.inlier_dist_m, None).score
+    def cheap(T: np.ndarray) -> float:
+        return evaluate(model, mc, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
+                        cfg.inlier_dist_m, None).score
 
-    best_T, best = c.T, evaluate(model, mf, c.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                                 cfg.inlier_dist_m, None).score
-    for H in turns:
-        T_turned = c.T.copy()
-        T_turned[:3, :3] = c.T[:3, :3] @ H
-        T, score = fitted(T_turned)
-        if score > best + 1.0:
+    # every turn scored as it is, by the points it explains (no fit: a grid lookup each), the best few
+    # refitted: a turn is the true pose only up to the fit's error (10-15 deg on the T-pipes seen)
+    near = _local(scene.points, c.T[:3, 3], model.bounding_radius_m + cfg.inlier_dist_m, len(scene.points), rng)
+    turns = axis_turns(model.symmetry)
+    gain = []
+    for G in turns:
+        T0 = c.T.copy()
+        T0[:3, :3] = c.T[:3, :3] @ G
+        ok, d = explained_mask(mc, T0, scene.points[near], scene.normals[near], cfg.inlier_dist_m)
+        gain.append(float(np.sum(1.0 - (d[ok] / cfg.inlier_dist_m) ** 2)))
+    best_T, best = None, cheap(c.T)
+    for k in np.argsort(-np.asarray(gain), kind="stable")[:cfg.turns_refitted]:
+        T0 = c.T.copy()
+        T0[:3, :3] = c.T[:3, :3] @ turns[k]
+        T = refine(mc, sp[c_loc], so[c_loc], T0, cfg.coarse_iterations, cfg.ppf_gate_m, cfg.inlier_dist_m,
+                   free_roll=model.symmetry.continuous_z).T
+        score = cheap(T)
+        if score > best:
             best_T, best = T, score
-    if best_T is c.T:
+    if best_T is None:
         return c
-    return Candidate(c.model_id, best_T, c.explained, c.support, c.see_through, best)
+    loc = _local(scene.full_points, best_T[:3, 3], model.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
+    T = refine(mf, scene.full_points[loc], scene.full_origins[loc], best_T, cfg.fine_iterations, 0.015,
+               cfg.inlier_dist_m, free_roll=model.symmetry.continuous_z).T
+    v = _verified(c.model_id, model, mc, T, scene, cfg, rays)
+    return v if v is not None and v.score > c.score + 1.0 else c
 
 
 def joint_refine(chosen: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg: SearchConfig,

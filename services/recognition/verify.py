@@ -135,7 +135,7 @@ def deep_inside_along_z(model, p: np.ndarray, shifts: np.ndarray, depth_m: float
     shape = _lateral_and_half_length(model)
     if shape is None or depth_m < 0:
         q = (p[None, :, :] - shifts[:, None, None] * np.array([0.0, 0.0, 1.0])).reshape(-1, 3)
-        return (model.signed_distance(q) < -depth_m).reshape(len(shifts), -1)
+        return deep_inside(model, q, depth_m).reshape(len(shifts), -1)
     z = p[None, :, 2] - shifts[:, None] * 1.0
     return _lateral_inside(shape, p, depth_m)[None, :] & (np.abs(z) - shape[1] < -depth_m)
 
