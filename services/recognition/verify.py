@@ -15,6 +15,7 @@ import numpy as np
 from common.parts import CylinderModel, SquarePillarModel
 from services.recognition.icp import ModelCloud
 from services.recognition.nn import Index, row_norms
+from services.recognition.sdf_grid import sdf_grid
 from services.recognition.visibility import visible_mask
 
 __all__ = ["Evidence", "coverage_radius", "deep_inside", "deep_inside_along_z", "evaluate",
@@ -102,27 +103,15 @@ def surface_distance_normal(model, p: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return dist, normal
 
 
-def _inside_pieces(pieces, p: np.ndarray, depth_m: float) -> np.ndarray:
-    """(P,): deeper than ``depth_m`` inside one of the convex pieces (their planes: exact for a convex piece).
-    A point deep in the solid where two pieces meet may be shallow in each: the test errs toward "not
-    inside", which only spares a pose a penalty."""
-    out = np.zeros(len(p), dtype=bool)
-    for piece in pieces:
-        lo, hi = piece.vertices.min(axis=0), piece.vertices.max(axis=0)
-        idx = np.flatnonzero(np.all((p > lo) & (p < hi), axis=1) & ~out)  # inside its box first: cheap
-        if len(idx):
-            out[idx] = (p[idx] @ piece.planes[:, :3].T - piece.planes[:, 3]).max(axis=1) < -depth_m
-    return out
-
-
 def deep_inside(model, p: np.ndarray, depth_m: float = 0.0) -> np.ndarray:
     """``model.signed_distance(p) < -depth_m`` (model frame; depth >= 0) without the distance itself: for a
     cylinder or a box the signed distance is below -depth exactly when every one of its per-axis terms is (any
-    positive term makes it positive); a part with convex pieces (a user's mesh) by its pieces (an open3d
-    signed distance per pose was a third of a mesh pile's recognition time)."""
+    positive term makes it positive); a part of any other shape (a user's mesh) by its signed distance
+    sampled on a grid once (``sdf_grid``: an open3d signed distance per pose was a third of a mesh pile's
+    recognition time, its convex pieces one by one a third of a T-pipe pile's)."""
     shape = _lateral_and_half_length(model)
-    if shape is None and model.convex_pieces and depth_m >= 0:
-        return _inside_pieces(model.convex_pieces, np.asarray(p, dtype=float).reshape(-1, 3), depth_m)
+    if shape is None and depth_m >= 0:
+        return sdf_grid(model).inside(p, depth_m)
     if shape is None or depth_m < 0:
         return model.signed_distance(p) < -depth_m
     p = np.asarray(p, dtype=float).reshape(-1, 3)
