@@ -83,6 +83,8 @@ class SearchConfig(BaseModel):
     turns_refitted: int = Field(3, ge=0, description="turns of a selected fit of a part that is not axial "
                                 "(half and quarter turns about its axes, ``turns.py``) refitted, those "
                                 "explaining the most points as they are; 0: none")
+    turn_margin: float = Field(0.05, ge=0, description="a turn replaces the fit when its score is higher by "
+                               "this share (a near tie is the scan's noise, not evidence)")
     e_threshold_mm: float = Field(10.0, gt=0, description="the paper's e threshold (Eq. 1), LRF precision")
     paper_starts: int = Field(48, gt=0, description="random starts of the paper's multi-start ICP")
     paper_iterations: int = Field(40, gt=0, description="ICP iterations per start of the paper mode")

@@ -317,11 +317,15 @@ def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: S
     the two apart. The turns that explain the most points as they are (``turns_refitted`` of them) get a coarse
     fit on the thinned cloud and the cheap score; the best of them,
     when it beats the fit's own cheap score, the fine fit and the full verification, and it replaces the fit
-    when its full score is higher."""
+    when its full score is higher by ``turn_margin``."""
     mc, mf = clouds
-    c_loc = _local(sp, c.T[:3, 3], model.bounding_radius_m + 0.015, cfg.coarse_max_points, rng)
-    if len(c_loc) < 10:
+    if len(c.explained) < 10:
         return c
+    # the turns are fitted to the points the fit explains, the part's own: a neighbour's surface within the
+    # gate pulls a turned start (17 deg off) into a local minimum of its own
+    own = c.explained if len(c.explained) <= 2 * cfg.coarse_max_points else np.sort(
+        rng.choice(c.explained, 2 * cfg.coarse_max_points, replace=False))
+    own_p, own_o = scene.points[own], scene.origins[own]
 
     def cheap(T: np.ndarray) -> float:
         return evaluate(model, mc, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
@@ -341,7 +345,7 @@ def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: S
     for k in np.argsort(-np.asarray(gain), kind="stable")[:cfg.turns_refitted]:
         T0 = c.T.copy()
         T0[:3, :3] = c.T[:3, :3] @ turns[k]
-        T = refine(mc, sp[c_loc], so[c_loc], T0, cfg.coarse_iterations, cfg.ppf_gate_m, cfg.inlier_dist_m,
+        T = refine(mc, own_p, own_o, T0, cfg.coarse_iterations, cfg.coarse_gate_m, cfg.inlier_dist_m,
                    free_roll=model.symmetry.continuous_z).T
         score = cheap(T)
         if score > best:
@@ -352,7 +356,15 @@ def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: S
     T = refine(mf, scene.full_points[loc], scene.full_origins[loc], best_T, cfg.fine_iterations, 0.015,
                cfg.inlier_dist_m, free_roll=model.symmetry.continuous_z).T
     v = _verified(c.model_id, model, mc, T, scene, cfg, rays)
-    return v if v is not None and v.score > c.score + 1.0 else c
+    if v is None:
+        return c
+
+    def sharp(T: np.ndarray) -> float:  # the score within half the inlier distance: a sloppy fit of the wrong
+        # way round (a bolt's shaft over its head, 3-5 mm off) scores as well as the right one within 6 mm
+        return evaluate(model, mc, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
+                        0.5 * cfg.inlier_dist_m, None).score
+
+    return v if v.score > c.score and sharp(v.T) > (1 + cfg.turn_margin) * sharp(c.T) else c
 
 
 def joint_refine(chosen: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg: SearchConfig,
