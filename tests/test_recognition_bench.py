@@ -31,5 +31,6 @@ def test_bench_finds_the_simulated_paper_piles(scan_set, tmp_path):
 
 
 def test_a_directory_without_scan_sets_is_named(tmp_path):
+    (tmp_path / "empty").mkdir()
     with pytest.raises(ConfigError, match=r"no scan-set \.npz files in .*empty"):
         bench.run(_args(str(tmp_path / "empty")))
