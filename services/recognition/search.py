@@ -14,16 +14,18 @@ from services.recognition.axial import axial_search
 from services.recognition.config import SearchConfig
 from services.recognition.hypotheses import AxisModelInfo, axis_seeds
 from services.recognition.icp import ModelCloud, refine
+from services.recognition.joint import joint_refine
 from services.recognition.nn import Index, row_norms
+from services.recognition.nn import local_indices as _local
 from services.recognition.ppf import PPFModel, ppf_seeds
 from services.recognition.preprocess import Scene, estimate_normals, voxel_downsample
 from services.recognition.prior import confirm_priors, near_prior, prior_starts, residue_mask
-from services.recognition.score import symmetry_rotations
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained, same_object
-from services.recognition.verify import evaluate, ray_set
+from services.recognition.turns import axis_turns
+from services.recognition.verify import evaluate, explained_mask, ray_set
 from services.recognition.visibility import eq1_error_mm, visible_mask
 
-__all__ = ["SearchOutcome", "axial_models", "joint_refine", "search_robust"]
+__all__ = ["SearchOutcome", "axial_models", "search_robust"]
 
 
 @dataclass
@@ -36,16 +38,6 @@ class SearchOutcome:
     under_threshold: int = 0
     skipped: int = 0
     times: dict[str, float] = field(default_factory=dict)
-
-
-def _local(points: np.ndarray, c: np.ndarray, r: float, cap: int, rng: np.random.Generator) -> np.ndarray:
-    """Indices of points within ``r`` [m] of ``c``, at most ``cap`` of them (a seeded random subset)."""
-    idx = np.flatnonzero(np.abs(points[:, 0] - c[0]) <= r)  # a necessary condition first: a cheap test
-    q = points[idx] - c
-    idx = idx[np.einsum("ij,ij->i", q, q) < r * r]
-    if len(idx) > cap:
-        idx = np.sort(rng.choice(idx, cap, replace=False))
-    return idx
 
 
 def _normals_at(points: np.ndarray, origins: np.ndarray, where: np.ndarray, radius_m: float,
@@ -141,6 +133,20 @@ def _swaps(cands: list[Candidate], infos: dict, scene: Scene) -> list[tuple[str,
     return out
 
 
+def _verified(mid: str, m, mc: ModelCloud, T: np.ndarray, scene: Scene, cfg: SearchConfig,
+              rays: tuple[np.ndarray, ...]) -> Candidate | None:
+    """The pose as a candidate when it passes the full verification (enough explained points, support, free
+    space, not behind nor into the removed table or walls), else None."""
+    ev = evaluate(m, mc, T, scene.points, scene.normals, scene.origins, scene.viewpoints, cfg.inlier_dist_m,
+                  rays, scene.env_points, cfg.support_spacing_factor, scene.index)
+    if (ev.n_explained >= cfg.min_inliers and ev.support >= cfg.min_support
+            and ev.see_through <= cfg.max_see_through
+            and not scene.behind_environment(T[:3, 3], 0.5 * m.bounding_radius_m)
+            and not scene.penetrates_environment(mc.points @ T[:3, :3].T + T[:3, 3], cfg.penetration_depth_m)):
+        return Candidate(mid, T, ev.explained, ev.support, ev.see_through, ev.score)
+    return None
+
+
 def _fine(cands: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg: SearchConfig,
           rng: np.random.Generator, rays: tuple[np.ndarray, ...]) -> list[Candidate]:
     """Axial search and fine fit of each coarse candidate on the full cloud, then full verification."""
@@ -154,15 +160,9 @@ def _fine(cands: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg:
         T = axial_search(m, mc, c.T, scene.points[sl], scene.normals[sl], cfg.inlier_dist_m)
         fit = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations,
                      0.015, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
-        ev = evaluate(m, mc, fit.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                      cfg.inlier_dist_m, rays, scene.env_points, cfg.support_spacing_factor, scene.index)
-        if (ev.n_explained >= cfg.min_inliers and ev.support >= cfg.min_support
-                and ev.see_through <= cfg.max_see_through
-                and not scene.behind_environment(fit.T[:3, 3], 0.5 * m.bounding_radius_m)
-                and not scene.penetrates_environment(mc.points @ fit.T[:3, :3].T + fit.T[:3, 3],
-                                                     cfg.penetration_depth_m)):
-            fine.append(Candidate(c.model_id, fit.T, ev.explained, ev.support, ev.see_through,
-                                  ev.score))
+        v = _verified(c.model_id, m, mc, fit.T, scene, cfg, rays)
+        if v is not None:
+            fine.append(v)
     return fine
 
 
@@ -305,7 +305,7 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     t3 = time.perf_counter()
     out.chosen = greedy_select(fine, models, cfg.min_inliers, cfg.max_penetration, max_objects)
     out.chosen = [c if c.model_id in axial or id(c) in fixed else
-                  _unflipped(c, models[c.model_id], clouds[c.model_id][1], scene, cfg, rng) for c in out.chosen]
+                  _turned(c, models[c.model_id], clouds[c.model_id], scene, sp, so, cfg, rng, rays) for c in out.chosen]
     t4 = time.perf_counter()
     out.chosen = joint_refine(out.chosen, models, clouds, scene, cfg, rng, fixed)
     out.times = {"hypotheses_s": t_seed, "coarse_s": t2 - t0 - t_seed - t_fine,
@@ -313,73 +313,59 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     return out
 
 
-_HALF_TURNS = (np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0]))
-
-
-def _unflipped(c: Candidate, model, mf: ModelCloud, scene: Scene, cfg: SearchConfig,
-               rng: np.random.Generator) -> Candidate:
-    """The fit, or the half turn of it about one of its model axes that, refitted, explains the measured points
-    better: a part fitted end for end (a bolt's head where its shaft ends) explains most points within the
-    inlier distance too, and only a comparison with the turned pose tells the two apart. Half turns the part's
-    symmetry maps onto the part are skipped (the same pose)."""
-    sym = symmetry_rotations(model.symmetry)
-    turns = [H for H in _HALF_TURNS if not any(np.allclose(H, S, atol=1e-6) for S in sym)]
-    if not turns:
+def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: Scene, sp: np.ndarray,
+            so: np.ndarray, cfg: SearchConfig, rng: np.random.Generator, rays: tuple[np.ndarray, ...]) -> Candidate:
+    """The fit, or the turn of it (``turns.axis_turns``: half and quarter turns about its model axes) that,
+    refitted, explains the measured points better: a part fitted end for end or with one arm where another
+    is explains most points within the inlier distance too, and only a comparison with the turned pose tells
+    the two apart. The turns that explain the most points as they are (``turns_refitted`` of them) get a coarse
+    fit on the thinned cloud and the cheap score; the best of them,
+    when it beats the fit's own cheap score, the fine fit and the full verification, and it replaces the fit
+    when its full score is higher by ``turn_margin``."""
+    mc, mf = clouds
+    if len(c.explained) < 10:
         return c
-    loc = _local(scene.full_points, c.T[:3, 3], model.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
+    # the turns are fitted to the points the fit explains, the part's own: a neighbour's surface within the
+    # gate pulls a turned start (17 deg off) into a local minimum of its own
+    own = c.explained if len(c.explained) <= 2 * cfg.coarse_max_points else np.sort(
+        rng.choice(c.explained, 2 * cfg.coarse_max_points, replace=False))
+    own_p, own_o = scene.points[own], scene.origins[own]
 
-    def fitted(T: np.ndarray) -> tuple[np.ndarray, float]:
-        T = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations, 0.015,
-                   cfg.inlier_dist_m, free_roll=model.symmetry.continuous_z).T
-        return T, evaluate(model, mf, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                           cfg.inlier_dist_m, None).score
+    def cheap(T: np.ndarray) -> float:
+        return evaluate(model, mc, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
+                        cfg.inlier_dist_m, None).score
 
-    best_T, best = c.T, evaluate(model, mf, c.T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                                 cfg.inlier_dist_m, None).score
-    for H in turns:
-        T_turned = c.T.copy()
-        T_turned[:3, :3] = c.T[:3, :3] @ H
-        T, score = fitted(T_turned)
-        if score > best + 1.0:
+    # every turn scored as it is, by the points it explains (no fit: a grid lookup each), the best few
+    # refitted: a turn is the true pose only up to the fit's error (10-15 deg on the T-pipes seen)
+    near = _local(scene.points, c.T[:3, 3], model.bounding_radius_m + cfg.inlier_dist_m, len(scene.points), rng)
+    turns = axis_turns(model.symmetry)
+    gain = []
+    for G in turns:
+        T0 = c.T.copy()
+        T0[:3, :3] = c.T[:3, :3] @ G
+        ok, d = explained_mask(mc, T0, scene.points[near], scene.normals[near], cfg.inlier_dist_m)
+        gain.append(float(np.sum(1.0 - (d[ok] / cfg.inlier_dist_m) ** 2)))
+    best_T, best = None, cheap(c.T)
+    for k in np.argsort(-np.asarray(gain), kind="stable")[:cfg.turns_refitted]:
+        T0 = c.T.copy()
+        T0[:3, :3] = c.T[:3, :3] @ turns[k]
+        T = refine(mc, own_p, own_o, T0, cfg.coarse_iterations, cfg.coarse_gate_m, cfg.inlier_dist_m,
+                   free_roll=model.symmetry.continuous_z).T
+        score = cheap(T)
+        if score > best:
             best_T, best = T, score
-    if best_T is c.T:
+    if best_T is None:
         return c
-    return Candidate(c.model_id, best_T, c.explained, c.support, c.see_through, best)
+    loc = _local(scene.full_points, best_T[:3, 3], model.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
+    T = refine(mf, scene.full_points[loc], scene.full_origins[loc], best_T, cfg.fine_iterations, 0.015,
+               cfg.inlier_dist_m, free_roll=model.symmetry.continuous_z).T
+    v = _verified(c.model_id, model, mc, T, scene, cfg, rays)
+    if v is None:
+        return c
 
+    def sharp(T: np.ndarray) -> float:  # the score within half the inlier distance: a sloppy fit of the wrong
+        # way round (a bolt's shaft over its head, 3-5 mm off) scores as well as the right one within 6 mm
+        return evaluate(model, mc, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
+                        0.5 * cfg.inlier_dist_m, None).score
 
-def joint_refine(chosen: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg: SearchConfig,
-                 rng: np.random.Generator, fixed: set[int] = frozenset()) -> list[Candidate]:
-    """Refit every selected object on the measured points nearer to it than to any other selected object
-    (so that a neighbour's surface cannot pull a fit), after a search along its axis (``axial``); those in
-    ``fixed`` (their ``id``: confirmed priors) keep their poses."""
-    own_full = _owners(chosen, models, clouds, scene.full_points, rng)
-    own_search = _owners(chosen, models, clouds, scene.points, rng)
-    out = []
-    for k, c in enumerate(chosen):
-        if id(c) in fixed:
-            out.append(c)
-            continue
-        m, mc, mf = models[c.model_id], *clouds[c.model_id]
-        mine = np.flatnonzero(own_search == k)
-        T = c.T
-        if len(mine) >= cfg.min_inliers:
-            T = axial_search(m, mc, T, scene.points[mine], scene.normals[mine], cfg.inlier_dist_m)
-        mine = np.flatnonzero(own_full == k)
-        if len(mine) > cfg.fine_max_points:
-            mine = np.sort(rng.choice(mine, cfg.fine_max_points, replace=False))
-        if len(mine) >= cfg.min_inliers:
-            T = refine(mf, scene.full_points[mine], scene.full_origins[mine], T, cfg.fine_iterations,
-                       0.010, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z).T
-        out.append(Candidate(c.model_id, T, c.explained, c.support, c.see_through, c.score))
-    return out
-
-
-def _owners(chosen: list[Candidate], models: dict, clouds: dict, P: np.ndarray,
-            rng: np.random.Generator) -> np.ndarray:
-    """For each point, the index of the selected object whose surface is nearest, or -1 (none near)."""
-    dist = np.full((len(chosen), len(P)), np.inf)
-    for k, c in enumerate(chosen):
-        near = _local(P, c.T[:3, 3], models[c.model_id].bounding_radius_m + 0.01, len(P), rng)
-        _, dist[k, near] = clouds[c.model_id][1].index.nearest((P[near] - c.T[:3, 3]) @ c.T[:3, :3])
-    owner = dist.argmin(axis=0) if len(chosen) else np.zeros(len(P), np.int64)
-    return np.where(np.isfinite(dist.min(axis=0, initial=np.inf)), owner, -1)
+    return v if v.score > c.score and sharp(v.T) > (1 + cfg.turn_margin) * sharp(c.T) else c
