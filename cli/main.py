@@ -8,7 +8,7 @@ import sys
 
 from cli.bench import add_bench_parsers, cmd_bench
 from cli.info import cmd_info
-from cli.stack import add_catalogue_arguments, add_stack_arguments, cmd_down, cmd_status, cmd_up
+from cli.stack import add_catalogue_arguments, add_fleet_arguments, add_stack_arguments, cmd_down, cmd_status, cmd_up
 from common.errors import BinpickError
 
 __all__ = ["build_parser", "main"]
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--session", default="session", help="recording name suffix")
     up.add_argument("--recordings", default="recordings", help="directory for MCAP files")
     up.add_argument("--timeout", type=float, default=60.0, help="liveliness wait [s]")
+    add_fleet_arguments(up)
     up.set_defaults(func=cmd_up)
 
     down = sub.add_parser("down", help="stop the services (the recorder finishes its file)")

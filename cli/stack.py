@@ -9,10 +9,10 @@ from pathlib import Path
 
 from common.bus_config import BusConfig
 from common.parts.arguments import add_catalogue_arguments, catalogue_from_args
-from common.supervisor import SERVICES, StackSpec, Supervisor, stack_info
+from common.supervisor import SERVICES, StackSpec, Supervisor, stack_info, stack_programs
 
-__all__ = ["add_catalogue_arguments", "add_stack_arguments", "catalogue_from_args", "cmd_down", "cmd_status",
-           "cmd_up", "spec_from_args", "status_table", "wait_stack_alive"]
+__all__ = ["add_catalogue_arguments", "add_fleet_arguments", "add_stack_arguments", "catalogue_from_args",
+           "cmd_down", "cmd_status", "cmd_up", "spec_from_args", "status_table", "wait_stack_alive"]
 
 DEFAULT_RUN_DIR = Path(".binpick/run")
 
@@ -25,6 +25,26 @@ def add_stack_arguments(p: argparse.ArgumentParser) -> None:
                    "generated into the run dir (when starting a stack; clients follow the running stack)")
 
 
+def _count(name: str, most: int):
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a whole number from 1 to {most}, got '{text}'") from None
+        if not 1 <= n <= most:
+            raise argparse.ArgumentTypeError(f"{name} must be from 1 to {most}, got {n}")
+        return n
+    return parse
+
+
+def add_fleet_arguments(p: argparse.ArgumentParser) -> None:
+    """``--cells N --workers M``: a fleet on one bus (docs/ARCHITECTURE.md, "A fleet on one bus")."""
+    p.add_argument("--cells", type=_count("--cells", 16), default=1, help="cells on the bus, each its own sim "
+                   "and loop under cell0/, cell1/, ... (default 1: a single cell, today's keys)")
+    p.add_argument("--workers", type=_count("--workers", 16), default=1, help="recognition, grasp and path "
+                   "workers of each kind, shared by the cells, requests spread by load (default 1)")
+
+
 def spec_from_args(args: argparse.Namespace, services: tuple[str, ...] | None = None,
                    session: str = "session") -> StackSpec:
     catalogue, models = None, None
@@ -33,7 +53,8 @@ def spec_from_args(args: argparse.Namespace, services: tuple[str, ...] | None = 
     return StackSpec(run_dir=Path(args.run_dir), port=args.port, namespace=args.namespace,
                      services=services or tuple(SERVICES), session=session,
                      recordings=Path(getattr(args, "recordings", "recordings")), catalogue=catalogue, models=models,
-                     tls=bool(getattr(args, "tls", False)))
+                     tls=bool(getattr(args, "tls", False)), cells=getattr(args, "cells", 1),
+                     workers=getattr(args, "workers", 1))
 
 
 def bus_for(args: argparse.Namespace, identity: str = "readonly") -> BusConfig:
@@ -55,19 +76,28 @@ def wait_stack_alive(bus, sup: Supervisor, names: tuple[str, ...], timeout_s: fl
             print(f"  {n:<12} alive", file=out, flush=True)
             shown.add(n)
         missing = [n for n in names if n not in alive]
-        if not missing and all(p.state == "RUNNING" for p in sup.processes() if p.name in names):
+        progs = _alive_names(sup)
+        if not missing and all(p.state == "RUNNING" for p in sup.processes() if progs.get(p.name, p.name) in names):
             return sorted(alive)
         if time.monotonic() > deadline:
-            logs = ", ".join(str(sup.run_dir / "logs" / f"{n}.log") for n in missing)
+            by_alive = {a: p for p, a in progs.items()}
+            logs = ", ".join(str(sup.run_dir / "logs" / f"{by_alive.get(n, n)}.log") for n in missing)
             raise SystemExit(f"binpick: not alive after {timeout_s:g} s: {', '.join(missing)} (logs: {logs})")
         time.sleep(0.1)
 
 
+def _alive_names(sup: Supervisor) -> dict[str, str]:
+    """Program name -> liveliness name (``cell0_sim`` -> ``cell0/sim``) of the stack in ``sup``'s run dir."""
+    return dict(stack_info(sup.run_dir).get("programs") or {})
+
+
 def status_table(sup: Supervisor, alive: list[str]) -> str:
-    rows = [f"{'service':<12} {'state':<10} {'pid':>7} {'uptime':>9}  alive"]
+    progs = _alive_names(sup)
+    width = max([12, *(len(p) + 1 for p in progs)])
+    rows = [f"{'service':<{width}} {'state':<10} {'pid':>7} {'uptime':>9}  alive"]
     for p in sup.processes():
-        rows.append(f"{p.name:<12} {p.state:<10} {p.pid:>7} {p.uptime_s:>8.0f}s  "
-                    f"{'yes' if p.name in alive else 'no'}")
+        rows.append(f"{p.name:<{width}} {p.state:<10} {p.pid:>7} {p.uptime_s:>8.0f}s  "
+                    f"{'yes' if progs.get(p.name, p.name) in alive else 'no'}")
     return "\n".join(rows)
 
 
@@ -76,10 +106,11 @@ def cmd_up(args: argparse.Namespace) -> int:
 
     sup = Supervisor(args.run_dir)
     spec = spec_from_args(args, session=getattr(args, "session", "session"))
-    print(f"starting {', '.join(spec.services)} under supervisord ({sup.run_dir})", file=sys.stderr)
+    programs = stack_programs(spec)
+    print(f"starting {', '.join(p.name for p in programs)} under supervisord ({sup.run_dir})", file=sys.stderr)
     sup.start(spec)
     with Bus(bus_for(args), "cli") as bus:
-        alive = wait_stack_alive(bus, sup, spec.services, args.timeout)
+        alive = wait_stack_alive(bus, sup, tuple(p.alive for p in programs), args.timeout)
         print(status_table(sup, alive))
     return 0
 

@@ -263,13 +263,16 @@ class Bus:
 
     # -- RPC ---------------------------------------------------------------------------------------------
     def serve(self, key: str, request_type: type[Request], handler: Callable[[Any], Reply],
-              capacity: int = 16) -> None:
+              capacity: int = 16, aliases: tuple[str, ...] = (),
+              on_depth: Callable[[int], None] | None = None) -> None:
         """Answer queries on ``key`` one at a time in a worker thread of its own; taps every request and reply.
 
         Back-pressure: at most ``capacity`` queries wait for the worker. Zenoh's callback only queues a query
         (it never blocks, so a flood on one key does not hold up the session's other keys); when the queue is
         full the caller gets an immediate ``busy`` error reply (tapped, dropped rather than blocking if the
-        network is congested)."""
+        network is congested). ``aliases``: more keys feeding the same queue (a pooled worker's own key and its
+        kind's); ``on_depth(n)``: called from the worker thread with the requests waiting or in hand whenever
+        it takes one up or answers one (a pooled worker's load signal)."""
         key = full_key(key)
         split_service_key(key)
         taps = tap_keys(key)
@@ -281,14 +284,16 @@ class Bus:
             except queue.Full:
                 self._busy(query, key, taps["error"], capacity)
 
-        queryable = self._session.declare_queryable(key, on_query)
-        self._keep.append(queryable)
+        for k in (key, *(full_key(a) for a in aliases)):
+            self._keep.append(self._session.declare_queryable(k, on_query))
 
         def work() -> None:
             while True:
                 query = work_queue.get()
                 if query is None:
                     return
+                if on_depth is not None:
+                    on_depth(work_queue.qsize() + 1)
                 payload = query.payload.to_bytes() if query.payload is not None else b""
                 out = handle_request(key, payload, request_type, handler, self.cfg.max_payload_bytes,
                                      on_valid=lambda _r, p=payload: self._put_raw(taps["request"], request_type, p))
@@ -305,6 +310,8 @@ class Bus:
                 except Exception:
                     if not self._closing.is_set():
                         log.exception("could not answer a query on %s", key)
+                if on_depth is not None:
+                    on_depth(work_queue.qsize())
 
         t = threading.Thread(target=work, name=f"serve:{key}", daemon=True)
         t.start()

@@ -87,10 +87,13 @@ class MemoryBus:
 
     # -- RPC ---------------------------------------------------------------------------------------------
     def serve(self, key: str, request_type: type[Request], handler: Callable[[Any], Reply],
-              capacity: int = 64) -> None:
+              capacity: int = 64, aliases: tuple[str, ...] = (),
+              on_depth: Callable[[int], None] | None = None) -> None:
         key = full_key(key)
         split_service_key(key)
-        self._hub["queryables"][key] = (request_type, handler, threading.Lock(), self.max_payload_bytes)
+        lock = threading.Lock()
+        for k in (key, *(full_key(a) for a in aliases)):
+            self._hub["queryables"][k] = (request_type, handler, lock, self.max_payload_bytes, key, on_depth)
 
     def call(self, key: str, request: Request, reply_type: type[M], timeout_s: float = 10.0) -> M:
         ok, payload = self.call_raw(key, request.model_dump_json().encode(), timeout_s)
@@ -106,11 +109,15 @@ class MemoryBus:
         entry = self._hub["queryables"].get(key)
         if entry is None:
             raise CallTimeout(key, timeout_s, self.alive())
-        request_type, handler, lock, limit = entry
+        request_type, handler, lock, limit, key, on_depth = entry
         taps = tap_keys(key)
         with lock:  # one request at a time per service, as the Zenoh worker thread does
+            if on_depth is not None:
+                on_depth(1)
             out = handle_request(key, payload, request_type, handler, limit, on_valid=lambda _r: self._deliver(
                 taps["request"], wire_name(request_type), payload))
+            if on_depth is not None:
+                on_depth(0)
         if out.ok:
             self._deliver(taps["reply"], wire_name(type(out.reply)), out.payload)
         else:

@@ -20,6 +20,7 @@ from pydantic import BaseModel
 
 from common.bus_config import BusConfig, add_bus_arguments
 from common.errors import BinpickError, ConfigError
+from common.fleet_bus import FleetRole
 from common.messages.infra import LogRecord, ServiceConfig, ServiceStarted, ServiceStopped, StatusRequest
 
 __all__ = ["BusLogHandler", "StopEvent", "load_config", "main_parser", "run_service", "stop_event"]
@@ -110,9 +111,11 @@ def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[
     try:
         cfg = load_config(cfg_type, args.config)
         bus_cfg = BusConfig.resolve(args, identity=name)
+        role = FleetRole.from_env(dict(os.environ))
     except ConfigError as exc:
         log.error("%s", exc)
         return 2
+    kind, name = name, role.service_name(name)  # in a fleet: cell0/sim, recognition/w1
     stop = stop_event()
     with Bus(bus_cfg, name) as bus:
         # in a stack with a recorder, publish nothing before it listens (nothing is lost at start-up either)
@@ -126,14 +129,14 @@ def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[
                                                      config_json=cfg.model_dump_json(),
                                                      argv=list(sys.argv)))
         try:
-            on_stop = register(bus, cfg)
+            on_stop = register(role.wrap(bus), cfg)
         except BinpickError as exc:  # a catalogue or scene it cannot load: say so and exit non-zero
             log.error("%s cannot start: %s", name, exc)
             return 2
         bus.serve(f"{name}/config", StatusRequest, lambda _req: ServiceConfig(
             service=name, pid=os.getpid(), config_json=cfg.model_dump_json(), argv=list(sys.argv)))
         bus.announce(name)
-        log.info("%s ready (pid %d, router %s, namespace '%s')", name, os.getpid(),
+        log.info("%s ready (%s, pid %d, router %s, namespace '%s')", name, kind, os.getpid(),
                  ",".join(bus_cfg.connect) or "-", bus_cfg.namespace)
         stop.wait()
         log.info("%s stopping", name)

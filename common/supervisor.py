@@ -17,8 +17,8 @@ from supervisor.xmlrpc import SupervisorTransport
 
 from common.errors import BinpickError
 
-__all__ = ["CATALOGUE_FIELD", "SERVICES", "ProcessInfo", "StackSpec", "Supervisor", "prepare_security",
-           "stack_info"]
+__all__ = ["CATALOGUE_FIELD", "SERVICES", "ProcessInfo", "Program", "StackSpec", "Supervisor", "prepare_security",
+           "stack_info", "stack_programs"]
 
 # name -> python module. Order is start order (supervisord priority).
 SERVICES: dict[str, str] = {
@@ -48,6 +48,18 @@ class StackSpec(NamedTuple):
     tls: bool = False  # the router listens on tls/127.0.0.1:<port> with the run dir's certificates
     catalogue: Path | None = None  # the parts catalogue every service reads (absolute; None: built in)
     models: tuple[str, ...] | None = None  # the parts the cell looks for (None: its configured ones)
+    cells: int = 1  # cells on the bus, each its own sim and loop (keys cell0/..., cell1/... when more than one)
+    workers: int = 1  # recognition, grasp and path workers of each kind, shared by the cells
+
+    @property
+    def fleet(self) -> bool:
+        """More than one cell or pooled workers: the programs of ``stack_programs`` with fleet names."""
+        return self.cells > 1 or self.workers > 1
+
+    @property
+    def cell_names(self) -> tuple[str, ...]:
+        """The cells' key scopes: none for a single cell (today's keys), ``cell0`` ... for several."""
+        return tuple(f"cell{i}" for i in range(self.cells)) if self.cells > 1 else ()
 
     @property
     def router(self) -> str:
@@ -59,6 +71,40 @@ class StackSpec(NamedTuple):
         return Path(self.run_dir) / "security"
 
 
+class Program(NamedTuple):
+    """One supervised process: its program name, the service it runs, who it is and its place in a fleet."""
+
+    name: str  # supervisord's program name (cell0_sim, recognition_w1)
+    service: str  # the key of SERVICES
+    identity: str
+    alive: str  # its liveliness name (cell0/sim, recognition/w1)
+    env: dict[str, str]
+
+
+_POOLED = ("recognition", "grasp", "path")
+
+
+def stack_programs(spec: StackSpec) -> list[Program]:
+    """The programs of ``spec`` in start order: one per service for a single cell; for a fleet the router and
+    recorder, ``workers`` of each planner kind, then each cell's sim and loop."""
+    wanted = [n for n in SERVICES if n in spec.services]
+    if not spec.fleet:
+        return [Program(n, n, n, n, {}) for n in wanted]
+    out = [Program(n, n, n, n, {}) for n in wanted if n in ("router", "recorder")]
+    for kind in (n for n in wanted if n in _POOLED):
+        out += [Program(f"{kind}_w{i}", kind, kind, f"{kind}/w{i}", {"BINPICK_WORKER": f"w{i}"})
+                for i in range(spec.workers)]
+    for cell in spec.cell_names or ("",):
+        for kind in (n for n in wanted if n in ("sim", "cell")):
+            env = {"BINPICK_CELL": cell} if cell else {}
+            if kind == "cell":
+                env["BINPICK_POOL"] = "1"
+            ident = (cell if kind == "cell" else f"{cell}_sim") if cell else kind
+            out.append(Program(f"{cell}_{kind}" if cell else kind, kind, ident,
+                               f"{cell}/{kind}" if cell else kind, env))
+    return out
+
+
 class ProcessInfo(NamedTuple):
     name: str
     state: str
@@ -67,7 +113,8 @@ class ProcessInfo(NamedTuple):
     exit_status: int
 
 
-def _program(spec: StackSpec, name: str, priority: int) -> str:
+def _program(spec: StackSpec, prog: Program, priority: int) -> str:
+    name = prog.service
     module = SERVICES[name]
     args = [sys.executable, "-m", module]
     if name == "router":
@@ -81,16 +128,17 @@ def _program(spec: StackSpec, name: str, priority: int) -> str:
         cfg.setdefault("output_dir", str(Path(spec.recordings).resolve()))
         cfg.setdefault("session", spec.session)
     if cfg:
-        path = spec.run_dir / f"{name}.json"
+        path = spec.run_dir / f"{prog.name}.json"
         path.write_text(json.dumps(cfg, indent=2))
         args += ["--config", str(path)]
     # who each process is and where its credentials are: in the environment, never on the command line
     env = {"BINPICK_ROUTER": spec.router, "BINPICK_NAMESPACE": spec.namespace,
-           "BINPICK_SECURITY_DIR": str(spec.security_dir.resolve()), "BINPICK_IDENTITY": name,
+           "BINPICK_SECURITY_DIR": str(spec.security_dir.resolve()), "BINPICK_IDENTITY": prog.identity,
            "BINPICK_AWAIT_RECORDER_S": "30" if "recorder" in spec.services and name != "recorder" else "0",
-           "PYTHONUNBUFFERED": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+           "PYTHONUNBUFFERED": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), **prog.env}
     env_s = ",".join(f'{k}="{v}"' for k, v in env.items())
     logs = spec.run_dir / "logs"
+    name = prog.name
     return "\n".join([
         f"[program:{name}]",
         f"command={' '.join(args)}",
@@ -134,17 +182,17 @@ def render_config(spec: StackSpec) -> str:
     unknown = [s for s in spec.services if s not in SERVICES]
     if unknown:
         raise BinpickError(f"unknown service(s) {unknown}; known: {', '.join(SERVICES)}")
-    body = [_program(spec, n, 10 * (i + 1)) for i, n in enumerate(n for n in SERVICES if n in spec.services)]
+    body = [_program(spec, p, 10 * (i + 1)) for i, p in enumerate(stack_programs(spec))]
     return head + "\n" + "\n".join(body)
 
 
 def prepare_security(spec: StackSpec) -> None:
     """Credentials for every identity (generated at the first start, reused after) and, for a TLS stack,
     certificates for 127.0.0.1 and localhost (generated once, reused after)."""
-    from common.security import ensure_credentials
+    from common.security import ensure_credentials, stack_policy
     from common.security.tls import generate_tls, tls_files
 
-    cred = ensure_credentials(spec.security_dir)
+    cred = ensure_credentials(spec.security_dir, stack_policy(spec.cell_names))
     if spec.tls and not tls_files(cred.tls_dir).cert.exists():
         generate_tls(cred.tls_dir)
 
@@ -187,7 +235,9 @@ class Supervisor:
         spec = spec._replace(run_dir=self.run_dir)
         prepare_security(spec)
         (self.run_dir / "stack.json").write_text(json.dumps(
-            {"port": spec.port, "namespace": spec.namespace, "tls": spec.tls, "router": spec.router}))
+            {"port": spec.port, "namespace": spec.namespace, "tls": spec.tls, "router": spec.router,
+             "cells": spec.cells, "workers": spec.workers,
+             "programs": {p.name: p.alive for p in stack_programs(spec)}}))
         self.conf.write_text(render_config(spec))
         exe = Path(sys.executable).with_name("supervisord")
         cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "supervisor.supervisord"]

@@ -9,7 +9,7 @@ from pydantic import Field
 from common.messages.base import Message, Reply, Request
 
 __all__ = ["ErrorReply", "LivelinessChange", "LogRecord", "RecorderStatus", "ServiceConfig", "ServiceStarted",
-           "ServiceStopped", "StatusRequest"]
+           "ServiceStopped", "StatusRequest", "WorkerLoad"]
 
 
 class ErrorReply(Message):
@@ -83,3 +83,14 @@ class ServiceConfig(Reply):
     pid: int = Field(ge=0)
     config_json: str
     argv: list[str] = Field(default_factory=list)
+
+
+class WorkerLoad(Message):
+    """One pooled worker's load, published on ``binpick/<service>/<worker>/load`` whenever it changes (a request
+    taken up or answered); callers send the next request to the least loaded live worker (``common.pool``)."""
+
+    service: str = Field(description="the worker's kind: recognition, grasp or path")
+    worker: str = Field(description="its name within the pool, e.g. w0")
+    depth: int = Field(ge=0, description="requests waiting or being handled")
+    served: int = Field(ge=0, description="requests answered so far")
+    busy_s: float = Field(ge=0, description="time spent in the handler so far [s]")

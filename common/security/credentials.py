@@ -100,13 +100,16 @@ class Credentials:
 
 
 def ensure_credentials(root: str | Path, policy: Policy | None = None) -> Credentials:
-    """The credentials in ``root``: reused when present (identities the policy adds are generated), else
-    generated. ``policy`` defaults to the stack's (``stack_policy``)."""
+    """The credentials in ``root``: reused when present (identities the policy adds are generated; the grants
+    of the identities it names are brought up to date, their passwords kept), else generated. ``policy``
+    defaults to the stack's (``stack_policy``)."""
     cred = Credentials(root)
     policy = policy or stack_policy()
     if cred.exists():
         have = cred.policy()
-        merged = have.with_grants(*[g for g in policy.grants if g.identity not in have.identities()])
+        new = {g.identity: g for g in policy.grants}
+        merged = Policy(grants=tuple(new.get(g.identity, g) for g in have.grants)
+                        + tuple(g for g in policy.grants if g.identity not in have.identities()))
         current = cred._current()
         if merged == have and set(have.identities()) <= set(current):
             return cred

@@ -27,11 +27,11 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 ROUTER_CN = "binpick-router"  # common.security.tls signs the router certificate with this common name
 
-__all__ = ["SERVICE_IDENTITIES", "Grant", "Policy", "render_acl", "service_grant", "stack_policy"]
+__all__ = ["SERVICE_IDENTITIES", "Grant", "Policy", "cell_grants", "render_acl", "service_grant", "stack_policy"]
 
 SERVICE_IDENTITIES = ("router", "recorder", "sim", "recognition", "grasp", "path", "cell")
 _NAME = re.compile(r"^[a-z][a-z0-9_]{0,31}$")
-_HIDDEN = ("config/**", "tap/*/config/**")  # each process's argv and config: the recorder's only
+_HIDDEN = ("config/**", "tap/*/config/**", "tap/*/*/config/**")  # each process's argv and config: the recorder's only
 _ALL_MESSAGES = ("put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
                  "liveliness_token", "liveliness_query", "declare_liveliness_subscriber")
 
@@ -79,19 +79,34 @@ def service_grant(name: str, **more: Any) -> Grant:
     return Grant(identity=name, serves=(name,), **more)
 
 
-def stack_policy() -> Policy:
-    """The grants of a binpick stack (see the module doc)."""
+def cell_grants(cell: str, planners: tuple[str, ...]) -> tuple[Grant, Grant]:
+    """The two identities of one cell of a fleet: ``<cell>`` (its loop) and ``<cell>_sim`` (its hardware), each
+    confined to the cell's own keys ``<cell>/...``: only ``<cell>`` moves ``<cell>``'s arm, and it reaches no
+    other cell's."""
+    loads = tuple(f"{k}/*/load" for k in ("recognition", "grasp", "path"))
+    return (service_grant(f"{cell}_sim", serves=(f"{cell}/sim",)),
+            service_grant(cell, serves=(f"{cell}/cell",), queries=(f"{cell}/sim/*", *planners),
+                          denied_queries=("*/*/config",),
+                          subscribes=(f"{cell}/sim/joint_state", f"{cell}/sim/truth", *loads)))
+
+
+def stack_policy(cells: tuple[str, ...] = ()) -> Policy:
+    """The grants of a binpick stack (see the module doc); ``cells``: the cells of a fleet (``cell0``, ...),
+    each with its own identities (``cell_grants``) beside the single cell's."""
     planners = ("recognition/*", "grasp/*", "path/*")
+    pooled = (*planners, "recognition/*/*", "grasp/*/*", "path/*/*")  # a pool's workers: <kind>/<worker>/<verb>
     return Policy(grants=(
         Grant(identity="router", serves=("router",), everything=True),
-        service_grant("recorder", subscribes=("**",), queries=("*/config", "router/drain")),
+        service_grant("recorder", subscribes=("**",), queries=("*/config", "*/*/config", "router/drain")),
         service_grant("sim"),
         service_grant("recognition"),
         service_grant("grasp"),
         service_grant("path"),
-        service_grant("cell", queries=("sim/*", *planners), subscribes=("sim/joint_state", "sim/truth")),
-        Grant(identity="operator", queries=("cell/*", "recorder/status", *planners),
-              denied_queries=("*/config",), subscribes=("**",), hidden=_HIDDEN),
+        service_grant("cell", queries=("sim/*", *pooled), denied_queries=("*/*/config",),
+                      subscribes=("sim/joint_state", "sim/truth", *(f"{p[:-2]}/*/load" for p in planners))),
+        *(g for c in cells for g in cell_grants(c, pooled)),
+        Grant(identity="operator", queries=("cell/*", "*/cell/*", "recorder/status", *pooled),
+              denied_queries=("*/config", "*/*/config"), subscribes=("**",), hidden=_HIDDEN),
         Grant(identity="readonly", subscribes=("**",), hidden=_HIDDEN),
     ))
 
@@ -109,8 +124,11 @@ def _rules_of(g: Grant, k) -> list[dict]:
     if own:
         out += [_rule("serve", ("declare_queryable", "reply"), "ingress", own),
                 _rule("answer", ("query",), "egress", own),
-                _rule("token", ("liveliness_token",), "ingress", [k(f"alive/{s}") for s in g.serves])]
-    puts = own + [k(p) for s in g.serves for p in (f"tap/{s}/**", f"log/{s}", f"config/{s}")]
+                _rule("token", ("liveliness_token",), "ingress",
+                      [k(f"alive/{s}{w}") for s in g.serves for w in ("", "/*")])]
+    # ``<s>/*``: a pooled worker of ``s`` (its log, config and token under ``<s>/<worker>``)
+    puts = own + [k(p) for s in g.serves for p in (f"tap/{s}/**", f"log/{s}", f"log/{s}/*", f"config/{s}",
+                                                     f"config/{s}/*")]
     puts += [k(p) for p in g.publishes]
     if puts:
         # a declared publisher sends only when it knows of a matching subscriber; a subscription's key (the
