@@ -84,8 +84,8 @@ def cell_grants(cell: str, planners: tuple[str, ...]) -> tuple[Grant, Grant]:
     confined to the cell's own keys ``<cell>/...``: only ``<cell>`` moves ``<cell>``'s arm, and it reaches no
     other cell's."""
     loads = tuple(f"{k}/*/load" for k in ("recognition", "grasp", "path"))
-    return (service_grant(f"{cell}_sim", serves=(f"{cell}/sim",)),
-            service_grant(cell, serves=(f"{cell}/cell",), queries=(f"{cell}/sim/*", *planners),
+    return (Grant(identity=f"{cell}_sim", serves=(f"{cell}/sim",)),
+            Grant(identity=cell, serves=(f"{cell}/cell",), queries=(f"{cell}/sim/*", *planners),
                           denied_queries=("*/*/config",),
                           subscribes=(f"{cell}/sim/joint_state", f"{cell}/sim/truth", *loads)))
 
