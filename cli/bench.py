@@ -16,6 +16,7 @@ STAGES: dict[str, str] = {
     "recognition": "services.recognition.bench",
     "planning": "services.path.bench",
     "clearing": "services.cell.bench",
+    "fleet": "services.cell.fleet_bench",
 }
 
 

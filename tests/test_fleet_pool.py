@@ -10,11 +10,10 @@ import sys
 import threading
 import time
 
-from conftest import REPO, wait_until
-
 from common.fleet_bus import FleetBus
 from common.messages.base import Reply
 from common.messages.infra import StatusRequest
+from conftest import REPO, wait_until
 
 
 def _worker(make_bus, name: str, hold: threading.Event | None, started: list[str]) -> FleetBus:
