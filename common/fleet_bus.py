@@ -134,7 +134,8 @@ class FleetBus:
         """The pool of workers of ``service`` this caller sends to (made at the first use)."""
         with self._lock:
             if service not in self._pools:
-                self._pools[service] = WorkerPool(self.inner, service)
+                self._pools[service] = WorkerPool(self.inner, service,
+                                                  id_prefix=f"{self.cell}-" if self.cell else "")
             return self._pools[service]
 
     def pools(self) -> dict[str, WorkerPool]:

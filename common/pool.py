@@ -46,8 +46,8 @@ def load_key(service: str, worker: str) -> str:
 class WorkerPool:
     """The live workers of ``service`` as one caller sees them (liveliness and load samples)."""
 
-    def __init__(self, bus: Any, service: str, rng: random.Random | None = None):
-        self.bus, self.service = bus, service
+    def __init__(self, bus: Any, service: str, rng: random.Random | None = None, id_prefix: str = ""):
+        self.bus, self.service, self.id_prefix = bus, service, id_prefix
         self._rng = rng or random.Random()
         self._cond = threading.Condition()
         self._live: set[str] = set()
@@ -96,10 +96,18 @@ class WorkerPool:
                     return None
                 self._cond.wait(min(left, 0.5))
 
+    def _named(self, request: Request) -> Request:
+        """The request with the caller's prefix on its id (``cell0-...``): a recording tells which cell a
+        worker's request came from by it (``binpick view --cell``)."""
+        if not self.id_prefix or request.request_id.startswith(self.id_prefix):
+            return request
+        return request.model_copy(update={"request_id": self.id_prefix + request.request_id})
+
     def call(self, verb: str, request: Request, reply_type: type[M], timeout_s: float) -> M:
         """Send ``request`` to the least loaded worker; on its death (no reply) or ``busy``, to the next.
         ``CallTimeout`` when no worker answered within ``timeout_s`` (each attempt gets the time left)."""
         deadline = time.monotonic() + timeout_s
+        request = self._named(request)
         tried: set[str] = set()
         last: Exception | None = None
         while True:
@@ -123,7 +131,7 @@ class WorkerPool:
             if time.monotonic() >= deadline:
                 raise last
             self.resent += 1
-            request = request.model_copy(update={"request_id": new_request_id()})
+            request = self._named(request.model_copy(update={"request_id": new_request_id()}))
             with self._cond:  # every live worker tried: try them again (one may have come back or freed up)
                 if self._live <= tried:
                     tried.clear()

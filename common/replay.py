@@ -67,6 +67,7 @@ def recorded_calls(path: str | Path, service: str, verbs: tuple[str, ...] | None
         if not m.topic.startswith(prefix):
             continue
         verb, _, kind = m.topic[len(prefix):].rpartition("/")
+        verb = verb.rsplit("/", 1)[-1]  # a pooled worker's tap (``recognition/w0/recognize``): its kind's verb
         if (verbs is None and verb == "config") or (verbs is not None and verb not in verbs):
             continue
         rid = json.loads(m.data).get("request_id", "")

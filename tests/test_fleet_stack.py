@@ -128,3 +128,21 @@ def test_one_recording_holds_both_cells_under_their_names(fleet):
     assert all(w <= {"w0", "w1"} for w in served.values())
     assert any(w == {"w0", "w1"} for w in served.values()), served  # and spread over both workers
     assert not any(t.startswith(("binpick/sim/", "binpick/cell/")) for t in topics)  # no single-cell keys
+    # each cell's view: its scans and the workers' replies to its own requests, nothing of the other's
+    from common.view import convert
+
+    drawn = {c: convert(mcap, fleet["rec"] / f"{c}.rrd", cell=c).drawn for c in CELLS}
+    for kind, topic in (("binpick.ScanReply", "binpick/tap/{c}/sim/scan/reply"),
+                        ("binpick.RecognizeReply", None), ("binpick.GraspReply", None)):
+        for c in CELLS:
+            assert drawn[c][kind] > 0, (c, kind)
+            if topic:
+                assert drawn[c][kind] == topics[topic.format(c=c)]
+    total = sum(n for t, n in topics.items() if t.startswith("binpick/tap/recognition/") and t.endswith(
+        "/recognize/reply"))
+    assert drawn["cell0"]["binpick.RecognizeReply"] + drawn["cell1"]["binpick.RecognizeReply"] == total
+    # replay --drive recognition finds the pooled workers' calls under their kind's verb
+    from common.replay import recorded_calls
+
+    calls = recorded_calls(mcap, "recognition")
+    assert len(calls) == total and {c.verb for c in calls} == {"recognize"} and all(c.reply for c in calls)

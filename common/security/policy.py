@@ -15,7 +15,10 @@ What the stack's grants say (``stack_policy``):
 - ``operator`` (the CLI commands that drive the cell: demo, run, bench, replay --drive) queries ``cell/*``,
   recognition, grasp, path and ``recorder/status``, and reads the streams;
 - ``readonly`` (status, live views) reads the streams and liveliness and nothing else;
-- nobody but the recorder reads ``config/*`` or the taps of ``*/config`` (each process's argv).
+- nobody but the recorder reads ``config/*`` or the taps of ``*/config`` (each process's argv);
+- a fleet's cell ``cell<k>`` (``cell_grants``): ``cell<k>_sim`` serves ``cell<k>/sim/**``, ``cell<k>`` serves
+  ``cell<k>/cell/**`` and alone queries ``cell<k>/sim/*``; both reach nothing of another cell; pooled workers
+  keep their kind's identity and answer on ``<kind>/<worker>/<verb>`` too.
 """
 
 from __future__ import annotations

@@ -20,6 +20,7 @@ import rerun as rr
 
 from common.messages import REGISTRY
 from common.recording import iter_messages
+from common.view.cells import in_cell
 
 __all__ = ["MAPPERS", "ConvertStats", "ViewContext", "convert", "mapper", "rrd_entities"]
 
@@ -70,8 +71,9 @@ def _load_mappings() -> None:
 
 
 def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, recover: bool | None = None,
-            progress: Callable[[int], None] | None = None) -> ConvertStats:
-    """Write ``rrd_path`` (default: beside the MCAP) with the blueprint; returns what was drawn."""
+            progress: Callable[[int], None] | None = None, cell: str = "") -> ConvertStats:
+    """Write ``rrd_path`` (default: beside the MCAP) with the blueprint; returns what was drawn. ``cell``: only
+    that cell of a fleet's recording (``common.view.cells``)."""
     from common.view.blueprint import blueprint
 
     _load_mappings()
@@ -84,6 +86,8 @@ def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, recover: 
     drawn, skipped, failed = Counter(), Counter(), Counter()
     n = 0
     for m in iter_messages(mcap_path, recover=recover):
+        if cell and not in_cell(cell, m.topic, m.data):
+            continue
         n += 1
         fn = MAPPERS.get(m.schema_name)
         cls = REGISTRY.get(m.schema_name)

@@ -1,0 +1,28 @@
+"""One cell of a fleet's recording: its own keys, and the shared workers' requests and replies it made."""
+
+from __future__ import annotations
+
+import json
+
+from common.view.cells import in_cell
+
+
+def _rid(rid: str) -> bytes:
+    return json.dumps({"request_id": rid}).encode()
+
+
+def test_a_cell_has_its_keys_and_its_requests_to_the_workers():
+    mine = ["binpick/cell0/sim/joint_state", "binpick/cell0/cell/event", "binpick/tap/cell0/sim/scan/reply",
+            "binpick/log/cell0/cell", "binpick/config/cell0/sim", "binpick/alive/cell0/sim"]
+    theirs = ["binpick/cell1/sim/joint_state", "binpick/tap/cell1/sim/scan/reply", "binpick/cell10/cell/event",
+              "binpick/tap/cell10/sim/scan/reply", "binpick/log/recognition/w0", "binpick/recognition/w0/load",
+              "binpick/alive/router", "other/cell0/x"]
+    assert all(in_cell("cell0", t, b"{}") for t in mine)
+    assert not any(in_cell("cell0", t, b"{}") for t in theirs)
+    tap = "binpick/tap/recognition/w1/recognize/reply"
+    assert in_cell("cell0", tap, _rid("cell0-ab12")) and not in_cell("cell1", tap, _rid("cell0-ab12"))
+    assert not in_cell("cell0", tap, _rid("cell01-ab12")) and not in_cell("cell0", tap, b"not json")
+
+
+def test_without_a_cell_everything_is_kept():
+    assert in_cell("", "binpick/sim/joint_state", b"{}") and in_cell("", "anything", b"")
