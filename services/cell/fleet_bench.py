@@ -7,6 +7,7 @@ planners' requests spread over the workers."""
 from __future__ import annotations
 
 import argparse
+import os
 import socket
 import sys
 import tempfile
@@ -62,6 +63,18 @@ class _Stack:
         self.bus.subscribe("*/*/load", WorkerLoad, lambda m: self.loads.__setitem__((m.service, m.worker), m))
         self.bus.wait_alive([p.alive for p in stack_programs(self.spec)], timeout_s=180)
 
+    def cpu_s(self) -> float:
+        """CPU time [s] used so far by every process of the stack (user + system, /proc/<pid>/stat)."""
+        tick = os.sysconf("SC_CLK_TCK")
+        total = 0.0
+        for p in self.sup.processes():
+            try:
+                fields = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                total += (int(fields[11]) + int(fields[12])) / tick
+            except (OSError, IndexError, ValueError):
+                pass
+        return total
+
     def stop(self) -> None:
         if self.bus is not None:
             self.bus.close()
@@ -80,14 +93,15 @@ class _Stack:
 
 def _alone(stack: _Stack, args, models) -> dict:
     """One cell clears the N piles one after another."""
-    picked, wall = 0, 0.0
+    picked, wall, cpu0 = 0, 0.0, stack.cpu_s()
     for k in range(args.cells):
         r, dt = stack.clear("", args.seed + k, args.objects, models, args.session_timeout)
         picked, wall = picked + r.picked, wall + dt
         print(f"    one cell, pile {k + 1}/{args.cells}: picked {r.picked}/{r.objects_in_scene} in {dt:.0f} s",
               file=sys.stderr, flush=True)
+    cpu = stack.cpu_s() - cpu0
     return {"picked": picked, "objects": args.cells * args.objects, "wall_s": wall,
-            "picks_per_hour": 3600 * picked / wall if wall else 0.0}
+            "picks_per_hour": 3600 * picked / wall if wall else 0.0, "cpu_s_per_pick": cpu / max(picked, 1)}
 
 
 def _fleet(stack: _Stack, args, models) -> dict:
@@ -102,6 +116,7 @@ def _fleet(stack: _Stack, args, models) -> dict:
             errors.append(f"cell{k}: {exc}")
 
     before = {k: (v.served, v.busy_s) for k, v in stack.loads.items()}
+    cpu0 = stack.cpu_s()
     t0 = time.perf_counter()
     threads = [threading.Thread(target=one, args=(k,)) for k in range(args.cells)]
     for t in threads:
@@ -109,6 +124,7 @@ def _fleet(stack: _Stack, args, models) -> dict:
     for t in threads:
         t.join()
     wall = time.perf_counter() - t0
+    cpu = stack.cpu_s() - cpu0
     if errors:
         raise RuntimeError("; ".join(errors))
     per_cell = {c: {"picked": r.picked, "objects": r.objects_in_scene, "wall_s": dt,
@@ -121,7 +137,8 @@ def _fleet(stack: _Stack, args, models) -> dict:
               for (s, w), m in sorted(stack.loads.items())}
     picked = sum(f["picked"] for f in per_cell.values())
     return {"picked": picked, "objects": sum(f["objects"] for f in per_cell.values()), "wall_s": wall,
-            "picks_per_hour": 3600 * picked / wall if wall else 0.0, "cells": per_cell, "workers": served}
+            "picks_per_hour": 3600 * picked / wall if wall else 0.0, "cpu_s_per_pick": cpu / max(picked, 1),
+            "cells": per_cell, "workers": served}
 
 
 def _median(rounds: list[dict], *path: str) -> float:
@@ -161,10 +178,13 @@ def run(args: argparse.Namespace) -> dict:
     total = _median(rounds_fleet, "picks_per_hour")
     return {
         "cells": args.cells, "workers": args.workers, "objects_per_pile": args.objects, "seed": args.seed,
-        "rounds": args.rounds, "one_cell": {"picks_per_hour": single, "wall_s": _median(rounds_alone, "wall_s"),
+        "rounds": args.rounds, "cores": os.cpu_count(),
+        "one_cell": {"picks_per_hour": single, "wall_s": _median(rounds_alone, "wall_s"),
+                     "cpu_s_per_pick": _median(rounds_alone, "cpu_s_per_pick"),
                                             "picked": rounds_alone[-1]["picked"],
                                             "objects": rounds_alone[-1]["objects"]},
         "fleet": {"picks_per_hour": total, "wall_s": _median(rounds_fleet, "wall_s"),
+                  "cpu_s_per_pick": _median(rounds_fleet, "cpu_s_per_pick"),
                   "picked": rounds_fleet[-1]["picked"], "objects": rounds_fleet[-1]["objects"],
                   "speedup": total / single if single else 0.0},
         "per_cell": {c: {"picks_per_hour": _median(rounds_fleet, "cells", c, "picks_per_hour"),
@@ -179,13 +199,14 @@ def render(f: dict) -> str:
     seeds = f"{f['seed']}..{f['seed'] + f['cells'] - 1}"
     rows = [f"fleet: {f['cells']} cells x {f['objects_per_pile']} objects (seeds {seeds}), {f['workers']} workers "
             f"of each kind shared; medians of {f['rounds']} round(s), each stack in turn",
-            f"  {'':<12} {'picks/h':>8} {'picked':>8} {'wall [s]':>9}",
+            f"  {'':<12} {'picks/h':>8} {'picked':>8} {'wall [s]':>9} {'cpu/pick [s]':>13}",
             f"  {'one cell':<12} {one['picks_per_hour']:>8.0f} {one['picked']:>4}/{one['objects']:<3} "
-            f"{one['wall_s']:>9.1f}   (the same piles one after another)"]
+            f"{one['wall_s']:>9.1f} {one['cpu_s_per_pick']:>13.1f}   (the same piles one after another)"]
     for c, v in f["per_cell"].items():
         rows.append(f"  {c:<12} {v['picks_per_hour']:>8.0f} {v['picked']:>8}")
     rows.append(f"  {'fleet':<12} {fl['picks_per_hour']:>8.0f} {fl['picked']:>4}/{fl['objects']:<3} "
-                f"{fl['wall_s']:>9.1f}   x{fl['speedup']:.2f} one cell's picks per hour")
+                f"{fl['wall_s']:>9.1f} {fl['cpu_s_per_pick']:>13.1f}   x{fl['speedup']:.2f} one cell's picks per hour "
+                f"({f['cores']} cores: the sim runs faster than real time, so every stage is CPU)")
     rows.append("  workers (last round): " + ", ".join(
         f"{w} {v['requests']} req ({v['busy_share']:.0%} busy)" for w, v in f["workers_last_round"].items()))
     return "\n".join(rows)
