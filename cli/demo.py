@@ -1,12 +1,14 @@
-"""``binpick demo`` (the main job: the paper's scene) and ``binpick run --scene FILE [--record PATH]``.
+"""binpick demo (the main job: the paper's scene) and binpick run --scene FILE [--record PATH].
 
 Starts every service under supervisord, has the cell clear the scene, prints a row per pick attempt and a
-summary, stops everything (the recorder finishes the MCAP) and writes a Rerun ``.rrd`` beside the MCAP.
+summary (or, with --json, the session's reply as one JSON object), stops everything (the recorder finishes the
+MCAP) and writes a Rerun .rrd beside the MCAP.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -35,13 +37,21 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--session-timeout", type=float, default=1800.0, help="bound on the whole session [s]")
     p.add_argument("--max-cycles", type=int, default=None, help="bound on scan-recognise cycles")
     p.add_argument("--no-view", action="store_true", help="skip the .rrd conversion")
+    p.add_argument("--json", action="store_true", help="print one JSON object (the session's reply, the "
+                   "recording, the .rrd) on stdout instead of the table")
 
 
 def add_demo_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="the main job: clear the paper's scene (three cylinders, one across two)")
+    p = sub.add_parser("demo", help="the main job: clear the paper's scene (three cylinders, one across two), "
+                       "or a pile of one part (--part)")
     _common(p)
+    p.add_argument("--part", default=None, metavar="NAME",
+                   help="clear a pile of this part instead (a part of the catalogue; an example part - hex_bolt, "
+                   "l_angle, t_pipe, bracket - is added to the catalogue first when it is not there)")
+    p.add_argument("--objects", type=int, default=4, help="--part: parts in the pile")
+    p.add_argument("--seed", type=int, default=0, help="--part: the pile's seed")
     p.set_defaults(func=cmd_demo, scene=None, record=None, session="demo")
-    r = sub.add_parser("run", help="clear any scene spec (JSON, see `binpick scene`)")
+    r = sub.add_parser("run", help="clear any scene spec (JSON, see binpick scene)")
     r.add_argument("--scene", required=True, help="a SceneSpec JSON file")
     r.add_argument("--record", help="write the MCAP to this path (default recordings/<stamp>_<session>.mcap)")
     r.add_argument("--session", default="run", help="session name")
@@ -61,12 +71,34 @@ def _progress(ev: CellEvent) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
+def _part_pile(args: argparse.Namespace):
+    """The pile of ``--part`` (the example part added to the catalogue first if it is missing); the
+    catalogue directory is made explicit in ``args`` so every service reads the same one."""
+    from cli.part import add_part
+    from common.parts import default_catalogue_dir, load_catalogue
+    from common.parts.examples import EXAMPLES, write_example_stl
+    from sim.scene import random_pile_scene
+
+    root = Path(args.catalogue).expanduser().resolve() if args.catalogue else default_catalogue_dir()
+    if args.part not in load_catalogue(root if root.exists() else None):
+        if args.part not in EXAMPLES:
+            raise ConfigError(f"no part '{args.part}' in the catalogue {root}; add it with `binpick part add FILE "
+                              f"--name {args.part}`, or use an example part: {', '.join(EXAMPLES)}")
+        print(f"[0/4] adding the example part '{args.part}' to {root}", file=sys.stderr, flush=True)
+        add_part(write_example_stl(args.part, root / "_sources" / f"{args.part}.stl"), args.part, root)
+    args.catalogue, args.models = str(root), args.part
+    args.session = f"demo_{args.part}"
+    return random_pile_scene(args.objects, args.seed, models=(args.part,))
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from common.bus import Bus
     from services.cell.table import render_session
     from sim.scene import check_models, load_scene, scene_models
 
     scene = load_scene(args.scene) if args.scene else None
+    if getattr(args, "part", None):
+        scene = _part_pile(args)
     catalogue, _, models = catalogue_from_args(args)
     if scene is not None:
         bad = check_models(scene, catalogue)
@@ -95,11 +127,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
     finally:
         print("[4/4] stopping the services", file=sys.stderr, flush=True)
         sup.stop()
-    print(render_session(reply))
-    print(f"\nrecording: {status.path}")
+    rrd = None
     if not args.no_view:
         from common.view import convert
 
-        st = convert(status.path)
-        print(f"rerun view: {st.path}  (open with `.venv/bin/rerun {st.path}`)")
+        rrd = convert(status.path).path
+    if args.json:
+        print(json.dumps({"recording": status.path, "rrd": rrd, "run": json.loads(reply.model_dump_json())}))
+    else:
+        print(render_session(reply))
+        print(f"\nrecording: {status.path}")
+        if rrd:
+            print(f"rerun view: {rrd}  (open with: .venv/bin/rerun {rrd}; in Foxglove: open the MCAP itself)")
     return 0 if reply.ok and reply.remaining_detected == 0 else 1

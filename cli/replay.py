@@ -9,6 +9,7 @@ import argparse
 import json
 import sys
 
+from cli.files import check_recording
 from cli.stack import add_stack_arguments, bus_for
 from common.errors import BinpickError
 from common.replay import drive_service
@@ -32,6 +33,7 @@ def add_replay_parser(sub: argparse._SubParsersAction) -> None:
 def cmd_replay(args: argparse.Namespace) -> int:
     from common.bus import Bus
 
+    check_recording(args.file)
     if not args.drive:
         # every recorded key has one owner that alone may write it (docs/SECURITY.md): a republished sample would
         # be a foreign writer, and the router drops it

@@ -1,8 +1,9 @@
-"""``binpick up`` / ``down`` / ``status``: the services under supervisord, checked by liveliness."""
+"""binpick up / down / status: the services under supervisord, checked by liveliness."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -12,7 +13,7 @@ from common.parts.arguments import add_catalogue_arguments, catalogue_from_args
 from common.supervisor import SERVICES, StackSpec, Supervisor, stack_info, stack_programs
 
 __all__ = ["add_catalogue_arguments", "add_fleet_arguments", "add_stack_arguments", "catalogue_from_args",
-           "cmd_down", "cmd_status", "cmd_up", "spec_from_args", "status_table", "wait_stack_alive"]
+           "cmd_down", "cmd_status", "cmd_up", "spec_from_args", "status_json", "status_table", "wait_stack_alive"]
 
 DEFAULT_RUN_DIR = Path(".binpick/run")
 
@@ -125,13 +126,29 @@ def cmd_down(args: argparse.Namespace) -> int:
     return 0
 
 
+def status_json(sup: Supervisor, alive: list[str] | None) -> dict:
+    """What ``binpick status --json`` prints: whether the stack runs, and each process with its liveliness."""
+    if alive is None:
+        return {"running": False, "run_dir": str(sup.run_dir), "services": []}
+    progs, info = _alive_names(sup), stack_info(sup.run_dir)
+    return {"running": True, "run_dir": str(sup.run_dir), "cells": info.get("cells", 1),
+            "workers": info.get("workers", 1),
+            "services": [{"name": p.name, "state": p.state, "pid": p.pid, "uptime_s": p.uptime_s,
+                          "liveliness": progs.get(p.name, p.name), "alive": progs.get(p.name, p.name) in alive}
+                         for p in sup.processes()]}
+
+
 def cmd_status(args: argparse.Namespace) -> int:
     from common.bus import Bus
 
     sup = Supervisor(args.run_dir)
     if not sup.running():
-        print(f"no stack running in {sup.run_dir}")
+        if args.json:
+            print(json.dumps(status_json(sup, None)))
+        else:
+            print(f"no stack running in {sup.run_dir}")
         return 1
     with Bus(bus_for(args), "cli") as bus:
-        print(status_table(sup, bus.alive(timeout_s=1.0)))
+        alive = bus.alive(timeout_s=1.0)
+    print(json.dumps(status_json(sup, alive)) if args.json else status_table(sup, alive))
     return 0

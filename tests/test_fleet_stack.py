@@ -128,6 +128,10 @@ def test_one_recording_holds_both_cells_under_their_names(fleet):
     assert all(w <= {"w0", "w1"} for w in served.values())
     assert any(w == {"w0", "w1"} for w in served.values()), served  # and spread over both workers
     assert not any(t.startswith(("binpick/sim/", "binpick/cell/")) for t in topics)  # no single-cell keys
+    # the Foxglove channels drawn per cell: each cell's arm and scans on its own topics, none mixed
+    for cell in CELLS:
+        assert topics.get(f"/{cell}/tf", 0) > 0 and topics.get(f"/{cell}/scene/fitted", 0) > 0, cell
+    assert "/tf" not in topics and "/scene/fitted" not in topics
     # each cell's view: its scans and the workers' replies to its own requests, nothing of the other's
     from common.view import convert
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from common.view.cells import in_cell
+from common.fleet_keys import cell_of, in_cell
 
 
 def _rid(rid: str) -> bytes:
@@ -26,3 +26,12 @@ def test_a_cell_has_its_keys_and_its_requests_to_the_workers():
 
 def test_without_a_cell_everything_is_kept():
     assert in_cell("", "binpick/sim/joint_state", b"{}") and in_cell("", "anything", b"")
+
+
+def test_the_cell_a_key_belongs_to():
+    assert cell_of("binpick/cell1/sim/joint_state", b"{}") == "cell1"
+    assert cell_of("binpick/tap/cell0/sim/scan/reply", b"{}") == "cell0"
+    assert cell_of("binpick/tap/grasp/w0/plan/reply", _rid("cell1-ff")) == "cell1"
+    for shared in ("binpick/sim/joint_state", "binpick/tap/sim/scan/reply", "binpick/log/grasp/w0",
+                   "binpick/tap/grasp/w0/plan/reply", "binpick/alive/router", "binpick/cellar/x"):
+        assert cell_of(shared, _rid("abc")) == "", shared

@@ -1,9 +1,10 @@
-"""One cell of a fleet's recording: which messages are the cell's.
+"""Which cell of a fleet a message belongs to, from its key (and, for a shared worker's tap, its request id).
 
 A fleet records into one MCAP with each cell's keys under its name (``binpick/cell0/...``, and its taps, logs,
 configs and liveliness as ``binpick/tap/cell0/...``, ``binpick/log/cell0/...``); the shared workers' taps
 (``binpick/tap/recognition/w1/recognize/reply``) carry the calling cell's name in front of the request id
-(``cell0-<hex>``, set by ``common.pool``), so a cell's view holds its own scans, detections, grasps and paths.
+(``cell0-<hex>``, set by ``common.pool``), so a cell's view holds its own scans, detections, grasps and paths
+(``binpick view --cell``), and the recorder's Foxglove channels are drawn per cell (``/cell0/scan/front``, ...).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import json
 from common.pool import POOLED
 from common.rpc import PREFIX
 
-__all__ = ["in_cell"]
+__all__ = ["cell_of", "in_cell"]
 
 _SCOPED = ("tap", "log", "config", "alive")
 
@@ -41,3 +42,27 @@ def in_cell(cell: str, topic: str, data: bytes) -> bool:
     if rest.startswith(cell + "/"):
         return True
     return first == "tap" and rest.split("/", 1)[0] in POOLED and _request_id(data).startswith(cell + "-")
+
+
+def cell_of(topic: str, data: bytes) -> str:
+    """The fleet cell ``topic`` belongs to (``cell0``, ...), or "" for a single cell's keys and what is shared
+    (the router, the recorder, the workers' own logs and loads)."""
+    if not topic.startswith(PREFIX):
+        return ""
+    first, _, rest = topic[len(PREFIX):].partition("/")
+    if _is_cell(first):
+        return first
+    if first not in _SCOPED:
+        return ""
+    head = rest.split("/", 1)[0]
+    if _is_cell(head):
+        return head
+    if first == "tap" and head in POOLED:
+        cell = _request_id(data).split("-", 1)[0]
+        return cell if _is_cell(cell) and "-" in _request_id(data) else ""
+    return ""
+
+
+def _is_cell(chunk: str) -> bool:
+    """``cell0`` .. ``cell15``: the names ``common.supervisor`` gives a fleet's cells."""
+    return chunk.startswith("cell") and chunk[4:].isdigit()
