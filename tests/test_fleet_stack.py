@@ -4,6 +4,7 @@ one MCAP records both cells under their names. Small piles (3 objects), bounded 
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import threading
@@ -60,6 +61,9 @@ def test_up_starts_every_cell_and_worker_and_status_shows_them(fleet):
     rows = {line.split()[0]: line.split() for line in st.stdout.splitlines()[1:]}
     assert set(rows) == programs
     assert all(r[1] == "RUNNING" and r[-1] == "yes" for r in rows.values()), st.stdout
+    js = json.loads(_binpick("status", "--json", *fleet["common"], timeout=60).stdout)
+    assert (js["cells"], js["workers"]) == (2, 2) and all(s["alive"] for s in js["services"])
+    assert {s["name"]: s["liveliness"] for s in js["services"]}["cell1_sim"] == "cell1/sim"
 
 
 @pytest.mark.slow
