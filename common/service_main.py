@@ -12,6 +12,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -97,6 +98,21 @@ def main_parser(name: str) -> argparse.ArgumentParser:
     return p
 
 
+def _await_recorder(bus: Any, name: str, timeout_s: float) -> bool:
+    """Whether the recorder listens, within ``timeout_s``: its liveliness token (it subscribes before it
+    announces), then a subscriber matching this service's keys. A matching subscriber alone is not enough: a live
+    view (``binpick view --live``) started before the stack subscribes to ``binpick/**`` too, and the samples
+    published before the recorder's subscription were lost to the recording (2 of the cell's log records)."""
+    from common.errors import BusError
+
+    deadline = time.monotonic() + timeout_s
+    try:
+        bus.wait_alive(["recorder"], timeout_s=timeout_s)
+    except BusError:
+        return False
+    return bus.wait_subscriber(f"config/{name}", ServiceStarted, max(deadline - time.monotonic(), 0.1))
+
+
 def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[BaseModel],
                 argv: list[str] | None = None) -> int:
     """Run service ``name`` until SIGTERM/SIGINT; returns the exit code.
@@ -120,7 +136,7 @@ def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[
     with Bus(bus_cfg, name) as bus:
         # in a stack with a recorder, publish nothing before it listens (nothing is lost at start-up either)
         await_s = float(os.environ.get("BINPICK_AWAIT_RECORDER_S", "0") or 0)
-        if await_s > 0 and not bus.wait_subscriber(f"config/{name}", ServiceStarted, await_s):
+        if await_s > 0 and not _await_recorder(bus, name, await_s):
             log.warning("no recorder listening after %.0f s; starting anyway", await_s)
         handler = BusLogHandler(bus, name)
         logging.getLogger().addHandler(handler)

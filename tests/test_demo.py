@@ -58,7 +58,12 @@ def demo(tmp_path_factory):
     """`binpick demo`, watched live while it runs: `binpick view --live` streaming to a Rerun sink and
     `binpick view --foxglove` serving a WebSocket client, both on loopback, both started before the stack."""
     tmp = tmp_path_factory.mktemp("demo")
-    stack = ["--port", str(free_port()), "--namespace", "demotest"]
+    stack = ["--run-dir", str(tmp / "run"), "--port", str(free_port()), "--namespace", "demotest"]
+    # the stack's credentials exist before the views start (as after any earlier `binpick up` in that run dir):
+    # the views read theirs from the run dir, not from a `.binpick/` that happens to be in the checkout
+    from common.security import ensure_credentials
+
+    ensure_credentials(tmp / "run" / "security")
     sink = RerunSink(tmp / "live.rrd", free_port())
     ws_port = free_port()
     views = [subprocess.Popen([sys.executable, "-m", "cli.main", "view", *args, *stack], cwd=REPO, text=True,
@@ -68,7 +73,7 @@ def demo(tmp_path_factory):
     ws.start()
     try:
         t0 = time.monotonic()
-        out = _binpick("demo", "--run-dir", str(tmp / "run"), *stack, "--recordings", str(tmp / "rec"),
+        out = _binpick("demo", *stack, "--recordings", str(tmp / "rec"),
                        timeout=300)
         wall = time.monotonic() - t0
     finally:  # every one of them ended, whatever failed
