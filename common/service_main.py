@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 from pydantic import BaseModel
 
 from common.bus_config import BusConfig, add_bus_arguments
-from common.errors import BinpickError, ConfigError
+from common.errors import BinpickError, BusError, ConfigError
 from common.fleet_bus import FleetRole
 from common.messages.infra import LogRecord, ServiceConfig, ServiceStarted, ServiceStopped, StatusRequest
 
@@ -50,6 +50,16 @@ class BusLogHandler(logging.Handler):
             pass
         finally:
             self._local.busy = False
+
+
+def _await_recorder(bus: Any, name: str, timeout_s: float) -> bool:
+    """Whether the recorder is alive and its subscription matches ``config/<name>`` within ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    try:
+        bus.wait_alive(["recorder"], timeout_s=timeout_s)
+    except BusError:
+        return False
+    return bus.wait_subscriber(f"config/{name}", ServiceStarted, max(0.1, deadline - time.monotonic()))
 
 
 def load_config(cfg_type: type[C], path: str | None) -> C:
@@ -98,21 +108,6 @@ def main_parser(name: str) -> argparse.ArgumentParser:
     return p
 
 
-def _await_recorder(bus: Any, name: str, timeout_s: float) -> bool:
-    """Whether the recorder listens, within ``timeout_s``: its liveliness token (it subscribes before it
-    announces), then a subscriber matching this service's keys. A matching subscriber alone is not enough: a live
-    view (``binpick view --live``) started before the stack subscribes to ``binpick/**`` too, and the samples
-    published before the recorder's subscription were lost to the recording (2 of the cell's log records)."""
-    from common.errors import BusError
-
-    deadline = time.monotonic() + timeout_s
-    try:
-        bus.wait_alive(["recorder"], timeout_s=timeout_s)
-    except BusError:
-        return False
-    return bus.wait_subscriber(f"config/{name}", ServiceStarted, max(deadline - time.monotonic(), 0.1))
-
-
 def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[BaseModel],
                 argv: list[str] | None = None) -> int:
     """Run service ``name`` until SIGTERM/SIGINT; returns the exit code.
@@ -134,7 +129,9 @@ def run_service(name: str, register: Callable[[Any, Any], None], cfg_type: type[
     kind, name = name, role.service_name(name)  # in a fleet: cell0/sim, recognition/w1
     stop = stop_event()
     with Bus(bus_cfg, name) as bus:
-        # in a stack with a recorder, publish nothing before it listens (nothing is lost at start-up either)
+        # in a stack with a recorder, publish nothing before it listens (nothing is lost at start-up either):
+        # the recorder's liveliness token comes after its subscription, and it must be the recorder's, not a
+        # live viewer's (`binpick view --live` subscribes to everything too and may have been there first)
         await_s = float(os.environ.get("BINPICK_AWAIT_RECORDER_S", "0") or 0)
         if await_s > 0 and not _await_recorder(bus, name, await_s):
             log.warning("no recorder listening after %.0f s; starting anyway", await_s)
