@@ -39,8 +39,8 @@ def add_view_parser(sub: argparse._SubParsersAction) -> None:
                       "one; default 8765)")
     live.add_argument("--wait-s", type=float, default=120.0, help="how long to wait for the stack's credentials "
                       "when started before it [s] (default 120)")
-    p.add_argument("--cell", default="", help="one cell of a fleet's recording (cell0, cell1, ...): its own keys "
-                   "and the shared workers' requests it made")
+    p.add_argument("--cell", default="", help="one cell of a fleet (cell0, cell1, ...), in a recording or live: "
+                   "its own keys and the shared workers' requests it made")
     add_stack_arguments(p)
     p.set_defaults(func=cmd_view)
 
@@ -110,6 +110,7 @@ def _wait_for_stack(args: argparse.Namespace, stop) -> None:
 
 def _live(args: argparse.Namespace) -> int:
     from common.bus import Bus
+    from common.fleet_keys import in_cell
     from common.live import LiveFeed
     from common.service_main import stop_event
 
@@ -141,6 +142,8 @@ def _live(args: argparse.Namespace) -> int:
             print(f"rerun: streaming to {args.connect or 'a new viewer'}", file=sys.stderr, flush=True)
 
         def sink(topic: str, schema_name: str, payload: bytes, log_time_ns: int) -> None:
+            if args.cell and not in_cell(args.cell, topic, payload):  # one cell of a fleet
+                return
             for s in sinks:
                 s(topic, schema_name, payload, log_time_ns)
 

@@ -10,6 +10,7 @@ configs and liveliness as ``binpick/tap/cell0/...``, ``binpick/log/cell0/...``);
 from __future__ import annotations
 
 import json
+import re
 
 from common.pool import POOLED
 from common.rpc import PREFIX
@@ -19,7 +20,15 @@ __all__ = ["cell_of", "in_cell"]
 _SCOPED = ("tap", "log", "config", "alive")
 
 
+_RID = re.compile(rb'"request_id"\s*:\s*"([^"]{0,128})"')
+
+
 def _request_id(data: bytes) -> str:
+    """The payload's request id: looked for near the start first (pydantic writes it first), since a request
+    tap can be megabytes of scans."""
+    m = _RID.search(data[:512])
+    if m:
+        return m.group(1).decode("utf-8", "replace")
     try:
         rid = json.loads(data).get("request_id", "")
     except (ValueError, AttributeError):
@@ -57,7 +66,7 @@ def cell_of(topic: str, data: bytes) -> str:
     head = rest.split("/", 1)[0]
     if _is_cell(head):
         return head
-    if first == "tap" and head in POOLED:
+    if first == "tap" and head in POOLED and rest.count("/") >= 3:  # tap/<kind>/<worker>/<verb>/<what>
         cell = _request_id(data).split("-", 1)[0]
         return cell if _is_cell(cell) and "-" in _request_id(data) else ""
     return ""

@@ -35,3 +35,20 @@ def test_the_cell_a_key_belongs_to():
     for shared in ("binpick/sim/joint_state", "binpick/tap/sim/scan/reply", "binpick/log/grasp/w0",
                    "binpick/tap/grasp/w0/plan/reply", "binpick/alive/router", "binpick/cellar/x"):
         assert cell_of(shared, _rid("abc")) == "", shared
+
+
+def test_a_fleets_foxglove_channels_are_per_cell_and_a_single_cells_as_before():
+    from common.foxglove import FoxgloveMapper
+    from common.messages.sim import JointState
+    from common.robot import Q_WAIT
+
+    js = JointState(q_rad=tuple(Q_WAIT), qd_rad_s=(0.0,) * 6, t_sim_s=0.0,
+                    gripper_opening_m=0.05).model_dump_json().encode()
+    fox = FoxgloveMapper()
+    assert [m.topic for m in fox.map("binpick/sim/joint_state", "binpick.JointState", js, 1)] == ["/tf"]
+    assert [m.topic for m in fox.map("binpick/cell1/sim/joint_state", "binpick.JointState", js, 2)] == ["/cell1/tf"]
+
+
+def test_a_request_id_is_read_from_the_start_of_a_large_payload():
+    big = b'{"request_id":"cell1-ab","scans":"' + b"x" * 2_000_000 + b'"}'
+    assert cell_of("binpick/tap/recognition/w0/recognize/request", big) == "cell1"

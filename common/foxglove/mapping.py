@@ -18,6 +18,7 @@ from typing import Any, NamedTuple
 
 import foxglove
 
+from common.fleet_keys import cell_of
 from common.messages import REGISTRY
 
 __all__ = ["MAPPERS", "ROBOT_DESCRIPTION_TOPIC", "FoxContext", "FoxMessage", "FoxgloveMapper", "SchemaSpec",
@@ -96,6 +97,7 @@ class FoxgloveMapper:
     def __init__(self) -> None:
         _load_mappings()
         self.ctx = FoxContext()
+        self._cells: dict[str, FoxContext] = {}
         self.mapped = 0
         self.failed = 0
 
@@ -122,10 +124,14 @@ class FoxgloveMapper:
         except ValueError:
             self.failed += 1
             return []
-        self.ctx.topic = topic
-        self.ctx.stamp_ns = getattr(msg, "stamp_ns", 0) or log_time_ns
+        # a fleet's cell (common.fleet_keys): its own state, its channels under /<cell>/ (/cell0/tf, ...)
+        cell = cell_of(topic, payload)
+        ctx = self._cells.setdefault(cell, FoxContext()) if cell else self.ctx
+        ctx.topic = topic
+        ctx.stamp_ns = getattr(msg, "stamp_ns", 0) or log_time_ns
+        head = f"/{cell}" if cell else ""
         try:
-            out = [FoxMessage(t, _spec_of(type(m)), m.encode(), log_time_ns) for t, m in fn(msg, self.ctx)]
+            out = [FoxMessage(head + t, _spec_of(type(m)), m.encode(), log_time_ns) for t, m in fn(msg, ctx)]
         except Exception:
             log.exception("could not map %s on %s to Foxglove", schema_name, topic)
             self.failed += 1

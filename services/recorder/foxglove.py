@@ -1,7 +1,7 @@
 """The recorder's Foxglove channels: every sample with a mapping (``common.foxglove``) is mapped on its own
 thread, fed by a bounded queue so the bus callback never waits on it, and the Foxglove messages go to the
-session's writer beside the binpick ones; the URDF (with visuals) is written first, on /robot_description. In a
-fleet each cell's samples are mapped apart, onto channels under its name (``/cell0/tf``, ``/cell0/scan/front``)."""
+session's writer beside the binpick ones; the URDF (with visuals) is written first, on /robot_description. A
+fleet's cells get channels under their names (``common.foxglove.mapping``)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,6 @@ import queue
 import threading
 import time
 
-from common.fleet_keys import cell_of
 from common.foxglove import FoxgloveMapper
 from services.recorder.writer import McapSessionWriter
 
@@ -25,7 +24,6 @@ class FoxgloveTap:
     def __init__(self, writer: McapSessionWriter, queue_size: int = 20_000):
         self._writer = writer
         self._mapper = FoxgloveMapper()
-        self._cells: dict[str, FoxgloveMapper] = {}
         self._queue: queue.Queue = queue.Queue(maxsize=queue_size)
         self.dropped = 0
         self.written = 0
@@ -46,21 +44,13 @@ class FoxgloveTap:
 
     def _run(self) -> None:
         while (item := self._queue.get()) is not None:
-            cell = cell_of(item[0], item[2])
-            if not cell:  # a single cell (or what a fleet shares): the channels as they are
-                for m in self._mapper.map(*item):
-                    self._put(m)
-                continue
-            # a fleet's cell: its own mapper (what it shows is its own) and its channels under /<cell>/
-            mapper = self._cells.setdefault(cell, FoxgloveMapper())
-            for m in mapper.map(*item):
-                self._put(m._replace(topic=f"/{cell}{m.topic}"))
+            for m in self._mapper.map(*item):
+                self._put(m)
 
     def close(self) -> dict[str, str]:
         """Map what is queued, stop; the counts, for the recording's metadata."""
         self._queue.put(None)
         self._thread.join(timeout=60)
-        unmapped = self._mapper.failed + sum(m.failed for m in self._cells.values())
-        stats = {"written": str(self.written), "dropped": str(self.dropped), "unmapped": str(unmapped)}
+        stats = {"written": str(self.written), "dropped": str(self.dropped), "unmapped": str(self._mapper.failed)}
         log.info("foxglove channels: %s", stats)
         return stats
