@@ -19,6 +19,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import rerun as rr
 
+from common.fleet_keys import in_cell
 from common.messages import REGISTRY
 from common.recording import iter_messages
 
@@ -109,8 +110,9 @@ class RerunMapper:
 
 
 def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, recover: bool | None = None,
-            progress: Callable[[int], None] | None = None) -> ConvertStats:
-    """Write ``rrd_path`` (default: beside the MCAP) with the blueprint; returns what was drawn."""
+            progress: Callable[[int], None] | None = None, cell: str = "") -> ConvertStats:
+    """Write ``rrd_path`` (default: beside the MCAP) with the blueprint; returns what was drawn. ``cell``: only
+    that cell of a fleet's recording (``common.fleet_keys``)."""
     from common.view.blueprint import blueprint
 
     mcap_path = Path(mcap_path)
@@ -120,6 +122,8 @@ def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, recover: 
     rec.save(str(rrd_path), default_blueprint=blueprint())
     view = RerunMapper(rec)
     for m in iter_messages(mcap_path, recover=recover):
+        if cell and not in_cell(cell, m.topic, m.data):
+            continue
         view.draw(m.topic, m.schema_name, m.data, m.publish_time_ns)
         if progress and view.messages % 200 == 0:
             progress(view.messages)
