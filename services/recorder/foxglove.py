@@ -1,6 +1,7 @@
 """The recorder's Foxglove channels: every sample with a mapping (``common.foxglove``) is mapped on its own
 thread, fed by a bounded queue so the bus callback never waits on it, and the Foxglove messages go to the
-session's writer beside the binpick ones; the URDF (with visuals) is written first, on /robot_description."""
+session's writer beside the binpick ones; the URDF (with visuals) is written first, on /robot_description. A
+fleet's cells get channels under their names (``common.foxglove.mapping``)."""
 
 from __future__ import annotations
 
