@@ -1,7 +1,9 @@
 """``binpick bench clearing --piles N --objects M --seed S``: clear random piles of mixed cylinders and square
 pillars with the whole stack (every service a real process under supervisord) and report pick success per
-attempt, the share of objects cleared, contacts with non-targets, retries, compute time per pick by phase (and
-with the grasp and path searches on the targets its cycle tried first) and each service's peak memory."""
+attempt, the share of objects cleared, contacts with non-targets, retries, the cycle time per pick (robot time
+by phase, the scans' sweeps included, plus the compute the arm waited for) and picks per hour, compute time per
+pick by phase (and with the grasp and path searches on the targets its cycle tried first) and each service's
+peak memory."""
 
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ from common.messages.cell import RunReply, RunRequest
 from common.parts.arguments import add_catalogue_arguments, catalogue_from_args
 from common.progress import note, progress
 from common.supervisor import SERVICES, StackSpec, Supervisor
+from services.cell.cycle import cycle_figures
 
 __all__ = ["add_arguments", "peak_rss_mb", "render", "run"]
 
@@ -27,6 +30,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--piles", type=int, default=20)
     p.add_argument("--objects", type=int, default=10)
     p.add_argument("--seed", type=int, default=0, help="pile i uses seed S + i")
+    p.add_argument("--container", default="bin", help="the bin: 'bin' (0.40 m square, 0.10 m walls) or 'euro' "
+                   "(a 600 x 400 x 220 mm Euro box), each with its drop-off box beside it")
+    p.add_argument("--cell-config", default=None, metavar="JSON", help="cell config fields to override, a JSON "
+                   "object (e.g. '{\"rescan\": false}': every view scanned every cycle)")
     p.add_argument("--recordings", default=None, help="keep the session MCAP here (default: a temp dir)")
     p.add_argument("--session-timeout", type=float, default=900.0, help="per pile [s]")
     add_catalogue_arguments(p)
@@ -49,6 +56,27 @@ def peak_rss_mb(pid: int) -> float:
     return float("nan")
 
 
+def _cell_config(text: str | None) -> dict:
+    """The ``--cell-config`` overrides, checked against the cell's config (a one-line error naming the field)."""
+    import json
+
+    from pydantic import ValidationError
+
+    from common.errors import ConfigError
+    from services.cell.config import CellConfig
+
+    if not text:
+        return {}
+    try:
+        over = json.loads(text)
+        CellConfig(**over)
+    except (ValueError, TypeError, ValidationError) as exc:
+        msg = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()) if isinstance(
+            exc, ValidationError) else str(exc)
+        raise ConfigError(f"--cell-config {text!r} is not a valid cell config: {msg}") from None
+    return over
+
+
 def _pct(a: list[float], q: float) -> float:
     return float(np.percentile(a, q)) if a else float("nan")
 
@@ -58,11 +86,13 @@ def run(args: argparse.Namespace) -> dict:
     from sim.scene import random_pile_scene
 
     _, catalogue, models = catalogue_from_args(args)
+    random_pile_scene(args.objects, args.seed, models=models, container=args.container)  # bad flags: before start
+    cell_cfg = _cell_config(args.cell_config)
     tmp = Path(tempfile.mkdtemp(prefix="binpick-clearing-"))
     rec_dir = Path(args.recordings) if args.recordings else tmp / "recordings"
     spec = StackSpec(run_dir=tmp / "run", port=_free_port(), namespace="clear" + uuid.uuid4().hex[:6],
                      services=tuple(SERVICES), session="clearing", recordings=rec_dir, catalogue=catalogue,
-                     models=models)
+                     models=models, configs={"cell": cell_cfg} if cell_cfg else None)
     sup = Supervisor(spec.run_dir)
     sup.start(spec)
     replies: list[RunReply] = []
@@ -72,7 +102,7 @@ def run(args: argparse.Namespace) -> dict:
                                   identity="operator"), "bench") as bus:
             bus.wait_alive(list(spec.services), timeout_s=120)
             for i in progress(range(args.piles), "clearing piles", unit="pile"):
-                scene = random_pile_scene(args.objects, args.seed + i, models=models)
+                scene = random_pile_scene(args.objects, args.seed + i, models=models, container=args.container)
                 t0 = time.perf_counter()
                 r = bus.call("cell/run", RunRequest(scene=scene, session=f"pile{i}", model_ids=models), RunReply,
                              timeout_s=args.session_timeout)
@@ -92,7 +122,7 @@ def run(args: argparse.Namespace) -> dict:
                                                                "pick_s", "place_s")}
     compute = [p.times.compute_s for p in ok]
     # the same, plus the grasp and path searches on the targets tried before it in its cycle (no grasp / path)
-    cycle = [p.times.scan_s + p.times.recognize_s + sum(q.times.grasp_s + q.times.path_s for q in r.picks
+    cycle = [p.times.recognize_s + sum(q.times.grasp_s + q.times.path_s for q in r.picks
                                                         if q.cycle == p.cycle)
              for r in replies for p in r.picks if p.result == "picked"]
     reasons: dict[str, int] = {}
@@ -100,7 +130,8 @@ def run(args: argparse.Namespace) -> dict:
         if p.result not in ("picked", "nudged"):
             reasons[p.result] = reasons.get(p.result, 0) + 1
     return {
-        "piles": args.piles, "objects_per_pile": args.objects, "seed": args.seed,
+        "piles": args.piles, "objects_per_pile": args.objects, "seed": args.seed, "container": args.container,
+        "cell_config": cell_cfg,
         "catalogue": str(catalogue) if catalogue else "built-in", "models": list(models) if models else "default",
         "objects": total, "picked": len(ok), "attempts": len(executed),
         "unplanned_targets": len(picks) - len(executed) - len(nudged),
@@ -113,6 +144,7 @@ def run(args: argparse.Namespace) -> dict:
         "compute_per_pick_s": {"median": _pct(compute, 50), "p90": _pct(compute, 90)},
         "compute_per_pick_cycle_s": {"median": _pct(cycle, 50), "p90": _pct(cycle, 90)},
         "phase_median_s": {k[:-2]: _pct(v, 50) for k, v in phase.items()},
+        **cycle_figures([r.cycle_times for r in replies]),
         "pile_wall_s": {"median": _pct(wall, 50), "max": max(wall) if wall else 0.0},
         "peak_rss_mb": memory,
         "stop_reasons": [r.stop_reason for r in replies],
@@ -132,11 +164,15 @@ def render(f: dict) -> str:
         f"  contacts with non-targets {f['contacts_non_target']}   goal 0",
         f"  nudges (wall, neighbour)  {f.get('nudges', 0)}",
         f"  retries                   {f['retries']}  {f['failures_by_result']}",
+        f"  cycle per pick            median {f['cycle_s']['median']:.2f} s, p90 {f['cycle_s']['p90']:.2f} s "
+        f"(robot time and the compute waited for), {f['picks_per_hour']:.0f} picks/h   goal <= 6 s median",
+        "  ... by phase (medians) [s] " + ", ".join(f"{k} {v:.2f}" for k, v in f["cycle_phase_median_s"].items()),
         f"  compute per pick          median {f['compute_per_pick_s']['median']:.2f} s, p90 "
-        f"{f['compute_per_pick_s']['p90']:.2f} s   goal <= 1 s median",
+        f"{f['compute_per_pick_s']['p90']:.2f} s (recognize + grasp + path; waited for: median "
+        f"{f['compute_wait_per_pick_s']['median']:.2f} s)   goal <= 0.3 s median",
         f"  ... with its cycle's      median {f['compute_per_pick_cycle_s']['median']:.2f} s, p90 "
         f"{f['compute_per_pick_cycle_s']['p90']:.2f} s   (plus the searches on targets tried first)",
-        "  phase medians [s]         " + ", ".join(f"{k} {v:.3f}" for k, v in ph.items()),
+        "  wall time medians [s]     " + ", ".join(f"{k} {v:.3f}" for k, v in ph.items()),
         f"  pile wall time            median {f['pile_wall_s']['median']:.0f} s, max {f['pile_wall_s']['max']:.0f} s",
         "  peak memory [MiB]         " + ", ".join(f"{k} {v:.0f}" for k, v in f["peak_rss_mb"].items()),
     ])

@@ -97,16 +97,28 @@ class PathConfig(BaseModel):
                                  "vertical [rad]")
     lift_retreat_m: float = Field(0.02, ge=0.0, le=0.2, description="'retreat_vertical': the first, axial "
                                   "part of the lift [m]")
-    retreat_distance_m: float = Field(0.08, ge=0.0, le=0.5, description="straight retreat after release [m]")
+    retreat_distance_m: float = Field(0.0, ge=0.0, le=0.5, description="straight retreat after release [m]; 0: "
+                                      "none (the place is 0.25 m over the drop-off's walls and the way back is "
+                                      "checked from there; an 8 cm line's corner cost 1.2-1.8 s of robot time)")
     max_grasps: int = Field(8, ge=1, le=64, description="ranked grasps tried at most")
     # -- fallback ---------------------------------------------------------------------------------------
     fallback_time_s: float = Field(1.0, gt=0.0, le=30.0, description="OMPL RRTConnect bound per route [s]")
     fallback_plan_s: float = Field(1.0, gt=0.0, le=60.0, description="OMPL time per request, all routes [s]: "
                                    "the fallback is bounded at 1 s per plan, not per leg")
     fallback_seed: int = Field(1, ge=0)
-    # -- timing -----------------------------------------------------------------------------------------
-    velocity_scale: float = Field(0.5, gt=0.0, le=1.0, description="share of the UR5e joint speed limits")
-    acceleration_scale: float = Field(0.5, gt=0.0, le=1.0, description="share of the acceleration limits")
+    # -- timing (services.path.motion: TOPP-RA through blended corners) ---------------------------------
+    velocity_scale: float = Field(0.6, gt=0.0, le=1.0, description="share of the UR5e joint speed limits (the "
+                                  "sim's position servos lag 0.06-0.075 s x the speed: at 0.6 pi rad/s that is "
+                                  "0.14 rad, under its 0.15 rad protective stop)")
+    acceleration_scale: float = Field(1.0, gt=0.0, le=1.0, description="share of the acceleration limits")
+    blend_radius_rad: float = Field(0.2, ge=0.0, le=1.0, description="corners between legs (via points, the "
+                                    "pre-grasp, the ends of the lift and the retreat) are cut this far (joint-space "
+                                    "arc length) before and after the vertex, checked; 0: a stop at every corner")
+    approach_blend_share: float = Field(0.3, ge=0.0, le=0.45, description="a blend into the approach takes at "
+                                        "most this share of its length (the rest is the straight line)")
+    sample_period_s: float = Field(0.01, gt=0.0, le=0.1, description="waypoint period of the timed trajectory")
+    sweep_tcp_speed_m_s: float = Field(0.32, gt=0.0, le=2.0, description="TCP speed bound on a scan sweep: "
+                                       "the line spacing at the LRF's line period (8 mm at 25 ms)")
     gripper_close_s: float = Field(0.6, gt=0.0, le=10.0, description="dwell for closing [s]")
     gripper_open_s: float = Field(0.4, gt=0.0, le=10.0, description="dwell for opening [s]")
 

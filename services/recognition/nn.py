@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import open3d.core as o3c
 
-__all__ = ["GridIndex", "Index", "row_norms"]
+__all__ = ["GridIndex", "Index", "local_indices", "row_norms"]
 
 
 def row_norms(v: np.ndarray) -> np.ndarray:
@@ -108,3 +108,13 @@ class GridIndex:
         idx, d = self.knn(queries)
         rows, best = np.arange(len(d)), d.argmin(axis=1)
         return idx[rows, best], d[rows, best]
+
+
+def local_indices(points: np.ndarray, c: np.ndarray, r: float, cap: int, rng: np.random.Generator) -> np.ndarray:
+    """Indices of points within ``r`` [m] of ``c``, at most ``cap`` of them (a seeded random subset)."""
+    idx = np.flatnonzero(np.abs(points[:, 0] - c[0]) <= r)  # a necessary condition first: a cheap test
+    q = points[idx] - c
+    idx = idx[np.einsum("ij,ij->i", q, q) < r * r]
+    if len(idx) > cap:
+        idx = np.sort(rng.choice(idx, cap, replace=False))
+    return idx

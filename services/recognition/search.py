@@ -14,16 +14,18 @@ from services.recognition.axial import axial_search
 from services.recognition.config import SearchConfig
 from services.recognition.hypotheses import AxisModelInfo, axis_seeds
 from services.recognition.icp import ModelCloud, refine
-from services.recognition.nn import Index
+from services.recognition.joint import joint_refine
+from services.recognition.nn import Index, row_norms
+from services.recognition.nn import local_indices as _local
 from services.recognition.ppf import PPFModel, ppf_seeds
 from services.recognition.preprocess import Scene, estimate_normals, voxel_downsample
-from services.recognition.prior import near_prior, prior_starts, residue_mask
+from services.recognition.prior import confirm_priors, near_prior, prior_starts, residue_mask
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained, same_object
 from services.recognition.turns import axis_turns
 from services.recognition.verify import evaluate, explained_mask, ray_set
 from services.recognition.visibility import eq1_error_mm, visible_mask
 
-__all__ = ["SearchOutcome", "axial_models", "joint_refine", "search_robust"]
+__all__ = ["SearchOutcome", "axial_models", "search_robust"]
 
 
 @dataclass
@@ -36,16 +38,6 @@ class SearchOutcome:
     under_threshold: int = 0
     skipped: int = 0
     times: dict[str, float] = field(default_factory=dict)
-
-
-def _local(points: np.ndarray, c: np.ndarray, r: float, cap: int, rng: np.random.Generator) -> np.ndarray:
-    """Indices of points within ``r`` [m] of ``c``, at most ``cap`` of them (a seeded random subset)."""
-    idx = np.flatnonzero(np.abs(points[:, 0] - c[0]) <= r)  # a necessary condition first: a cheap test
-    q = points[idx] - c
-    idx = idx[np.einsum("ij,ij->i", q, q) < r * r]
-    if len(idx) > cap:
-        idx = np.sort(rng.choice(idx, cap, replace=False))
-    return idx
 
 
 def _normals_at(points: np.ndarray, origins: np.ndarray, where: np.ndarray, radius_m: float,
@@ -218,10 +210,13 @@ def _screen(hyps: list[tuple[str, np.ndarray]], clouds: dict, sp: np.ndarray, mo
 
 def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
                   seed: int, normal_radius_m: float = 0.012,
-                  prior: list[tuple[str, np.ndarray]] = (), ppf: dict | None = None) -> SearchOutcome:
+                  prior: list[tuple[str, np.ndarray]] = (), ppf: dict | None = None,
+                  confirm: list[float] | None = None, region: np.ndarray | None = None) -> SearchOutcome:
     """Ours. ``clouds[model_id] = (coarse ModelCloud, fine ModelCloud)``; ``normal_radius_m``: the radius
     the scene normals were estimated with [m] (seeds of thin models reuse them); ``prior``: (model id,
-    T_base_object) of the previous scan's detections, a warm start (``prior.py``); empty: a cold search;
+    T_base_object) of the previous scan's detections, a warm start (``prior.py``; ``confirm``: the priors' Eq. 2
+    errors [mm], and those that did not move keep their poses, ``prior.confirm_priors``; ``region``: a mask of
+    the search points new parts are looked for among); empty: a cold search;
     ``ppf[model_id]``: the ``PPFModel`` of each model that is not axial (``axial_models``)."""
     out = SearchOutcome([])
     rng = np.random.default_rng(seed)
@@ -240,6 +235,9 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     rays = ray_set(np.vstack([sp, env_p]), np.vstack([so, env_o]))  # the removed table and walls were seen too
     t_fine, known = 0.0, []
     residue = np.ones(len(scene.points), bool)
+    if prior and confirm:  # parts that did not move keep their poses: verified, e as before, no fit
+        known, prior = confirm_priors(list(prior), list(confirm), models, clouds, scene, cfg, rays)
+    fixed = {id(c) for c in known}
     if prior:  # warm start: the priors first, then the search only on what they leave unexplained
         pc: list[Candidate] = []
         _coarse(prior_starts(list(prior), models), models, clouds, scene, sp, so, cfg, rng, pc, out)
@@ -247,11 +245,17 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
             _coarse(_swaps([c for c in pc if c.model_id in axial], infos, scene), models, clouds, scene, sp, so,
                     cfg, rng, pc, out)
         tf = time.perf_counter()
-        known = [c for c in _fine(prune_explained(nms_(pc)), models, clouds, scene, cfg, rng, rays)
-                 if near_prior(c, prior)]
+        known += [c for c in _fine(prune_explained(nms_(pc)), models, clouds, scene, cfg, rng, rays)
+                  if near_prior(c, prior)]
         t_fine = time.perf_counter() - tf
+    if known:
         residue = residue_mask(scene.points, known, models, clouds, 1.5 * cfg.inlier_dist_m, cfg.min_inliers,
                                2.5 * cfg.coarse_voxel_m)
+    if region is not None:  # new parts only where the pile changed, and wherever a prior was not confirmed
+        reach = max(m.bounding_radius_m for m in models.values()) + 0.03
+        for _, T in prior:
+            region = region | (row_norms(scene.points - T[:3, 3]) < reach)
+        residue &= region
     share = residue.mean() if len(residue) else 0.0
     cands: list[Candidate] = []
     t_seed = 0.0
@@ -300,10 +304,10 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     fine = nms_(known + _fine(cands, models, clouds, scene, cfg, rng, rays))
     t3 = time.perf_counter()
     out.chosen = greedy_select(fine, models, cfg.min_inliers, cfg.max_penetration, max_objects)
-    out.chosen = [c if c.model_id in axial else _turned(c, models[c.model_id], clouds[c.model_id], scene, sp, so,
-                                                          cfg, rng, rays) for c in out.chosen]
+    out.chosen = [c if c.model_id in axial or id(c) in fixed else
+                  _turned(c, models[c.model_id], clouds[c.model_id], scene, sp, so, cfg, rng, rays) for c in out.chosen]
     t4 = time.perf_counter()
-    out.chosen = joint_refine(out.chosen, models, clouds, scene, cfg, rng)
+    out.chosen = joint_refine(out.chosen, models, clouds, scene, cfg, rng, fixed)
     out.times = {"hypotheses_s": t_seed, "coarse_s": t2 - t0 - t_seed - t_fine,
                  "fine_s": t_fine + t3 - t2 + time.perf_counter() - t4, "select_s": t4 - t3}
     return out
@@ -365,37 +369,3 @@ def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: S
                         0.5 * cfg.inlier_dist_m, None).score
 
     return v if v.score > c.score and sharp(v.T) > (1 + cfg.turn_margin) * sharp(c.T) else c
-
-
-def joint_refine(chosen: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg: SearchConfig,
-                 rng: np.random.Generator) -> list[Candidate]:
-    """Refit every selected object on the measured points nearer to it than to any other selected object
-    (so that a neighbour's surface cannot pull a fit), after a search along its axis (``axial``)."""
-    own_full = _owners(chosen, models, clouds, scene.full_points, rng)
-    own_search = _owners(chosen, models, clouds, scene.points, rng)
-    out = []
-    for k, c in enumerate(chosen):
-        m, mc, mf = models[c.model_id], *clouds[c.model_id]
-        mine = np.flatnonzero(own_search == k)
-        T = c.T
-        if len(mine) >= cfg.min_inliers:
-            T = axial_search(m, mc, T, scene.points[mine], scene.normals[mine], cfg.inlier_dist_m)
-        mine = np.flatnonzero(own_full == k)
-        if len(mine) > cfg.fine_max_points:
-            mine = np.sort(rng.choice(mine, cfg.fine_max_points, replace=False))
-        if len(mine) >= cfg.min_inliers:
-            T = refine(mf, scene.full_points[mine], scene.full_origins[mine], T, cfg.fine_iterations,
-                       0.010, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z).T
-        out.append(Candidate(c.model_id, T, c.explained, c.support, c.see_through, c.score))
-    return out
-
-
-def _owners(chosen: list[Candidate], models: dict, clouds: dict, P: np.ndarray,
-            rng: np.random.Generator) -> np.ndarray:
-    """For each point, the index of the selected object whose surface is nearest, or -1 (none near)."""
-    dist = np.full((len(chosen), len(P)), np.inf)
-    for k, c in enumerate(chosen):
-        near = _local(P, c.T[:3, 3], models[c.model_id].bounding_radius_m + 0.01, len(P), rng)
-        _, dist[k, near] = clouds[c.model_id][1].index.nearest((P[near] - c.T[:3, 3]) @ c.T[:3, :3])
-    owner = dist.argmin(axis=0) if len(chosen) else np.zeros(len(P), np.int64)
-    return np.where(np.isfinite(dist.min(axis=0, initial=np.inf)), owner, -1)
