@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from common.messages.base import Pose
+from common.messages.limits import joint_motion_problem
 from common.messages.sim import BoxSpec, ExecuteRequest, GripperEvent, ObjectSpec, ResetRequest, ScanRequest, SceneSpec
 from common.parts import load_catalogue
 from common.robot import Q_WAIT
@@ -54,6 +55,8 @@ def test_the_move_is_refused_when_something_lies_in_the_way():
     free = nudge_move(plan, CYL, T, [], np.zeros((0, 3)), BIN, Q_WAIT, Q_WAIT)
     assert not free.reason, free.reason
     assert free.q_rad.shape[1] == 6 and np.all(np.diff(free.times_s) > 0)
+    # within the hardware contract's joint limits, as the request carries the waypoints (float32)
+    assert joint_motion_problem(free.times_s, free.q_rad.astype(np.float32).astype(float)) is None
     np.testing.assert_allclose(free.q_rad[0], Q_WAIT)
     blocker = ("obj1", CYL, _lying(0.54, 0.166 - 0.066, 0.03))  # a neighbour 6 mm off its far side
     blocked = nudge_move(plan, CYL, T, [blocker], np.zeros((0, 3)), BIN, Q_WAIT, Q_WAIT)

@@ -49,9 +49,11 @@ class CellConfig(BaseModel):
     scan_mode: Literal["physics", "placed"] = Field("physics", description="physics: the sweeps are arm motions "
                                                    "in robot time (as on a real cell); placed: the arm is set at "
                                                    "each line and no robot time passes (the paper's experiment)")
-    rescan: bool = Field(True, description="after a pick, sweep one view again (``rescan_view``) and update the "
+    rescan: bool = Field(False, description="after a pick, sweep one view again (``rescan_view``) and update the "
                          "cloud only where it changed (``services.cell.rescan``); every view first, and after "
-                         "anything but a clean pick")
+                         "anything but a clean pick. Off by default: on 14-part piles it halves the cycle but its "
+                         "cloud let a finger graze a neighbour in 2 of 3 piles (docs/THROUGHPUT.md), where every "
+                         "view every cycle gave 0 contacts in 3 of 3")
     confirm_prior: bool = Field(True, description="recognition keeps the poses of last cycle's parts that did "
                                 "not move, confirmed by their Eq. 2 error, and fits only the others")
     rescan_view: str = Field("up", description="the view swept again after a pick (one of ``viewpoints``): "

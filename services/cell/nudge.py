@@ -28,6 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from common.messages.limits import joint_motion_problem
 from common.messages.sim import BoxSpec
 from common.parts import CylinderModel, ObjectModel, SquarePillarModel
 from common.robot import TCP_DEPTH_M
@@ -311,7 +312,15 @@ def nudge_move(plan: NudgePlan, model: ObjectModel, T_base_object: np.ndarray,
     for a, b in itertools.pairwise(Tc):
         dt.append(max(0.05, float(np.linalg.norm(b[:3, 3] - a[:3, 3])) / drag_speed_m_s))
     dt.append(max(1.0, float(np.abs(Q[-1] - Q[-2]).max()) / joint_speed_rad_s))
-    return NudgeMove(np.concatenate([[0.0], np.cumsum(dt)]), Q)
+    times = np.concatenate([[0.0], np.cumsum(dt)])
+    # the speeds above ignore accelerations, which the hardware's contract checks between waypoints (a nudge
+    # was refused at 1.412 of 1.400 rad/s^2): stretched uniformly until the contract's own check passes
+    sent = Q.astype(np.float32).astype(float)  # as the request carries it
+    for _ in range(40):
+        if joint_motion_problem(times, sent) is None:
+            return NudgeMove(times, Q)
+        times = times * 1.1
+    return NudgeMove(*empty, f"no timing within the joint limits: {joint_motion_problem(times, sent)}")
 
 
 def _overlap(a, b) -> bool:
