@@ -1,4 +1,4 @@
-"""Scan sets in the shared recognition-bench format (``../shared/bench/README.md``), made by the simulator.
+"""Scan sets in the recognition bench's format (``sim/README.md``, "The scan-set format"), made by the simulator.
 
 ``generate(kind, seed, sigma_m)`` lays out a seeded scene, lets the sim's physics settle it (``SimCore.reset``),
 casts the sim's LRF (``sim.lrf.scan_lines``: ``mj_multiRay``, the robot masked out) from four viewpoints and

@@ -1,6 +1,6 @@
 """Shared fixtures: a Zenoh router on a free loopback port with access control (as ``binpick up`` starts it),
 credentials generated per test, buses in a unique namespace per test, and simulated scan sets (the tests make
-their own data; nothing reads ../shared)."""
+their own data, generated or carried in the repository)."""
 
 from __future__ import annotations
 

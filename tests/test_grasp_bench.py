@@ -1,5 +1,5 @@
 """The grasp bench: figures from a scan set in the bench format and from mesh parts beside the paper's cylinder,
-JSON-able, rendered as a table; its default scan sets are simulated (no ../shared needed)."""
+JSON-able, rendered as a table; its default scan sets are simulated (the project's own data)."""
 
 from __future__ import annotations
 

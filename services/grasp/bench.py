@@ -2,7 +2,7 @@
 
 Scenes: recognition scan sets in the bench format (``--grasp-scans``: by default three simulated clutter sets,
 ``sim.scanset`` seeds 90000-90002 at 2 mm noise with their bin's walls, made on the spot; or a directory of
-``.npz`` files such as ../shared/bench/recognition; clouds with the truth poses as the fitted objects, moved
+``.npz`` scan-set files (``sim/README.md``); clouds with the truth poses as the fitted objects, moved
 to x = 540 mm in front of the robot),
 and simulator scans (``sim.core.SimCore``: the paper scene and ``--grasp-piles`` seeded random piles in a
 bin, settled by physics and scanned from the four viewpoints, table points included; the settled truth

@@ -1,5 +1,5 @@
 """Grasp requests from scenes, for tests and the bench: objects placed by hand (their cloud sampled from the
-models), and recognition scan sets in the bench format (``sim.scanset`` or ../shared/bench/recognition/*.npz,
+models), and recognition scan sets in the bench format (``sim.scanset``, the format in ``sim/README.md``,
 truth poses as fitted objects, moved in front of the robot). Lengths [m].
 """
 
