@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.bus_config import BusConfig
+from common.bus_config import BusConfig, free_loopback_port
 from common.messages import register_message
 from common.messages.base import Float32Array, Reply, Request
 from common.messages.infra import LogRecord, RecorderStatus, StatusRequest
@@ -47,13 +47,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate", type=float, default=12000.0, help="offered publish rate [msg/s]")
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 def _credentials(root: Path) -> Path:
     """The stack's identities plus the echo server and this client, generated as ``binpick up`` does: the
@@ -79,7 +72,7 @@ def _start(module: str, *args: str, env: dict) -> subprocess.Popen:
 def run(args: argparse.Namespace) -> dict:
     from common.bus import Bus
 
-    port = _free_port()
+    port = free_loopback_port()
     router = f"tcp/127.0.0.1:{port}"
     ns = "bench" + uuid.uuid4().hex[:8]
     out_dir = Path(tempfile.mkdtemp(prefix="binpick-bench-bus-"))

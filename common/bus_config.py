@@ -14,6 +14,7 @@ import argparse
 import ipaddress
 import os
 import re
+import socket
 from pathlib import Path
 from typing import Literal
 
@@ -21,7 +22,8 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from common.errors import ConfigError
 
-__all__ = ["DEFAULT_ROUTER", "ZENOH_CONFIG_DIR", "BusConfig", "add_bus_arguments", "check_endpoint"]
+__all__ = ["DEFAULT_ROUTER", "ZENOH_CONFIG_DIR", "BusConfig", "add_bus_arguments", "check_endpoint",
+           "free_loopback_port"]
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 ZENOH_CONFIG_DIR = Path(__file__).parent / "zenoh"
@@ -183,3 +185,10 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--router", help=f"router endpoint (default {DEFAULT_ROUTER}, env BINPICK_ROUTER)")
     g.add_argument("--namespace", help="key namespace (env BINPICK_NAMESPACE)")
     g.add_argument("--zenoh-config", help="JSON5 Zenoh config to start from (default common/zenoh/<mode>.json5)")
+
+
+def free_loopback_port() -> int:
+    """A TCP port free on 127.0.0.1 now (the OS's pick), for a stack, a bench or a viewer started next."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]

@@ -141,8 +141,10 @@ class MemoryBus:
     def alive(self, timeout_s: float = 1.0) -> list[str]:
         return sorted(self._hub["alive"])
 
-    def wait_alive(self, names: list[str] | tuple[str, ...], timeout_s: float = 30.0) -> list[str]:
-        missing = sorted(set(names) - set(self.alive()))
+    def wait_alive(self, names: list[str] | tuple[str, ...], timeout_s: float = 30.0,
+                   satisfied: Callable[[str, set[str]], bool] | None = None) -> list[str]:
+        alive = set(self.alive())
+        missing = sorted(n for n in names if not (satisfied(n, alive) if satisfied else n in alive))
         if missing:
             raise BusError(f"services not alive: {', '.join(missing)}; alive: {', '.join(self.alive()) or 'none'}")
         return self.alive()

@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable
 from typing import Any, NamedTuple, TypeVar
 
-from common.errors import BusError, ConfigError
+from common.errors import ConfigError
 from common.messages.base import Message, Reply, Request
 from common.messages.infra import WorkerLoad
 from common.pool import POOLED, WorkerPool, load_key, worker_key
@@ -163,16 +163,7 @@ class FleetBus:
 
     def wait_alive(self, names: list[str] | tuple[str, ...], timeout_s: float = 30.0) -> list[str]:
         """Block until every service in ``names`` is alive (a pooled one: any of its workers)."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            alive = self.inner.alive(timeout_s=min(1.0, max(timeout_s, 0.1)))
-            missing = sorted(n for n in names if not self._satisfied(n, set(alive)))
-            if not missing:
-                return alive
-            if time.monotonic() > deadline:
-                raise BusError(f"services not alive after {timeout_s:g} s: {', '.join(missing)}; "
-                               f"alive: {', '.join(alive) or 'none'}")
-            time.sleep(0.05)
+        return self.inner.wait_alive(names, timeout_s, satisfied=self._satisfied)
 
 
 class _LoadSignal:

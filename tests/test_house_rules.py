@@ -1,4 +1,5 @@
-"""Rules a reviewer checks first: zenoh only in common/bus.py; every Zenoh config loopback-only, no multicast."""
+"""Rules a reviewer checks first: zenoh only in the common/bus/ package; every Zenoh config loopback-only, no
+multicast."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ def _python_files():
         yield from (REPO / d).rglob("*.py")
 
 
-def test_only_common_bus_imports_zenoh():
+def test_only_the_bus_package_imports_zenoh():
     offenders = []
     for path in _python_files():
         tree = ast.parse(path.read_text(), str(path))
@@ -32,7 +33,7 @@ def test_only_common_bus_imports_zenoh():
                 names = [node.module]
             if any(n == "zenoh" or n.startswith("zenoh.") for n in names):
                 offenders.append(str(path.relative_to(REPO)))
-    assert sorted(set(offenders)) == ["common/bus.py"], offenders
+    assert {p.rsplit("/", 1)[0] for p in offenders} == {"common/bus"}, offenders
 
 
 def _zenoh_configs():

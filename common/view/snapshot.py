@@ -7,21 +7,16 @@ its PID.
 from __future__ import annotations
 
 import shutil
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from common.bus_config import free_loopback_port
 from common.errors import BinpickError
 
 __all__ = ["rerun_executable", "snapshot"]
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def rerun_executable() -> str:
@@ -51,7 +46,7 @@ def snapshot(rrd: str | Path, out_dir: str | Path, moments: list[tuple[str, int]
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    port = _free_port()
+    port = free_loopback_port()
     proc = subprocess.Popen([rerun_executable(), "--headless", "--bind", "127.0.0.1", "--port", str(port)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:

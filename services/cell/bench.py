@@ -8,7 +8,6 @@ peak memory."""
 from __future__ import annotations
 
 import argparse
-import socket
 import tempfile
 import time
 import uuid
@@ -16,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.bus_config import BusConfig
+from common.bus_config import BusConfig, free_loopback_port
 from common.messages.cell import RunReply, RunRequest
 from common.parts.arguments import add_catalogue_arguments, catalogue_from_args
 from common.progress import note, progress
@@ -38,11 +37,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--session-timeout", type=float, default=900.0, help="per pile [s]")
     add_catalogue_arguments(p)
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def peak_rss_mb(pid: int) -> float:
@@ -90,7 +84,7 @@ def run(args: argparse.Namespace) -> dict:
     cell_cfg = _cell_config(args.cell_config)
     tmp = Path(tempfile.mkdtemp(prefix="binpick-clearing-"))
     rec_dir = Path(args.recordings) if args.recordings else tmp / "recordings"
-    spec = StackSpec(run_dir=tmp / "run", port=_free_port(), namespace="clear" + uuid.uuid4().hex[:6],
+    spec = StackSpec(run_dir=tmp / "run", port=free_loopback_port(), namespace="clear" + uuid.uuid4().hex[:6],
                      services=tuple(SERVICES), session="clearing", recordings=rec_dir, catalogue=catalogue,
                      models=models, configs={"cell": cell_cfg} if cell_cfg else None)
     sup = Supervisor(spec.run_dir)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import socket
 import sys
 import tempfile
 import threading
@@ -18,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.bus_config import BusConfig
+from common.bus_config import BusConfig, free_loopback_port
 from common.messages.cell import RunReply, RunRequest
 from common.messages.infra import WorkerLoad
 from common.parts.arguments import add_catalogue_arguments, catalogue_from_args
@@ -37,17 +36,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_catalogue_arguments(p)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 class _Stack:
     """One stack under supervisord in a temp dir, with an operator's bus and the workers' last load samples."""
 
     def __init__(self, tmp: Path, name: str, cells: int, workers: int, catalogue, models):
-        self.spec = StackSpec(run_dir=tmp / name / "run", port=_free_port(), namespace=name + uuid.uuid4().hex[:6],
+        self.spec = StackSpec(run_dir=tmp / name / "run", port=free_loopback_port(),
+                              namespace=name + uuid.uuid4().hex[:6],
                               session=name, recordings=tmp / name / "recordings", catalogue=catalogue,
                               models=models, cells=cells, workers=workers)
         self.sup = Supervisor(self.spec.run_dir)
