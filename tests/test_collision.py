@@ -191,3 +191,15 @@ def test_degenerate_obstacle_named():
         hand_vs_obstacles(_hand_pose(), [bad])
     with pytest.raises(GeometryError, match="sphere"):
         RobotChecker(obstacles=[Obstacle("x", "sphere", (0.1,), np.eye(4))])
+
+
+def test_the_swept_check_holds_with_open3d_and_pinocchio_loaded():
+    """fcl's continuous check missed this collision once open3d or pinocchio was loaded (every service loads one):
+    a translation is checked by its swept hulls instead."""
+    import open3d  # noqa: F401
+    import pinocchio  # noqa: F401
+
+    wall = Obstacle("block", "box", (0.02, 0.1, 0.02), make_T(t=np.array([0.5, 0.0, 0.03])))
+    res = swept_hand_vs_obstacles(_hand_pose(0.3, 0.0, 0.05), _hand_pose(0.7, 0.0, 0.05), [wall])
+    assert res.collides and {h.other for h in res.hits} == {"block"}
+    assert res.hits[0].time == pytest.approx(0.425, abs=0.01)

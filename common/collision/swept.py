@@ -3,8 +3,8 @@ swept (continuous) along a straight approach.
 
 The hand parts are the boxes of ``common.collision.hand_check.hand_model`` in the ``tcp`` frame; obstacles
 are ``Obstacle``s in ``base``. The swept check moves the hand from ``T_start`` to ``T_end`` (both
-T_base_tcp) with fcl's linear motion (a straight line when the orientation is the same at both ends) and
-reports the first contact of each part with its time as a fraction [0, 1] of the motion.
+T_base_tcp) and reports the first contact of each part with its time as a fraction [0, 1] of the motion: a
+translation exactly (each box's swept hull, bisected), a rotation with fcl's linear continuous motion.
 """
 
 from __future__ import annotations
@@ -74,6 +74,8 @@ def swept_hand_vs_obstacles(T_start: np.ndarray, T_end: np.ndarray,
 
     hand = hand or hand_model()
     T0, T1 = _one(T_start, "T_start"), _one(T_end, "T_end")
+    if np.allclose(T0[:3, :3], T1[:3, :3], atol=1e-9):
+        return _swept_translation(T0, T1, obstacles, hand)
     parts, obs = _objects(hand, obstacles)
     hits = []
     for name, centre, po in zip(hand.names, hand.centres, parts, strict=True):
@@ -85,6 +87,49 @@ def swept_hand_vs_obstacles(T_start: np.ndarray, T_end: np.ndarray,
             fcl.continuousCollide(po, tf1, oo, _fcl_tf(o.T_base_obstacle), req, res)
             if res.is_collide:
                 hits.append(Collision(name, o.name, "obstacle", 0, float(res.time_of_contact)))
+    hits.sort(key=lambda h: h.time)
+    return CheckResult.of(hits)
+
+
+def _swept_translation(T0: np.ndarray, T1: np.ndarray, obstacles, hand: HandModel,
+                       iterations: int = 20) -> CheckResult:
+    """The swept check of a pure translation, exactly: a box moved along a line sweeps the convex hull of its
+    two end positions, checked statically; the first contact by bisection of the line (to 2^-20 of it).
+    fcl's continuous check (the rotating case below) misses collisions once open3d or pinocchio is loaded in the
+    process (this test's box, found at t = 0.425 alone, missed with open3d imported first). Exact but slower: 8.2 ms
+    an obstacle against the continuous check's 0.34 ms (``binpick bench geometry``); no service calls it."""
+    import fcl
+    from scipy.spatial import ConvexHull
+
+
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    obs = [fcl.CollisionObject(fcl_geometry(o.kind, o.size, o.piece), _fcl_tf(o.T_base_obstacle)) for o in obstacles]
+    d = T1[:3, 3] - T0[:3, 3]
+    hits = []
+    for name, centre, half in zip(hand.names, hand.centres, hand.halves, strict=True):
+        start = (_part_T(T0, centre)[:3, :3] @ (corners * np.asarray(half)).T).T + _part_T(T0, centre)[:3, 3]
+
+        def swept(t: float, start: np.ndarray = start):
+            pts = np.vstack([start, start + t * d])
+            tris = ConvexHull(pts).simplices  # GJK reads the vertices only: the faces' winding does not matter
+            faces = np.column_stack([np.full(len(tris), 3), tris]).astype(np.int32).ravel()
+            return fcl.CollisionObject(fcl.Convex(pts, len(tris), faces))  # not cached: one per bisection step
+
+        at_start = fcl.CollisionObject(fcl_geometry("box", tuple(half)), _fcl_tf(_part_T(T0, centre)))
+        for o, oo in zip(obstacles, obs, strict=True):
+            if not fcl.collide(swept(1.0), oo, fcl.CollisionRequest(), fcl.CollisionResult()):
+                continue
+            lo, hi = 0.0, 1.0
+            if not fcl.collide(at_start, oo, fcl.CollisionRequest(), fcl.CollisionResult()):
+                for _ in range(iterations):
+                    mid = (lo + hi) / 2
+                    if fcl.collide(swept(mid), oo, fcl.CollisionRequest(), fcl.CollisionResult()):
+                        hi = mid
+                    else:
+                        lo = mid
+            else:
+                hi = 0.0
+            hits.append(Collision(name, o.name, "obstacle", 0, float(hi)))
     hits.sort(key=lambda h: h.time)
     return CheckResult.of(hits)
 
