@@ -35,7 +35,7 @@ SERVICES: dict[str, str] = {
 
 # the config field each service reads its parts catalogue from
 CATALOGUE_FIELD = {"sim": "catalogue", "recognition": "catalogue_path", "grasp": "catalogue",
-                   "path": "catalogue_file", "cell": "catalogue"}
+                   "path": "catalogue_file", "cell": "catalogue", "recorder": "catalogue"}
 
 
 class StackSpec(NamedTuple):

@@ -4,9 +4,6 @@ robot base, the frame every binpick pose and point is in)."""
 
 from __future__ import annotations
 
-import json
-from functools import lru_cache
-
 import numpy as np
 from foxglove.messages import (
     Color,
@@ -29,8 +26,8 @@ from foxglove.messages import (
     Vector3,
 )
 
-from common.errors import BinpickError
-from common.parts import CylinderModel, MeshModel, ObjectModel, load_catalogue, model_from_spec
+from common.parts import CylinderModel, MeshModel, ObjectModel
+from common.parts.lookup import part_model
 from common.robot import Shape
 from common.se3 import make_T, matrix_to_quat_wxyz, quat_wxyz_to_matrix
 
@@ -93,25 +90,6 @@ def deletions(ids, ns: int) -> list[SceneEntityDeletion]:
 
 def update(entities=(), deleted=(), ns: int = 0) -> SceneUpdate:
     return SceneUpdate(deletions=deletions(deleted, ns), entities=list(entities))
-
-
-@lru_cache(maxsize=1)
-def _catalogue():
-    return load_catalogue()
-
-
-@lru_cache(maxsize=64)
-def _model(model_id: str, spec_json: str) -> ObjectModel | None:
-    try:
-        return model_from_spec(json.loads(spec_json), model_id) if spec_json else _catalogue().get(model_id)
-    except BinpickError:
-        return None
-
-
-def part_model(model_id: str, spec: dict | None = None) -> ObjectModel | None:
-    """The part ``model_id`` from its spec (as a request carried it) or the default catalogue; None if
-    neither knows it (cached: a mesh is read once)."""
-    return _model(model_id, json.dumps(spec, sort_keys=True) if spec else "")
 
 
 def part_primitives(model: ObjectModel | None, T: np.ndarray, rgb: tuple[int, int, int],

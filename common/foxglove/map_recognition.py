@@ -15,7 +15,7 @@ from common.palette import FITTED_COLOR
 @fox_mapper("binpick.RecognizeRequest")
 def recognize_request(m: RecognizeRequest, ctx: FoxContext):
     pts = np.concatenate([s.points for s in m.scans]) if m.scans else np.zeros((0, 3), np.float32)
-    ctx.state["models"] = dict(m.models)  # the specs the reply's model ids refer to (else the catalogue's)
+    ctx.state.setdefault("models", {}).update(m.models)  # the specs the reply's (and the truth's) ids refer to
     return [("/recognition/merged", point_cloud(pts, ctx.stamp_ns))]
 
 

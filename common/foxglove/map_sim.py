@@ -64,7 +64,8 @@ def truth(m: Truth, ctx: FoxContext):
     ents = []
     for o in m.objects:
         T = o.T_base_object.to_matrix()
-        prims = part_primitives(part_model(o.model_id), T, HELD_COLOR if o.name == m.held else TRUTH_COLOR, 0.5)
+        model = part_model(o.model_id, ctx.state.get("models", {}).get(o.model_id))
+        prims = part_primitives(model, T, HELD_COLOR if o.name == m.held else TRUTH_COLOR, 0.5)
         ents.append(entity(o.name, ctx.stamp_ns, texts=[text(T, o.name, TRUTH_COLOR)], **prims))
         shown.add(o.name)
     gone = ctx.state.get("truth_names", set()) - shown

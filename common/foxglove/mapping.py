@@ -94,12 +94,20 @@ def schema_specs() -> dict[str, SchemaSpec]:
 class FoxgloveMapper:
     """Maps one stream of binpick samples (a recording, or the live bus) into Foxglove messages."""
 
-    def __init__(self) -> None:
+    def __init__(self, parts: dict[str, dict] | None = None) -> None:
+        """``parts``: model id -> spec of the parts the stream's ids name (a recording's ``binpick.parts``
+        metadata); the specs recognition requests carry are added as they come."""
         _load_mappings()
-        self.ctx = FoxContext()
+        self._parts = dict(parts or {})
+        self.ctx = self._context()
         self._cells: dict[str, FoxContext] = {}
         self.mapped = 0
         self.failed = 0
+
+    def _context(self) -> FoxContext:
+        ctx = FoxContext()
+        ctx.state["models"] = dict(self._parts)
+        return ctx
 
     @staticmethod
     def wants(schema_name: str) -> bool:
@@ -126,7 +134,8 @@ class FoxgloveMapper:
             return []
         # a fleet's cell (common.fleet_keys): its own state, its channels under /<cell>/ (/cell0/tf, ...)
         cell = cell_of(topic, payload)
-        ctx = self._cells.setdefault(cell, FoxContext()) if cell else self.ctx
+        ctx = (self._cells[cell] if cell in self._cells else self._cells.setdefault(cell, self._context())
+               ) if cell else self.ctx
         ctx.topic = topic
         ctx.stamp_ns = getattr(msg, "stamp_ns", 0) or log_time_ns
         head = f"/{cell}" if cell else ""

@@ -21,7 +21,8 @@ import rerun as rr
 
 from common.fleet_keys import in_cell
 from common.messages import REGISTRY
-from common.recording import iter_messages
+from common.parts.lookup import recording_parts
+from common.recording import is_complete, iter_messages, read_summary
 
 __all__ = ["MAPPERS", "ConvertStats", "RerunMapper", "ViewContext", "convert", "mapper", "rrd_entities"]
 
@@ -75,10 +76,13 @@ class RerunMapper:
     """Draws binpick samples on one Rerun recording stream (a file, a viewer or a server): the mapping the
     offline conversion and the live view (``binpick view --live``) share."""
 
-    def __init__(self, rec: rr.RecordingStream) -> None:
+    def __init__(self, rec: rr.RecordingStream, parts: dict[str, dict] | None = None) -> None:
+        """``parts``: model id -> spec of the parts the stream names (a recording's ``binpick.parts``
+        metadata); the specs recognition requests carry are added as they come."""
         _load_mappings()
         self.rec = rec
         self.ctx = ViewContext()
+        self.ctx.state["models"] = dict(parts or {})
         self.messages = 0
         self.drawn, self.skipped, self.failed = Counter(), Counter(), Counter()
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -120,7 +124,8 @@ def convert(mcap_path: str | Path, rrd_path: str | Path | None = None, recover: 
     rrd_path.parent.mkdir(parents=True, exist_ok=True)  # an unwritable place fails here, as an OSError naming it
     rec = rr.RecordingStream("binpick", recording_id=mcap_path.stem)
     rec.save(str(rrd_path), default_blueprint=blueprint())
-    view = RerunMapper(rec)
+    parts = recording_parts(read_summary(mcap_path, recover=not is_complete(mcap_path)).metadata)
+    view = RerunMapper(rec, parts)
     for m in iter_messages(mcap_path, recover=recover):
         if cell and not in_cell(cell, m.topic, m.data):
             continue

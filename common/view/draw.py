@@ -7,12 +7,13 @@ from functools import lru_cache
 import numpy as np
 import rerun as rr
 
-from common.errors import BinpickError
-from common.parts import load_catalogue
+from common.parts import CylinderModel, MeshModel
+from common.parts.lookup import part_model
 from common.robot import ARM_SHAPES, HAND_SHAPES, Shape
 from common.se3 import matrix_to_quat_wxyz
 
-__all__ = ["arm_link_poses", "draw_hand", "draw_object", "log_robot_geometry", "rr_quat"]
+__all__ = ["arm_link_poses", "clear_hand", "clear_object", "draw_hand", "draw_object", "log_robot_geometry",
+           "rr_quat"]
 
 
 def rr_quat(R: np.ndarray) -> rr.Quaternion:
@@ -20,31 +21,59 @@ def rr_quat(R: np.ndarray) -> rr.Quaternion:
     return rr.Quaternion(xyzw=[x, y, z, w])
 
 
-@lru_cache(maxsize=1)
-def _catalogue():
-    return load_catalogue()
+def _empty(kind: str):
+    """An archetype of ``kind`` with nothing in it: what replaces a shape of another kind at an entity (a
+    flat ``Clear`` at the same instant as the new shape would hide the new one as well)."""
+    if kind == "cylinder":
+        return rr.Cylinders3D(lengths=[], radii=[])
+    if kind == "box":
+        return rr.Boxes3D(half_sizes=[])
+    return rr.Mesh3D(vertex_positions=np.zeros((0, 3), np.float32))
 
 
 def draw_object(rec: rr.RecordingStream, entity: str, model_id: str, T: np.ndarray,
-                color: tuple[int, int, int], label: str = "") -> None:
-    """A catalogue object at ``T`` (model frame: centred, long axis on z)."""
-    try:
-        spec = _catalogue().spec(model_id)
-    except BinpickError:
-        spec = {}
-    q = rr_quat(T[:3, :3])
-    c = T[:3, 3]
+                color: tuple[int, int, int], label: str = "", spec: dict | None = None,
+                shown: dict[str, str] | None = None) -> None:
+    """A part at ``T`` (model frame: centred, long axis on z): a cylinder, a box (square pillar; an unknown
+    part as a 40 mm cube) or its mesh. ``spec``: the part as a request carried it (else the default
+    catalogue's). ``shown`` (entity -> what is drawn there, kept by the caller between messages): a mesh is
+    logged once in its own frame and then only moved by its entity's transform (a pile of user parts would
+    otherwise write its triangles ten times a second), and a shape of another kind is emptied."""
+    shown = {} if shown is None else shown
+    model = part_model(model_id, spec)
+    q, c = rr_quat(T[:3, :3]), T[:3, 3]
+    kind = ("cylinder" if isinstance(model, CylinderModel) else
+            f"mesh:{model_id}:{id(model)}" if isinstance(model, MeshModel) else "box")
+    before = shown.get(entity)
+    if before is not None and before != kind and before.split(":")[0] != kind.split(":")[0]:
+        rec.log(entity, _empty(before.split(":")[0]))
+        if before.startswith("mesh"):
+            rec.log(entity, rr.Transform3D(translation=[0.0, 0.0, 0.0]))
+            rec.log(f"{entity}/label", rr.Clear(recursive=False))
+    shown[entity] = kind
     labels = [label] if label else None
-    if spec.get("shape") == "cylinder":
-        rec.log(entity, rr.Cylinders3D(lengths=[spec["length_m"]], radii=[spec["radius_m"]], centers=[c],
+    if isinstance(model, CylinderModel):
+        rec.log(entity, rr.Cylinders3D(lengths=[model.length_m], radii=[model.radius_m], centers=[c],
                                        quaternions=[q], colors=[color], labels=labels))
+    elif isinstance(model, MeshModel):
+        if before != kind:
+            rec.log(entity, rr.Mesh3D(vertex_positions=model.vertices.astype(np.float32),
+                                      triangle_indices=model.triangles.astype(np.uint32), albedo_factor=color))
+        rec.log(entity, rr.Transform3D(translation=c, quaternion=q))
+        # Mesh3D has no labels: the label on a point at the part's origin, in the part's frame
+        rec.log(f"{entity}/label", rr.Points3D([[0.0, 0.0, 0.0]], radii=0.0005, colors=[color], labels=labels))
     else:
-        if spec.get("shape") == "square_pillar":
-            half = [spec["side_m"] / 2, spec["side_m"] / 2, spec["length_m"] / 2]
-        else:
-            half = list(_catalogue().get(model_id).half_extents_m) if model_id in _catalogue() else [0.02] * 3
+        half = list(model.half_extents_m) if model is not None else [0.02] * 3
         rec.log(entity, rr.Boxes3D(half_sizes=[half], centers=[c], quaternions=[q], colors=[color],
                                    labels=labels))
+
+
+def clear_object(rec: rr.RecordingStream, entity: str, shown: dict[str, str] | None = None) -> None:
+    """Hide what ``draw_object`` drew at ``entity`` (flat clears: recursive ones are deprecated)."""
+    before = (shown or {}).pop(entity, None)
+    rec.log(entity, rr.Clear(recursive=False))
+    if before is None or before.startswith("mesh"):
+        rec.log(f"{entity}/label", rr.Clear(recursive=False))
 
 
 def _shape_archetype(s: Shape, color: tuple[int, int, int]):
@@ -107,3 +136,11 @@ def draw_hand(rec: rr.RecordingStream, entity: str, T_base_tcp: np.ndarray, colo
     rec.log(entity, rr.Transform3D(translation=T_base_flange[:3, 3], quaternion=rr_quat(T_base_flange[:3, :3])))
     for s in shapes:
         rec.log(f"{entity}/{s.name}", _shape_archetype(s, color))
+
+
+def clear_hand(rec: rr.RecordingStream, entity: str) -> None:
+    """Hide what ``draw_hand`` drew at ``entity``: each of its shapes (flat clears)."""
+    from common.robot import finger_shapes
+
+    for name in {s.name for s in HAND_SHAPES} | {s.name for s in finger_shapes(0.05)}:
+        rec.log(f"{entity}/{name}", rr.Clear(recursive=False))

@@ -11,7 +11,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from common.view.draw import draw_object
+from common.view.draw import clear_object, draw_object
 
 __all__ = ["FigureObject", "Panel", "write_figure"]
 
@@ -49,18 +49,18 @@ def write_figure(path: str | Path, title: str, panels: list[Panel]) -> list[tupl
     rec = rr.RecordingStream("binpick", recording_id=Path(path).stem)
     rec.save(str(path), default_blueprint=_blueprint(title))
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    moments, shown = [], 0
+    moments, shown, shown_at = [], 0, {}
     for i, p in enumerate(panels):
         stamp = _T0_NS + i * 10**9
         rec.set_time("time", timestamp=np.datetime64(stamp, "ns"))
         for k in range(len(p.objects), shown):  # the last panel's models this one does not redraw
-            rec.log(f"world/fits/{k}", rr.Clear(recursive=False))
+            clear_object(rec, f"world/fits/{k}", shown_at)
         shown = len(p.objects)
         z = p.points[:, 2] if len(p.points) else np.zeros(0)
         shade = np.clip(80 + 2000 * z, 80, 255).astype(np.uint8)  # higher points lighter: the pile's layers
         rec.log("world/cloud", rr.Points3D(p.points, colors=np.stack([shade] * 3, axis=1), radii=0.0012))
         for k, o in enumerate(p.objects):
-            draw_object(rec, f"world/fits/{k}", o.model_id, o.T, o.color, o.label)
+            draw_object(rec, f"world/fits/{k}", o.model_id, o.T, o.color, o.label, shown=shown_at)
         moments.append((p.name, stamp))
     rec.flush()
     rec.disconnect()

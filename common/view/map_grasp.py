@@ -8,15 +8,15 @@ import rerun as rr
 from common.messages.grasp import GraspReply
 from common.palette import REASON_COLORS
 from common.view.convert import ViewContext, mapper
-from common.view.draw import draw_hand
+from common.view.draw import clear_hand, draw_hand
 
 
 @mapper("binpick.GraspReply")
 def grasp_reply(rec: rr.RecordingStream, m: GraspReply, ctx: ViewContext) -> None:
     # entities are overwritten, not cleared first: a Clear and a transform at the same instant lose the transform
     if not m.grasps:
-        rec.log("world/grasp/ranked", rr.Clear(recursive=True))
-        rec.log("world/grasp/chosen_hand", rr.Clear(recursive=True))
+        rec.log("world/grasp/ranked", rr.Clear(recursive=False))
+        clear_hand(rec, "world/grasp/chosen_hand")
     if m.grasps:
         T = np.array([g.T_base_hand.to_matrix() for g in m.grasps])
         origins = T[:, :3, 3] - 0.06 * T[:, :3, 2]

@@ -8,7 +8,7 @@ import rerun as rr
 from common.messages.sim import JointState, ScanReply, Truth
 from common.palette import VIEW_COLORS
 from common.view.convert import ViewContext, mapper
-from common.view.draw import arm_link_poses, draw_object, log_robot_geometry, rr_quat
+from common.view.draw import arm_link_poses, clear_object, draw_object, log_robot_geometry, rr_quat
 
 
 @mapper("binpick.ScanReply")
@@ -41,10 +41,12 @@ def joint_state(rec: rr.RecordingStream, m: JointState, ctx: ViewContext) -> Non
 @mapper("binpick.Truth")
 def truth(rec: rr.RecordingStream, m: Truth, ctx: ViewContext) -> None:
     seen = set()
+    models, shown = ctx.state.setdefault("models", {}), ctx.state.setdefault("shown", {})
     for o in m.objects:
         color = (255, 215, 0) if o.name == m.held else (200, 200, 200)
-        draw_object(rec, f"world/truth/{o.name}", o.model_id, o.T_base_object.to_matrix(), color, o.name)
+        draw_object(rec, f"world/truth/{o.name}", o.model_id, o.T_base_object.to_matrix(), color, o.name,
+                    models.get(o.model_id), shown)
         seen.add(o.name)
     for gone in ctx.state.get("truth_names", set()) - seen:
-        rec.log(f"world/truth/{gone}", rr.Clear(recursive=True))
+        clear_object(rec, f"world/truth/{gone}", shown)
     ctx.state["truth_names"] = seen

@@ -22,5 +22,8 @@ class RecorderConfig(BaseModel):
     queue_size: int = Field(default=500_000, gt=0, description="samples buffered before drops [count]")
     drain_s: float = Field(default=5.0, ge=0, le=60, description="at stop, longest wait for the other services' "
                            "liveliness to end before the file closes [s]")
+    catalogue: str | None = Field(default=None, description="the parts catalogue the stack runs with (a "
+                                  "directory or JSON file): its parts' specs go into the file's metadata "
+                                  "('binpick.parts') so viewers draw a user's parts as their meshes")
     foxglove: bool = Field(default=True, description="also write Foxglove channels (scans, the arm's links, the "
                            "cell, fitted parts, grasps, path, logs) and the robot's URDF (common.foxglove)")

@@ -21,9 +21,9 @@ log = logging.getLogger(__name__)
 class FoxgloveTap:
     """``offer(key, schema_name, payload, log_time_ns)`` from any thread; ``close()`` maps what is queued."""
 
-    def __init__(self, writer: McapSessionWriter, queue_size: int = 20_000):
+    def __init__(self, writer: McapSessionWriter, queue_size: int = 20_000, parts: dict[str, dict] | None = None):
         self._writer = writer
-        self._mapper = FoxgloveMapper()
+        self._mapper = FoxgloveMapper(parts)
         self._queue: queue.Queue = queue.Queue(maxsize=queue_size)
         self.dropped = 0
         self.written = 0

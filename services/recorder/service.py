@@ -4,6 +4,7 @@ beside the binpick ones (``services.recorder.foxglove``) and the robot's URDF at
 from __future__ import annotations
 
 import datetime as dt
+import json
 import logging
 import os
 import queue
@@ -22,6 +23,7 @@ from common.foxglove.robot import viewer_urdf
 from common.messages import wire_name
 from common.messages.base import Reply
 from common.messages.infra import LivelinessChange, RecorderStatus, ServiceConfig, StatusRequest
+from common.parts.lookup import PARTS_METADATA, catalogue_specs
 from services.recorder.config import RecorderConfig
 from services.recorder.foxglove import FoxgloveTap
 from services.recorder.writer import McapSessionWriter
@@ -74,12 +76,15 @@ def register(bus: Any, cfg: RecorderConfig) -> Callable[[], None]:
         "started_utc": dt.datetime.now(dt.UTC).isoformat(), "recorder_config": cfg.model_dump_json(),
         "namespace": getattr(getattr(bus, "cfg", None), "namespace", ""),
     }}
+    parts = catalogue_specs(cfg.catalogue)
+    if parts:
+        meta[PARTS_METADATA] = {mid: json.dumps(spec, sort_keys=True) for mid, spec in parts.items()}
     fox_schemas, attachments = None, None
     if cfg.foxglove:
         fox_schemas, attachments = schema_specs(), [("robot.urdf", "application/xml", viewer_urdf().encode())]
     writer = McapSessionWriter(path, metadata=meta, queue_size=cfg.queue_size, flush_s=cfg.flush_s,
                                schemas=fox_schemas, attachments=attachments)
-    fox = FoxgloveTap(writer) if cfg.foxglove else None
+    fox = FoxgloveTap(writer, parts=parts) if cfg.foxglove else None
     log.info("recording %s to %s", cfg.keys, path)
 
     closing = threading.Event()
