@@ -4,6 +4,8 @@ and Foxglove draw the part as its mesh (not a placeholder cube), wherever its ca
 from __future__ import annotations
 
 import numpy as np
+import pytest
+from mesh_parts import make_catalogue
 
 from common.bus_memory import MemoryBus
 from common.messages.base import Pose
@@ -13,7 +15,6 @@ from common.recording import read_summary
 from common.se3 import make_T
 from common.view import convert, rrd_entities
 from foxglove_checks import foxglove_channels
-from mesh_parts import make_catalogue
 from services.recorder.config import RecorderConfig
 from services.recorder.service import register
 
@@ -43,12 +44,18 @@ def test_a_users_part_is_its_mesh_in_rerun_and_foxglove(tmp_path):
     assert parts["l_angle"]["shape"] == "mesh" and parts["l_angle"]["file"].startswith(str(tmp_path))
     assert "cylinder_r30_l150" in parts
 
-    # Foxglove: the L-angle's triangles (its mesh, every triangle), the cylinder its primitive
-    fox = foxglove_channels(path)["/scene/truth"]
-    ents = {e.id: e for e in fox[-1].entities}
+    # Foxglove: the L-angle's triangles (its mesh, every triangle), the cylinder its primitive, each in its own
+    # frame; the three truth messages move the frames (/truth/tf), the triangles are sent once
+    fox = foxglove_channels(path)
+    assert len(fox["/scene/truth"]) == 1 and len(fox["/truth/tf"]) == 3
+    ents = {e.id: e for e in fox["/scene/truth"][0].entities}
     tri = ents["angle_0"].triangles[0].points
     assert len(tri) == 3 * len(cat.get("l_angle").triangles) and not ents["angle_0"].cubes
+    assert ents["angle_0"].frame_id == "truth/angle_0" and ents["angle_0"].frame_locked
     assert len(ents["cyl_0"].cylinders) == 1
+    last = {t.child_frame_id: t for t in fox["/truth/tf"][-1].transforms}
+    assert last["truth/angle_0"].parent_frame_id == "base_link"
+    assert last["truth/angle_0"].translation.z == pytest.approx(0.07)
 
     # Rerun: the mesh with its label beside it (a box or a cylinder carries its label itself)
     ents = rrd_entities(convert(path, tmp_path / "with.rrd").path)

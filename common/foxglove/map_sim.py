@@ -9,6 +9,7 @@ from foxglove.messages import CubePrimitive, FrameTransform, FrameTransforms, Li
 
 from common.collision.primitives import WALL_NAMES, bin_walls
 from common.foxglove.build import (
+    BASE_FRAME,
     color,
     entity,
     part_model,
@@ -18,6 +19,7 @@ from common.foxglove.build import (
     pose,
     stamp,
     text,
+    translation_rotation,
 )
 from common.foxglove.build import update as scene_update
 from common.foxglove.mapping import FoxContext, fox_mapper
@@ -26,9 +28,11 @@ from common.messages.sim import BoxSpec, JointState, ResetRequest, ScanReply, Sc
 from common.palette import HELD_COLOR, TRUTH_COLOR, VIEW_COLORS, WALL_COLOR
 from common.se3 import make_T
 
-__all__ = ["TF_TOPIC"]
+__all__ = ["TF_TOPIC", "TRUTH_TF_TOPIC"]
 
 TF_TOPIC = "/tf"
+TRUTH_TF_TOPIC = "/truth/tf"
+"""The true parts' frames (``truth/<name>`` in base_link): Foxglove's 3D panel reads transforms on any topic."""
 
 
 @fox_mapper("binpick.ScanReply")
@@ -60,17 +64,31 @@ def joint_state(m: JointState, ctx: FoxContext):
 
 @fox_mapper("binpick.Truth")
 def truth(m: Truth, ctx: FoxContext):
-    shown = set()
-    ents = []
+    """Each part a frame ``truth/<name>`` on /truth/tf, moved by every message; the parts themselves (a mesh
+    can be thousands of triangles) on /scene/truth, each in its frame, sent whole, but only when the set of
+    parts, their models or the held one changes: a pick's lift and transfer move frames, not triangles."""
+    ts = stamp(ctx.stamp_ns)
+    tfs = []
     for o in m.objects:
-        T = o.T_base_object.to_matrix()
-        model = part_model(o.model_id, ctx.state.get("models", {}).get(o.model_id))
-        prims = part_primitives(model, T, HELD_COLOR if o.name == m.held else TRUTH_COLOR, 0.5)
-        ents.append(entity(o.name, ctx.stamp_ns, texts=[text(T, o.name, TRUTH_COLOR)], **prims))
+        t, q = translation_rotation(o.T_base_object.to_matrix())
+        tfs.append(FrameTransform(timestamp=ts, parent_frame_id=BASE_FRAME, child_frame_id=f"truth/{o.name}",
+                                  translation=t, rotation=q))
+    out = [(TRUTH_TF_TOPIC, FrameTransforms(transforms=tfs))]
+    models = ctx.state.get("models", {})
+    key = tuple((o.name, o.model_id, o.name == m.held, o.model_id in models) for o in m.objects)
+    if key == ctx.state.get("truth_key"):
+        return out
+    ctx.state["truth_key"] = key
+    ents, shown = [], set()
+    for o in m.objects:
+        model = part_model(o.model_id, models.get(o.model_id))
+        prims = part_primitives(model, np.eye(4), HELD_COLOR if o.name == m.held else TRUTH_COLOR, 0.5)
+        ents.append(entity(o.name, ctx.stamp_ns, frame=f"truth/{o.name}", frame_locked=True,
+                           texts=[text(np.eye(4), o.name, TRUTH_COLOR)], **prims))
         shown.add(o.name)
     gone = ctx.state.get("truth_names", set()) - shown
     ctx.state["truth_names"] = shown
-    return [("/scene/truth", scene_update(ents, sorted(gone), ctx.stamp_ns))]
+    return [*out, ("/scene/truth", scene_update(ents, sorted(gone), ctx.stamp_ns))]
 
 
 def _walls(box: BoxSpec, top_z: float) -> list[CubePrimitive]:
