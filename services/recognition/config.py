@@ -85,6 +85,20 @@ class SearchConfig(BaseModel):
                                 "explaining the most points as they are; 0: none")
     turn_margin: float = Field(0.05, ge=0, description="a turn replaces the fit when its score is higher by "
                                "this share (a near tie is the scan's noise, not evidence)")
+    turn_cheap_share: float = Field(0.8, ge=0, description="a refitted turn gets the fine fit and the free-space "
+                                    "test when its cheap score is at least this share of the fit's")
+    free_space_margin_m: float = Field(0.002, gt=0, description="the raw cloud's free-space test of a part that "
+                                       "is not axial (``freespace.py``): a ray through its solid shrunk by this "
+                                       "contradicts the pose [m]")
+    free_space_near_m: float = Field(0.003, gt=0, description="a raw point within this of the posed surface "
+                                     "confirms it [m]")
+    free_space_weight: float = Field(2.0, ge=0, description="a turn is preferred by confirmed points less this "
+                                     "weight per contradicting ray")
+    max_free_space_share: float = Field(0.12, ge=0, le=1, description="contradicting rays / (those + confirmed "
+                                        "points) above this: the pose is rejected (right fits: under 0.08 on "
+                                        "the example parts' piles; fits stuck a turn off: 0.14-0.32)")
+    rescue_tilt_deg: float = Field(20.0, gt=0, description="a fit with over half the most contradicting rays is "
+                                   "also refitted from its tilts by this angle about each model axis [deg]")
     e_threshold_mm: float = Field(10.0, gt=0, description="the paper's e threshold (Eq. 1), LRF precision")
     confirm_margin_mm: float = Field(1.0, gt=0, description="a prior is confirmed unmoved (kept without a fit, "
                                      "``RecognizeRequest.confirm_prior``) when it passes verification at its pose "

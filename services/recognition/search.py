@@ -12,6 +12,7 @@ import numpy as np
 from common.parts import CylinderModel, SquarePillarModel
 from services.recognition.axial import axial_search
 from services.recognition.config import SearchConfig
+from services.recognition.freespace import FreeSpace, free_space, full_rays
 from services.recognition.hypotheses import AxisModelInfo, axis_seeds
 from services.recognition.icp import ModelCloud, refine
 from services.recognition.joint import joint_refine
@@ -304,27 +305,56 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     fine = nms_(known + _fine(cands, models, clouds, scene, cfg, rng, rays))
     t3 = time.perf_counter()
     out.chosen = greedy_select(fine, models, cfg.min_inliers, cfg.max_penetration, max_objects)
-    out.chosen = [c if c.model_id in axial or id(c) in fixed else
-                  _turned(c, models[c.model_id], clouds[c.model_id], scene, sp, so, cfg, rng, rays) for c in out.chosen]
+    mesh = [c for c in out.chosen if c.model_id not in axial and id(c) not in fixed]
+    if mesh:  # a part of any shape: its turns tried, and the raw cloud's free-space test decides
+        full = full_rays(scene)
+        judged = {id(c): _turned(c, models[c.model_id], clouds[c.model_id], scene, sp, so, cfg, rng, rays, full)
+                  for c in mesh}
+        out.chosen = [judged[id(c)][0] if id(c) in judged else c for c in out.chosen]
     t4 = time.perf_counter()
     out.chosen = joint_refine(out.chosen, models, clouds, scene, cfg, rng, fixed)
+    if mesh:  # the refit poses judged again: a fit the sensor saw through is no detection
+        out.chosen = [c for c in out.chosen if c.model_id in axial or id(c) in fixed or free_space(
+            models[c.model_id], clouds[c.model_id][1], c.T, full, cfg.free_space_margin_m,
+            cfg.free_space_near_m).share <= cfg.max_free_space_share]
     out.times = {"hypotheses_s": t_seed, "coarse_s": t2 - t0 - t_seed - t_fine,
                  "fine_s": t_fine + t3 - t2 + time.perf_counter() - t4, "select_s": t4 - t3}
     return out
 
 
+def _tilts(angle_deg: float) -> np.ndarray:
+    """(6, 3, 3) rotations by +-``angle_deg`` about each model axis."""
+    out = []
+    for axis in range(3):
+        for sign in (1.0, -1.0):
+            a = np.radians(sign * angle_deg)
+            i, j = [k for k in range(3) if k != axis]
+            R = np.eye(3)
+            R[i, i], R[i, j], R[j, i], R[j, j] = np.cos(a), -np.sin(a), np.sin(a), np.cos(a)
+            out.append(R)
+    return np.array(out)
+
+
 def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: Scene, sp: np.ndarray,
-            so: np.ndarray, cfg: SearchConfig, rng: np.random.Generator, rays: tuple[np.ndarray, ...]) -> Candidate:
+            so: np.ndarray, cfg: SearchConfig, rng: np.random.Generator, rays: tuple[np.ndarray, ...],
+            full: tuple[np.ndarray, ...]) -> tuple[Candidate, FreeSpace]:
     """The fit, or the turn of it (``turns.axis_turns``: half and quarter turns about its model axes) that,
-    refitted, explains the measured points better: a part fitted end for end or with one arm where another
-    is explains most points within the inlier distance too, and only a comparison with the turned pose tells
-    the two apart. The turns that explain the most points as they are (``turns_refitted`` of them) get a coarse
-    fit on the thinned cloud and the cheap score; the best of them,
-    when it beats the fit's own cheap score, the fine fit and the full verification, and it replaces the fit
-    when its full score is higher by ``turn_margin``."""
+    refitted, the raw cloud prefers (``freespace``: more points confirmed, fewer rays seen through it),
+    with that test's figures. A part fitted end for end or with one arm where another is explains most
+    points within the inlier distance too, and only a comparison with the turned pose tells the two apart.
+    The turns that explain the most points as they are (``turns_refitted`` of them) get a coarse fit on the
+    fit's own points; those that then explain nearly as much as the fit (the cheap score), the fine fit and
+    the full verification; the one the free-space test scores highest replaces the fit when it beats it by
+    ``turn_margin``."""
     mc, mf = clouds
-    if len(c.explained) < 10:
-        return c
+    w = cfg.free_space_weight
+
+    def judge(T: np.ndarray) -> FreeSpace:
+        return free_space(model, mf, T, full, cfg.free_space_margin_m, cfg.free_space_near_m)
+
+    own_test = judge(c.T)
+    if len(c.explained) < 10 or cfg.turns_refitted == 0:
+        return c, own_test
     # the turns are fitted to the points the fit explains, the part's own: a neighbour's surface within the
     # gate pulls a turned start (17 deg off) into a local minimum of its own
     own = c.explained if len(c.explained) <= 2 * cfg.coarse_max_points else np.sort(
@@ -345,27 +375,25 @@ def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: S
         T0[:3, :3] = c.T[:3, :3] @ G
         ok, d = explained_mask(mc, T0, scene.points[near], scene.normals[near], cfg.inlier_dist_m)
         gain.append(float(np.sum(1.0 - (d[ok] / cfg.inlier_dist_m) ** 2)))
-    best_T, best = None, cheap(c.T)
-    for k in np.argsort(-np.asarray(gain), kind="stable")[:cfg.turns_refitted]:
+    base = cheap(c.T)
+    best, best_test = c, own_test
+    starts = [turns[k] for k in np.argsort(-np.asarray(gain), kind="stable")[:cfg.turns_refitted]]
+    if own_test.share > 0.5 * cfg.max_free_space_share:  # seen through: maybe a local minimum a tilt away
+        starts += list(_tilts(cfg.rescue_tilt_deg))
+    for G in starts:
         T0 = c.T.copy()
-        T0[:3, :3] = c.T[:3, :3] @ turns[k]
+        T0[:3, :3] = c.T[:3, :3] @ G
         T = refine(mc, own_p, own_o, T0, cfg.coarse_iterations, cfg.coarse_gate_m, cfg.inlier_dist_m,
                    free_roll=model.symmetry.continuous_z).T
-        score = cheap(T)
-        if score > best:
-            best_T, best = T, score
-    if best_T is None:
-        return c
-    loc = _local(scene.full_points, best_T[:3, 3], model.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
-    T = refine(mf, scene.full_points[loc], scene.full_origins[loc], best_T, cfg.fine_iterations, 0.015,
-               cfg.inlier_dist_m, free_roll=model.symmetry.continuous_z).T
-    v = _verified(c.model_id, model, mc, T, scene, cfg, rays)
-    if v is None:
-        return c
-
-    def sharp(T: np.ndarray) -> float:  # the score within half the inlier distance: a sloppy fit of the wrong
-        # way round (a bolt's shaft over its head, 3-5 mm off) scores as well as the right one within 6 mm
-        return evaluate(model, mc, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                        0.5 * cfg.inlier_dist_m, None).score
-
-    return v if v.score > c.score and sharp(v.T) > (1 + cfg.turn_margin) * sharp(c.T) else c
+        if cheap(T) < cfg.turn_cheap_share * base:
+            continue  # explains clearly less than the fit: not worth a fine fit
+        loc = _local(scene.full_points, T[:3, 3], model.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
+        T = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations, 0.015,
+                   cfg.inlier_dist_m, free_roll=model.symmetry.continuous_z).T
+        v = _verified(c.model_id, model, mc, T, scene, cfg, rays)
+        if v is None:
+            continue
+        test = judge(v.T)
+        if test.score(w) > best_test.score(w) + cfg.turn_margin * abs(own_test.score(w)):
+            best, best_test = v, test
+    return best, best_test
