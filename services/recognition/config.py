@@ -77,7 +77,12 @@ class SearchConfig(BaseModel):
     ppf_max_bin: int = Field(200, ge=0, description="model pairs a feature may share and still vote (two points "
                              "of one flat face share one feature with thousands); 0: no cap")
     ppf_poses: int = Field(100, gt=0, description="merged PPF poses per model and round, best voted first")
-    ppf_starts: int = Field(40, gt=0, description="of those, the starts fitted (most points near their surface)")
+    ppf_starts: int = Field(40, gt=0, description="of those, the starts fitted (most points near their "
+                             "surface, as a share of the model's) ...")
+    ppf_starts_extra: int = Field(12, ge=0, description="... ranked over every model of the request together, "
+                                  "plus this many per further model (a mixed pile holds no more parts than a "
+                                  "pile of one) ...")
+    ppf_starts_floor: int = Field(8, ge=0, description="... each model keeping at least its best this many")
     ppf_gate_m: float = Field(0.012, gt=0, description="first correspondence gate of the coarse fit of a PPF "
                               "start [m] (the axis seeds' coarse_gate_m is wider)")
     turns_refitted: int = Field(3, ge=0, description="turns of a selected fit of a part that is not axial "
@@ -97,8 +102,11 @@ class SearchConfig(BaseModel):
     max_free_space_share: float = Field(0.12, ge=0, le=1, description="contradicting rays / (those + confirmed "
                                         "points) above this: the pose is rejected (right fits: under 0.08 on "
                                         "the example parts' piles; fits stuck a turn off: 0.14-0.32)")
-    rescue_tilt_deg: float = Field(20.0, gt=0, description="a fit with over half the most contradicting rays is "
-                                   "also refitted from its tilts by this angle about each model axis [deg]")
+    turn_overlap: float = Field(0.5, ge=0, le=1, description="a refitted turn or rescue start must still explain "
+                                "this share of the fit's points (else it went over to a neighbour)")
+    rescue_refs: int = Field(40, gt=0, description="a fit with over half the most contradicting rays gets a PPF "
+                             "vote of its own from this many reference points around it ...")
+    rescue_starts: int = Field(8, gt=0, description="... and its best starts refitted and judged with its turns")
     e_threshold_mm: float = Field(10.0, gt=0, description="the paper's e threshold (Eq. 1), LRF precision")
     confirm_margin_mm: float = Field(1.0, gt=0, description="a prior is confirmed unmoved (kept without a fit, "
                                      "``RecognizeRequest.confirm_prior``) when it passes verification at its pose "

@@ -190,23 +190,31 @@ def _ppf_hypotheses(mid: str, ppf: PPFModel, scene: Scene, where: np.ndarray, n_
 
 
 def _screen(hyps: list[tuple[str, np.ndarray]], clouds: dict, sp: np.ndarray, models: dict, keep: int,
-            dist_m: float, rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
-    """The ``keep`` starts of each model with the most thinned points within ``dist_m`` of their surface as
-    they are (the coarse fit costs a few ms a start; most PPF starts of a crowded scene are poor)."""
-    out = []
-    for mid in dict.fromkeys(m for m, _ in hyps):
-        mine = [T for m, T in hyps if m == mid]
-        if len(mine) <= keep:
-            out += [(mid, T) for T in mine]
-            continue
-        mc, r = clouds[mid][0], models[mid].bounding_radius_m + 0.01
-        counts = []
-        for T in mine:
-            near = _local(sp, T[:3, 3], r, len(sp), rng)
-            _, d = mc.index.nearest((sp[near] - T[:3, 3]) @ T[:3, :3])
-            counts.append(int((d < dist_m).sum()))
-        out += [(mid, mine[k]) for k in np.argsort(-np.asarray(counts), kind="stable")[:keep]]
-    return out
+            dist_m: float, rng: np.random.Generator, extra: int = 0, floor: int = 0) -> list[tuple[str, np.ndarray]]:
+    """The starts with the most thinned points within ``dist_m`` of their surface as they are, as a share of
+    the model's surface samples (the coarse fit costs a few ms a start; most PPF starts of a crowded scene
+    are poor), ranked over every model together: ``keep`` of them, and ``extra`` more per further model,
+    each model keeping at least ``floor`` (its best). A mixed pile of four parts holds no more parts than a
+    pile of one: a budget per model spent four budgets on it (mixed piles 2.5x slower than single ones)."""
+    mids = list(dict.fromkeys(m for m, _ in hyps))
+    budget = keep + extra * max(0, len(mids) - 1)
+    if len(hyps) <= budget:
+        return list(hyps)
+    share = np.zeros(len(hyps))
+    for k, (mid, T) in enumerate(hyps):
+        mc = clouds[mid][0]
+        near = _local(sp, T[:3, 3], models[mid].bounding_radius_m + 0.01, len(sp), rng)
+        _, d = mc.index.nearest((sp[near] - T[:3, 3]) @ T[:3, :3])
+        share[k] = np.count_nonzero(d < dist_m) / len(mc.points)
+    order = np.argsort(-share, kind="stable")
+    chosen = np.zeros(len(hyps), bool)
+    for mid in mids:  # each model's best few first
+        chosen[[k for k in order if hyps[k][0] == mid][:floor]] = True
+    for k in order:
+        if chosen.sum() >= budget:
+            break
+        chosen[k] = True
+    return [hyps[k] for k in np.flatnonzero(chosen)]
 
 
 def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
@@ -288,7 +296,8 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
             for mid in sorted(models.keys() - axial):  # round 2 on what no candidate of the model explains
                 ppf_hyps += _ppf_hypotheses(mid, ppf[mid], scene, todo[mid], cfg.ppf_refs if n_seeds == n1 else
                                             cfg.ppf_refs // 2, cfg, rng)
-            hyps += _screen(ppf_hyps, clouds, sp, models, cfg.ppf_starts, 2 * cfg.inlier_dist_m, rng)
+            hyps += _screen(ppf_hyps, clouds, sp, models, cfg.ppf_starts, 2 * cfg.inlier_dist_m, rng,
+                            cfg.ppf_starts_extra, cfg.ppf_starts_floor)
             t_seed += time.perf_counter() - ts
             _coarse(hyps, models, clouds, scene, sp, so, cfg, rng, cands, out, known)
             cands = prune_explained(nms_(cands))
@@ -308,7 +317,8 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     mesh = [c for c in out.chosen if c.model_id not in axial and id(c) not in fixed]
     if mesh:  # a part of any shape: its turns tried, and the raw cloud's free-space test decides
         full = full_rays(scene)
-        judged = {id(c): _turned(c, models[c.model_id], clouds[c.model_id], scene, sp, so, cfg, rng, rays, full)
+        judged = {id(c): _turned(c, models[c.model_id], clouds[c.model_id], scene, sp, so, cfg, rng, rays, full,
+                                      (ppf or {}).get(c.model_id))
                   for c in mesh}
         out.chosen = [judged[id(c)][0] if id(c) in judged else c for c in out.chosen]
     t4 = time.perf_counter()
@@ -322,22 +332,9 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     return out
 
 
-def _tilts(angle_deg: float) -> np.ndarray:
-    """(6, 3, 3) rotations by +-``angle_deg`` about each model axis."""
-    out = []
-    for axis in range(3):
-        for sign in (1.0, -1.0):
-            a = np.radians(sign * angle_deg)
-            i, j = [k for k in range(3) if k != axis]
-            R = np.eye(3)
-            R[i, i], R[i, j], R[j, i], R[j, j] = np.cos(a), -np.sin(a), np.sin(a), np.cos(a)
-            out.append(R)
-    return np.array(out)
-
-
 def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: Scene, sp: np.ndarray,
             so: np.ndarray, cfg: SearchConfig, rng: np.random.Generator, rays: tuple[np.ndarray, ...],
-            full: tuple[np.ndarray, ...]) -> tuple[Candidate, FreeSpace]:
+            full: tuple[np.ndarray, ...], ppf: PPFModel | None = None) -> tuple[Candidate, FreeSpace]:
     """The fit, or the turn of it (``turns.axis_turns``: half and quarter turns about its model axes) that,
     refitted, the raw cloud prefers (``freespace``: more points confirmed, fewer rays seen through it),
     with that test's figures. A part fitted end for end or with one arm where another is explains most
@@ -377,13 +374,25 @@ def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: S
         gain.append(float(np.sum(1.0 - (d[ok] / cfg.inlier_dist_m) ** 2)))
     base = cheap(c.T)
     best, best_test = c, own_test
-    starts = [turns[k] for k in np.argsort(-np.asarray(gain), kind="stable")[:cfg.turns_refitted]]
-    if own_test.share > 0.5 * cfg.max_free_space_share:  # seen through: maybe a local minimum a tilt away
-        starts += list(_tilts(cfg.rescue_tilt_deg))
-    for G in starts:
+    starts = []
+    for k in np.argsort(-np.asarray(gain), kind="stable")[:cfg.turns_refitted]:
         T0 = c.T.copy()
-        T0[:3, :3] = c.T[:3, :3] @ G
-        T = refine(mc, own_p, own_o, T0, cfg.coarse_iterations, cfg.coarse_gate_m, cfg.inlier_dist_m,
+        T0[:3, :3] = c.T[:3, :3] @ turns[k]
+        starts.append((T0, own_p, own_o, cfg.coarse_gate_m))
+    if own_test.share > 0.5 * cfg.max_free_space_share and ppf is not None:
+        # seen through: maybe a local minimum no turn leaves (a bolt 20 mm along from where it lies): the
+        # point pairs around the fit vote again, on every point there, and their best starts are refitted
+        around = row_norms(scene.points - c.T[:3, 3]) < model.bounding_radius_m + cfg.inlier_dist_m
+        hyps = _ppf_hypotheses(c.model_id, ppf, scene, around, cfg.rescue_refs, cfg, rng)
+        hyps = _screen(hyps, {c.model_id: clouds}, sp, {c.model_id: model}, cfg.rescue_starts,
+                       2 * cfg.inlier_dist_m, rng)
+        for _, T0 in hyps:
+            loc = _local(sp, T0[:3, 3], model.bounding_radius_m + 0.015, cfg.coarse_max_points, rng)
+            starts.append((T0, sp[loc], so[loc], cfg.ppf_gate_m))
+    for T0, fit_p, fit_o, gate in starts:
+        if len(fit_p) < 10:
+            continue
+        T = refine(mc, fit_p, fit_o, T0, cfg.coarse_iterations, gate, cfg.inlier_dist_m,
                    free_roll=model.symmetry.continuous_z).T
         if cheap(T) < cfg.turn_cheap_share * base:
             continue  # explains clearly less than the fit: not worth a fine fit
@@ -391,8 +400,8 @@ def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: S
         T = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations, 0.015,
                    cfg.inlier_dist_m, free_roll=model.symmetry.continuous_z).T
         v = _verified(c.model_id, model, mc, T, scene, cfg, rays)
-        if v is None:
-            continue
+        if v is None or np.isin(c.explained, v.explained).mean() < cfg.turn_overlap:
+            continue  # unverified, or gone over to a neighbour (whose points it may explain better)
         test = judge(v.T)
         if test.score(w) > best_test.score(w) + cfg.turn_margin * abs(own_test.score(w)):
             best, best_test = v, test
