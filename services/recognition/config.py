@@ -56,6 +56,10 @@ class SearchConfig(BaseModel):
     max_candidates: int = Field(12, gt=0, description="coarse results per model (after NMS) refined finely")
     fine_iterations: int = Field(8, gt=0, description="iterations of a fine fit (and of the joint refit)")
     fine_max_points: int = Field(1500, gt=0, description="measured points per fine fit (seeded subset)")
+    mesh_fine_gate_m: float = Field(0.008, gt=0, description="first correspondence gate of the fine fits of a part "
+                                    "that is not axial [m] (the primitives': 15 mm, 10 mm jointly): a bolt started "
+                                    "at its true pose slid 20 deg off onto its neighbours within 15 mm, 3 deg "
+                                    "within 8 mm")
     inlier_dist_m: float = Field(0.006, gt=0, description="a scene point within this of the model is explained")
     min_inliers: int = Field(60, gt=0, description="fewer explained points (search cloud): rejected")
     min_support: float = Field(0.45, ge=0, le=1, description="least share of expected model points seen")
@@ -97,15 +101,18 @@ class SearchConfig(BaseModel):
                                        "contradicts the pose [m]")
     free_space_near_m: float = Field(0.003, gt=0, description="a raw point within this of the posed surface "
                                      "confirms it [m]")
-    free_space_weight: float = Field(2.0, ge=0, description="a turn is preferred by confirmed points less this "
+    free_space_weight: float = Field(6.0, ge=0, description="a turn is preferred by confirmed points less this "
                                      "weight per contradicting ray")
     max_free_space_share: float = Field(0.12, ge=0, le=1, description="contradicting rays / (those + confirmed "
                                         "points) above this: the pose is rejected (right fits: under 0.08 on "
                                         "the example parts' piles; fits stuck a turn off: 0.14-0.32)")
     turn_overlap: float = Field(0.5, ge=0, le=1, description="a refitted turn or rescue start must still explain "
                                 "this share of the fit's points (else it went over to a neighbour)")
-    rescue_refs: int = Field(40, gt=0, description="a fit with over half the most contradicting rays gets a PPF "
-                             "vote of its own from this many reference points around it ...")
+    turn_fine_points: int = Field(600, gt=0, description="measured points of a turn's fine fit (seeded subset; "
+                                  "the joint refit of the selected pose uses fine_max_points)")
+    rescue_share: float = Field(0.08, ge=0, le=1, description="a fit whose free-space share is over this (right "
+                                "fits: 0.01-0.08) gets a PPF vote of its own ...")
+    rescue_refs: int = Field(40, gt=0, description="... from this many reference points around it ...")
     rescue_starts: int = Field(8, gt=0, description="... and its best starts refitted and judged with its turns")
     e_threshold_mm: float = Field(10.0, gt=0, description="the paper's e threshold (Eq. 1), LRF precision")
     confirm_margin_mm: float = Field(1.0, gt=0, description="a prior is confirmed unmoved (kept without a fit, "

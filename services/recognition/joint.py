@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from common.parts import CylinderModel, SquarePillarModel
 from services.recognition.axial import axial_search
 from services.recognition.config import SearchConfig
 from services.recognition.icp import refine
@@ -36,8 +37,9 @@ def joint_refine(chosen: list[Candidate], models: dict, clouds: dict, scene: Sce
         if len(mine) > cfg.fine_max_points:
             mine = np.sort(rng.choice(mine, cfg.fine_max_points, replace=False))
         if len(mine) >= cfg.min_inliers:
+            gate = 0.010 if type(m) in (CylinderModel, SquarePillarModel) else cfg.mesh_fine_gate_m
             T = refine(mf, scene.full_points[mine], scene.full_origins[mine], T, cfg.fine_iterations,
-                       0.010, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z).T
+                       gate, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z).T
         out.append(Candidate(c.model_id, T, c.explained, c.support, c.see_through, c.score))
     return out
 

@@ -159,8 +159,9 @@ def _fine(cands: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg:
             continue
         sl = _local(scene.points, c.T[:3, 3], m.bounding_radius_m + 0.03, len(scene.points), rng)
         T = axial_search(m, mc, c.T, scene.points[sl], scene.normals[sl], cfg.inlier_dist_m)
+        gate = 0.015 if type(m) in (CylinderModel, SquarePillarModel) else cfg.mesh_fine_gate_m
         fit = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations,
-                     0.015, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
+                     gate, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
         v = _verified(c.model_id, m, mc, fit.T, scene, cfg, rays)
         if v is not None:
             fine.append(v)
@@ -379,7 +380,7 @@ def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: S
         T0 = c.T.copy()
         T0[:3, :3] = c.T[:3, :3] @ turns[k]
         starts.append((T0, own_p, own_o, cfg.coarse_gate_m))
-    if own_test.share > 0.5 * cfg.max_free_space_share and ppf is not None:
+    if own_test.share > cfg.rescue_share and ppf is not None:
         # seen through: maybe a local minimum no turn leaves (a bolt 20 mm along from where it lies): the
         # point pairs around the fit vote again, on every point there, and their best starts are refitted
         around = row_norms(scene.points - c.T[:3, 3]) < model.bounding_radius_m + cfg.inlier_dist_m
@@ -396,8 +397,8 @@ def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: S
                    free_roll=model.symmetry.continuous_z).T
         if cheap(T) < cfg.turn_cheap_share * base:
             continue  # explains clearly less than the fit: not worth a fine fit
-        loc = _local(scene.full_points, T[:3, 3], model.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
-        T = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations, 0.015,
+        loc = _local(scene.full_points, T[:3, 3], model.bounding_radius_m + 0.01, cfg.turn_fine_points, rng)
+        T = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations, cfg.mesh_fine_gate_m,
                    cfg.inlier_dist_m, free_roll=model.symmetry.continuous_z).T
         v = _verified(c.model_id, model, mc, T, scene, cfg, rays)
         if v is None or np.isin(c.explained, v.explained).mean() < cfg.turn_overlap:
