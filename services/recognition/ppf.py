@@ -16,10 +16,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from services.recognition.config import SearchConfig
 from services.recognition.hypotheses import farthest_points
 from services.recognition.nn import Index
+from services.recognition.nn import local_indices as _local
+from services.recognition.preprocess import Scene, voxel_downsample
 
-__all__ = ["PPFModel", "ppf_seeds"]
+__all__ = ["PPFModel", "ppf_hypotheses", "ppf_seeds", "screen_starts"]
 
 _X = np.array([1.0, 0.0, 0.0])
 
@@ -169,3 +172,46 @@ def ppf_seeds(points: np.ndarray, normals: np.ndarray, model: PPFModel, n_refs: 
             groups.append((votes_of[members].sum(), k))
     groups.sort(key=lambda g: -g[0])
     return [poses[k] for _, k in groups[:max_poses]]
+
+
+def ppf_hypotheses(mid: str, ppf: PPFModel, scene: Scene, where: np.ndarray, n_refs: int, cfg: SearchConfig,
+                    rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
+    """PPF starts for model ``mid`` from the search points of the mask ``where``, thinned to the model's
+    sampling (the feature quantisation's distance step)."""
+    idx = np.flatnonzero(where)
+    if len(idx) < cfg.min_inliers:
+        return []
+    thin, _ = voxel_downsample(scene.points[idx], scene.origins[idx], ppf.dist_step_m)
+    near, _ = Index(scene.points[idx]).nearest(thin)
+    sel = idx[near]
+    poses = ppf_seeds(scene.points[sel], scene.normals[sel], ppf, n_refs, rng, max_poses=cfg.ppf_poses,
+                      max_neighbours=cfg.ppf_max_neighbours, max_bin=cfg.ppf_max_bin)
+    return [(mid, T) for T in poses]
+
+
+def screen_starts(hyps: list[tuple[str, np.ndarray]], clouds: dict, sp: np.ndarray, models: dict, keep: int,
+            dist_m: float, rng: np.random.Generator, extra: int = 0, floor: int = 0) -> list[tuple[str, np.ndarray]]:
+    """The starts with the most thinned points within ``dist_m`` of their surface as they are, as a share of
+    the model's surface samples (the coarse fit costs a few ms a start; most PPF starts of a crowded scene
+    are poor), ranked over every model together: ``keep`` of them, and ``extra`` more per further model,
+    each model keeping at least ``floor`` (its best). A mixed pile of four parts holds no more parts than a
+    pile of one: a budget per model spent four budgets on it (mixed piles 2.5x slower than single ones)."""
+    mids = list(dict.fromkeys(m for m, _ in hyps))
+    budget = keep + extra * max(0, len(mids) - 1)
+    if len(hyps) <= budget:
+        return list(hyps)
+    share = np.zeros(len(hyps))
+    for k, (mid, T) in enumerate(hyps):
+        mc = clouds[mid][0]
+        near = _local(sp, T[:3, 3], models[mid].bounding_radius_m + 0.01, len(sp), rng)
+        _, d = mc.index.nearest((sp[near] - T[:3, 3]) @ T[:3, :3])
+        share[k] = np.count_nonzero(d < dist_m) / len(mc.points)
+    order = np.argsort(-share, kind="stable")
+    chosen = np.zeros(len(hyps), bool)
+    for mid in mids:  # each model's best few first
+        chosen[[k for k in order if hyps[k][0] == mid][:floor]] = True
+    for k in order:
+        if chosen.sum() >= budget:
+            break
+        chosen[k] = True
+    return [hyps[k] for k in np.flatnonzero(chosen)]

@@ -18,7 +18,7 @@ from services.recognition.icp import ModelCloud, refine
 from services.recognition.joint import joint_refine
 from services.recognition.nn import Index, row_norms
 from services.recognition.nn import local_indices as _local
-from services.recognition.ppf import PPFModel, ppf_seeds
+from services.recognition.ppf import PPFModel, ppf_hypotheses, screen_starts
 from services.recognition.preprocess import Scene, estimate_normals, voxel_downsample
 from services.recognition.prior import confirm_priors, near_prior, prior_starts, residue_mask
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained, same_object
@@ -175,49 +175,6 @@ def axial_models(models: dict) -> set[str]:
     return {mid for mid, m in models.items() if type(m) in (CylinderModel, SquarePillarModel)}
 
 
-def _ppf_hypotheses(mid: str, ppf: PPFModel, scene: Scene, where: np.ndarray, n_refs: int, cfg: SearchConfig,
-                    rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
-    """PPF starts for model ``mid`` from the search points of the mask ``where``, thinned to the model's
-    sampling (the feature quantisation's distance step)."""
-    idx = np.flatnonzero(where)
-    if len(idx) < cfg.min_inliers:
-        return []
-    thin, _ = voxel_downsample(scene.points[idx], scene.origins[idx], ppf.dist_step_m)
-    near, _ = Index(scene.points[idx]).nearest(thin)
-    sel = idx[near]
-    poses = ppf_seeds(scene.points[sel], scene.normals[sel], ppf, n_refs, rng, max_poses=cfg.ppf_poses,
-                      max_neighbours=cfg.ppf_max_neighbours, max_bin=cfg.ppf_max_bin)
-    return [(mid, T) for T in poses]
-
-
-def _screen(hyps: list[tuple[str, np.ndarray]], clouds: dict, sp: np.ndarray, models: dict, keep: int,
-            dist_m: float, rng: np.random.Generator, extra: int = 0, floor: int = 0) -> list[tuple[str, np.ndarray]]:
-    """The starts with the most thinned points within ``dist_m`` of their surface as they are, as a share of
-    the model's surface samples (the coarse fit costs a few ms a start; most PPF starts of a crowded scene
-    are poor), ranked over every model together: ``keep`` of them, and ``extra`` more per further model,
-    each model keeping at least ``floor`` (its best). A mixed pile of four parts holds no more parts than a
-    pile of one: a budget per model spent four budgets on it (mixed piles 2.5x slower than single ones)."""
-    mids = list(dict.fromkeys(m for m, _ in hyps))
-    budget = keep + extra * max(0, len(mids) - 1)
-    if len(hyps) <= budget:
-        return list(hyps)
-    share = np.zeros(len(hyps))
-    for k, (mid, T) in enumerate(hyps):
-        mc = clouds[mid][0]
-        near = _local(sp, T[:3, 3], models[mid].bounding_radius_m + 0.01, len(sp), rng)
-        _, d = mc.index.nearest((sp[near] - T[:3, 3]) @ T[:3, :3])
-        share[k] = np.count_nonzero(d < dist_m) / len(mc.points)
-    order = np.argsort(-share, kind="stable")
-    chosen = np.zeros(len(hyps), bool)
-    for mid in mids:  # each model's best few first
-        chosen[[k for k in order if hyps[k][0] == mid][:floor]] = True
-    for k in order:
-        if chosen.sum() >= budget:
-            break
-        chosen[k] = True
-    return [hyps[k] for k in np.flatnonzero(chosen)]
-
-
 def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
                   seed: int, normal_radius_m: float = 0.012,
                   prior: list[tuple[str, np.ndarray]] = (), ppf: dict | None = None,
@@ -295,9 +252,9 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
                                                       max_flatness=flatness)]
             ppf_hyps = []
             for mid in sorted(models.keys() - axial):  # round 2 on what no candidate of the model explains
-                ppf_hyps += _ppf_hypotheses(mid, ppf[mid], scene, todo[mid], cfg.ppf_refs if n_seeds == n1 else
+                ppf_hyps += ppf_hypotheses(mid, ppf[mid], scene, todo[mid], cfg.ppf_refs if n_seeds == n1 else
                                             cfg.ppf_refs // 2, cfg, rng)
-            hyps += _screen(ppf_hyps, clouds, sp, models, cfg.ppf_starts, 2 * cfg.inlier_dist_m, rng,
+            hyps += screen_starts(ppf_hyps, clouds, sp, models, cfg.ppf_starts, 2 * cfg.inlier_dist_m, rng,
                             cfg.ppf_starts_extra, cfg.ppf_starts_floor)
             t_seed += time.perf_counter() - ts
             _coarse(hyps, models, clouds, scene, sp, so, cfg, rng, cands, out, known)
@@ -384,8 +341,8 @@ def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: S
         # seen through: maybe a local minimum no turn leaves (a bolt 20 mm along from where it lies): the
         # point pairs around the fit vote again, on every point there, and their best starts are refitted
         around = row_norms(scene.points - c.T[:3, 3]) < model.bounding_radius_m + cfg.inlier_dist_m
-        hyps = _ppf_hypotheses(c.model_id, ppf, scene, around, cfg.rescue_refs, cfg, rng)
-        hyps = _screen(hyps, {c.model_id: clouds}, sp, {c.model_id: model}, cfg.rescue_starts,
+        hyps = ppf_hypotheses(c.model_id, ppf, scene, around, cfg.rescue_refs, cfg, rng)
+        hyps = screen_starts(hyps, {c.model_id: clouds}, sp, {c.model_id: model}, cfg.rescue_starts,
                        2 * cfg.inlier_dist_m, rng)
         for _, T0 in hyps:
             loc = _local(sp, T0[:3, 3], model.bounding_radius_m + 0.015, cfg.coarse_max_points, rng)
