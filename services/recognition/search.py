@@ -12,12 +12,13 @@ import numpy as np
 from common.parts import CylinderModel, SquarePillarModel
 from services.recognition.axial import axial_search
 from services.recognition.config import SearchConfig
+from services.recognition.freespace import FreeSpace, free_space, full_rays
 from services.recognition.hypotheses import AxisModelInfo, axis_seeds
 from services.recognition.icp import ModelCloud, refine
 from services.recognition.joint import joint_refine
 from services.recognition.nn import Index, row_norms
 from services.recognition.nn import local_indices as _local
-from services.recognition.ppf import PPFModel, ppf_seeds
+from services.recognition.ppf import PPFModel, ppf_hypotheses, screen_starts
 from services.recognition.preprocess import Scene, estimate_normals, voxel_downsample
 from services.recognition.prior import confirm_priors, near_prior, prior_starts, residue_mask
 from services.recognition.select import Candidate, greedy_select, nms, prune_explained, same_object
@@ -158,8 +159,9 @@ def _fine(cands: list[Candidate], models: dict, clouds: dict, scene: Scene, cfg:
             continue
         sl = _local(scene.points, c.T[:3, 3], m.bounding_radius_m + 0.03, len(scene.points), rng)
         T = axial_search(m, mc, c.T, scene.points[sl], scene.normals[sl], cfg.inlier_dist_m)
+        gate = 0.015 if type(m) in (CylinderModel, SquarePillarModel) else cfg.mesh_fine_gate_m
         fit = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations,
-                     0.015, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
+                     gate, cfg.inlier_dist_m, free_roll=m.symmetry.continuous_z)
         v = _verified(c.model_id, m, mc, fit.T, scene, cfg, rays)
         if v is not None:
             fine.append(v)
@@ -171,41 +173,6 @@ def axial_models(models: dict) -> set[str]:
     searched along it (``axial``): the paper's cylinder and square pillar. Any other part (a user's mesh) is
     seeded by point-pair features (``ppf``), which assume no axis."""
     return {mid for mid, m in models.items() if type(m) in (CylinderModel, SquarePillarModel)}
-
-
-def _ppf_hypotheses(mid: str, ppf: PPFModel, scene: Scene, where: np.ndarray, n_refs: int, cfg: SearchConfig,
-                    rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
-    """PPF starts for model ``mid`` from the search points of the mask ``where``, thinned to the model's
-    sampling (the feature quantisation's distance step)."""
-    idx = np.flatnonzero(where)
-    if len(idx) < cfg.min_inliers:
-        return []
-    thin, _ = voxel_downsample(scene.points[idx], scene.origins[idx], ppf.dist_step_m)
-    near, _ = Index(scene.points[idx]).nearest(thin)
-    sel = idx[near]
-    poses = ppf_seeds(scene.points[sel], scene.normals[sel], ppf, n_refs, rng, max_poses=cfg.ppf_poses,
-                      max_neighbours=cfg.ppf_max_neighbours, max_bin=cfg.ppf_max_bin)
-    return [(mid, T) for T in poses]
-
-
-def _screen(hyps: list[tuple[str, np.ndarray]], clouds: dict, sp: np.ndarray, models: dict, keep: int,
-            dist_m: float, rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
-    """The ``keep`` starts of each model with the most thinned points within ``dist_m`` of their surface as
-    they are (the coarse fit costs a few ms a start; most PPF starts of a crowded scene are poor)."""
-    out = []
-    for mid in dict.fromkeys(m for m, _ in hyps):
-        mine = [T for m, T in hyps if m == mid]
-        if len(mine) <= keep:
-            out += [(mid, T) for T in mine]
-            continue
-        mc, r = clouds[mid][0], models[mid].bounding_radius_m + 0.01
-        counts = []
-        for T in mine:
-            near = _local(sp, T[:3, 3], r, len(sp), rng)
-            _, d = mc.index.nearest((sp[near] - T[:3, 3]) @ T[:3, :3])
-            counts.append(int((d < dist_m).sum()))
-        out += [(mid, mine[k]) for k in np.argsort(-np.asarray(counts), kind="stable")[:keep]]
-    return out
 
 
 def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, max_objects: int,
@@ -285,9 +252,10 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
                                                       max_flatness=flatness)]
             ppf_hyps = []
             for mid in sorted(models.keys() - axial):  # round 2 on what no candidate of the model explains
-                ppf_hyps += _ppf_hypotheses(mid, ppf[mid], scene, todo[mid], cfg.ppf_refs if n_seeds == n1 else
+                ppf_hyps += ppf_hypotheses(mid, ppf[mid], scene, todo[mid], cfg.ppf_refs if n_seeds == n1 else
                                             cfg.ppf_refs // 2, cfg, rng)
-            hyps += _screen(ppf_hyps, clouds, sp, models, cfg.ppf_starts, 2 * cfg.inlier_dist_m, rng)
+            hyps += screen_starts(ppf_hyps, clouds, sp, models, cfg.ppf_starts, 2 * cfg.inlier_dist_m, rng,
+                            cfg.ppf_starts_extra, cfg.ppf_starts_floor)
             t_seed += time.perf_counter() - ts
             _coarse(hyps, models, clouds, scene, sp, so, cfg, rng, cands, out, known)
             cands = prune_explained(nms_(cands))
@@ -304,27 +272,44 @@ def search_robust(scene: Scene, models: dict, clouds: dict, cfg: SearchConfig, m
     fine = nms_(known + _fine(cands, models, clouds, scene, cfg, rng, rays))
     t3 = time.perf_counter()
     out.chosen = greedy_select(fine, models, cfg.min_inliers, cfg.max_penetration, max_objects)
-    out.chosen = [c if c.model_id in axial or id(c) in fixed else
-                  _turned(c, models[c.model_id], clouds[c.model_id], scene, sp, so, cfg, rng, rays) for c in out.chosen]
+    mesh = [c for c in out.chosen if c.model_id not in axial and id(c) not in fixed]
+    if mesh:  # a part of any shape: its turns tried, and the raw cloud's free-space test decides
+        full = full_rays(scene)
+        judged = {id(c): _turned(c, models[c.model_id], clouds[c.model_id], scene, sp, so, cfg, rng, rays, full,
+                                      (ppf or {}).get(c.model_id))
+                  for c in mesh}
+        out.chosen = [judged[id(c)][0] if id(c) in judged else c for c in out.chosen]
     t4 = time.perf_counter()
     out.chosen = joint_refine(out.chosen, models, clouds, scene, cfg, rng, fixed)
+    if mesh:  # the refit poses judged again: a fit the sensor saw through is no detection
+        out.chosen = [c for c in out.chosen if c.model_id in axial or id(c) in fixed or free_space(
+            models[c.model_id], clouds[c.model_id][1], c.T, full, cfg.free_space_margin_m,
+            cfg.free_space_near_m).share <= cfg.max_free_space_share]
     out.times = {"hypotheses_s": t_seed, "coarse_s": t2 - t0 - t_seed - t_fine,
                  "fine_s": t_fine + t3 - t2 + time.perf_counter() - t4, "select_s": t4 - t3}
     return out
 
 
 def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: Scene, sp: np.ndarray,
-            so: np.ndarray, cfg: SearchConfig, rng: np.random.Generator, rays: tuple[np.ndarray, ...]) -> Candidate:
+            so: np.ndarray, cfg: SearchConfig, rng: np.random.Generator, rays: tuple[np.ndarray, ...],
+            full: tuple[np.ndarray, ...], ppf: PPFModel | None = None) -> tuple[Candidate, FreeSpace]:
     """The fit, or the turn of it (``turns.axis_turns``: half and quarter turns about its model axes) that,
-    refitted, explains the measured points better: a part fitted end for end or with one arm where another
-    is explains most points within the inlier distance too, and only a comparison with the turned pose tells
-    the two apart. The turns that explain the most points as they are (``turns_refitted`` of them) get a coarse
-    fit on the thinned cloud and the cheap score; the best of them,
-    when it beats the fit's own cheap score, the fine fit and the full verification, and it replaces the fit
-    when its full score is higher by ``turn_margin``."""
+    refitted, the raw cloud prefers (``freespace``: more points confirmed, fewer rays seen through it),
+    with that test's figures. A part fitted end for end or with one arm where another is explains most
+    points within the inlier distance too, and only a comparison with the turned pose tells the two apart.
+    The turns that explain the most points as they are (``turns_refitted`` of them) get a coarse fit on the
+    fit's own points; those that then explain nearly as much as the fit (the cheap score), the fine fit and
+    the full verification; the one the free-space test scores highest replaces the fit when it beats it by
+    ``turn_margin``."""
     mc, mf = clouds
-    if len(c.explained) < 10:
-        return c
+    w = cfg.free_space_weight
+
+    def judge(T: np.ndarray) -> FreeSpace:
+        return free_space(model, mf, T, full, cfg.free_space_margin_m, cfg.free_space_near_m)
+
+    own_test = judge(c.T)
+    if len(c.explained) < 10 or cfg.turns_refitted == 0:
+        return c, own_test
     # the turns are fitted to the points the fit explains, the part's own: a neighbour's surface within the
     # gate pulls a turned start (17 deg off) into a local minimum of its own
     own = c.explained if len(c.explained) <= 2 * cfg.coarse_max_points else np.sort(
@@ -345,27 +330,37 @@ def _turned(c: Candidate, model, clouds: tuple[ModelCloud, ModelCloud], scene: S
         T0[:3, :3] = c.T[:3, :3] @ G
         ok, d = explained_mask(mc, T0, scene.points[near], scene.normals[near], cfg.inlier_dist_m)
         gain.append(float(np.sum(1.0 - (d[ok] / cfg.inlier_dist_m) ** 2)))
-    best_T, best = None, cheap(c.T)
+    base = cheap(c.T)
+    best, best_test = c, own_test
+    starts = []
     for k in np.argsort(-np.asarray(gain), kind="stable")[:cfg.turns_refitted]:
         T0 = c.T.copy()
         T0[:3, :3] = c.T[:3, :3] @ turns[k]
-        T = refine(mc, own_p, own_o, T0, cfg.coarse_iterations, cfg.coarse_gate_m, cfg.inlier_dist_m,
+        starts.append((T0, own_p, own_o, cfg.coarse_gate_m))
+    if own_test.share > cfg.rescue_share and ppf is not None:
+        # seen through: maybe a local minimum no turn leaves (a bolt 20 mm along from where it lies): the
+        # point pairs around the fit vote again, on every point there, and their best starts are refitted
+        around = row_norms(scene.points - c.T[:3, 3]) < model.bounding_radius_m + cfg.inlier_dist_m
+        hyps = ppf_hypotheses(c.model_id, ppf, scene, around, cfg.rescue_refs, cfg, rng)
+        hyps = screen_starts(hyps, {c.model_id: clouds}, sp, {c.model_id: model}, cfg.rescue_starts,
+                       2 * cfg.inlier_dist_m, rng)
+        for _, T0 in hyps:
+            loc = _local(sp, T0[:3, 3], model.bounding_radius_m + 0.015, cfg.coarse_max_points, rng)
+            starts.append((T0, sp[loc], so[loc], cfg.ppf_gate_m))
+    for T0, fit_p, fit_o, gate in starts:
+        if len(fit_p) < 10:
+            continue
+        T = refine(mc, fit_p, fit_o, T0, cfg.coarse_iterations, gate, cfg.inlier_dist_m,
                    free_roll=model.symmetry.continuous_z).T
-        score = cheap(T)
-        if score > best:
-            best_T, best = T, score
-    if best_T is None:
-        return c
-    loc = _local(scene.full_points, best_T[:3, 3], model.bounding_radius_m + 0.01, cfg.fine_max_points, rng)
-    T = refine(mf, scene.full_points[loc], scene.full_origins[loc], best_T, cfg.fine_iterations, 0.015,
-               cfg.inlier_dist_m, free_roll=model.symmetry.continuous_z).T
-    v = _verified(c.model_id, model, mc, T, scene, cfg, rays)
-    if v is None:
-        return c
-
-    def sharp(T: np.ndarray) -> float:  # the score within half the inlier distance: a sloppy fit of the wrong
-        # way round (a bolt's shaft over its head, 3-5 mm off) scores as well as the right one within 6 mm
-        return evaluate(model, mc, T, scene.points, scene.normals, scene.origins, scene.viewpoints,
-                        0.5 * cfg.inlier_dist_m, None).score
-
-    return v if v.score > c.score and sharp(v.T) > (1 + cfg.turn_margin) * sharp(c.T) else c
+        if cheap(T) < cfg.turn_cheap_share * base:
+            continue  # explains clearly less than the fit: not worth a fine fit
+        loc = _local(scene.full_points, T[:3, 3], model.bounding_radius_m + 0.01, cfg.turn_fine_points, rng)
+        T = refine(mf, scene.full_points[loc], scene.full_origins[loc], T, cfg.fine_iterations, cfg.mesh_fine_gate_m,
+                   cfg.inlier_dist_m, free_roll=model.symmetry.continuous_z).T
+        v = _verified(c.model_id, model, mc, T, scene, cfg, rays)
+        if v is None or np.isin(c.explained, v.explained).mean() < cfg.turn_overlap:
+            continue  # unverified, or gone over to a neighbour (whose points it may explain better)
+        test = judge(v.T)
+        if test.score(w) > best_test.score(w) + cfg.turn_margin * abs(own_test.score(w)):
+            best, best_test = v, test
+    return best, best_test
