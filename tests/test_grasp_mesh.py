@@ -23,7 +23,7 @@ def scene(parts):  # noqa: F811
     """The L-angle lying on the table, the bracket beside it (its surface 20-40 mm from the L's)."""
     models = {n: parts.spec(n) for n in ("l_angle", "bracket")}
     target = ("t", "l_angle", on_table(parts.get("l_angle"), lying(0.54, 0.0, 0.0, 0.3)))
-    nb = ("nb", "bracket", on_table(parts.get("bracket"), lying(0.53, 0.085, 0.0, 0.3)))
+    nb = ("nb", "bracket", on_table(parts.get("bracket"), lying(0.53, -0.085, 0.0, 0.3)))
     return models, target, nb, sampled_cloud([target, nb], models)
 
 

@@ -49,7 +49,9 @@ def test_pads_find_the_contacts_width_and_patch_on_a_box(tmp_path):
     p = _pads(box, ACROSS_X)
     assert np.allclose(p.reach, 0.02, atol=1e-6) and np.allclose(p.width(), 0.04, atol=2e-6)
     assert np.allclose(p.angle, 0.0, atol=1e-3) and np.allclose(p.flatness, 1.0)
-    assert (p.area > 0.9 * 0.024 * 0.08).all()  # the pads lie on the faces over the box's 30 x 100 mm
+    # the patch is the fingers' own 20 mm faces where they meet the box: from the palm's 65 mm above the
+    # TCP to the box's end 50 mm above it, down to the fingertips 20 mm below it (not the margin round them)
+    assert (np.abs(p.area - 0.020 * 0.070) < 0.05 * 0.020 * 0.070).all()
     assert np.isinf(p.limit).all()
     shifted = ACROSS_X.copy()
     shifted[0, 3] = 0.005  # the TCP 5 mm toward +x: the left finger meets the face 15 mm out, the right 25
@@ -117,3 +119,18 @@ def test_a_symmetric_mesh_with_a_declared_axis_rolls_instead_of_snapping_to_face
     assert frame.n_turns == 1  # a pillar would take its four face turns
     c = generate(frame, PatternConfig(), ("roll",))
     assert np.isclose(np.abs(c.angle).max(), PatternConfig().roll_max_rad) and (c.turn == 0).all()
+
+
+def test_a_sliver_beyond_the_fingertip_is_no_patch(tmp_path):
+    """A 6 mm plate whose top lies 1 mm above the fingertips (a grasp backed off to clear the table): the
+    grown finger sees it, the finger's own face (inset 2 mm) does not: no patch, no grip."""
+    plate = _box(tmp_path, 0.04, 0.03, 0.006)
+    T = ACROSS_X.copy()
+    T[2, 3] = 0.003 - 0.001 + 0.02  # the fingertips (20 mm below the TCP along Z_E = -z) 1 mm under the top
+    grown = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m)
+    own = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.002)
+    assert np.allclose(grown.reach, 0.02, atol=1e-6)  # the finger still closes to the plate's faces
+    assert (own.area == 0).all()
+    T[2, 3] -= 0.004  # 5 mm of the finger over the plate: 3 mm of the inset face, a patch
+    deep = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.002)
+    assert ((deep.area > 0) & (deep.area < 0.016 * 0.006)).all()  # the 5 mm grid: within a row of 16 x 3 mm

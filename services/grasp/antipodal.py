@@ -41,7 +41,7 @@ from common.robot import GRIPPER
 from services.grasp.config import AntipodalConfig
 from services.grasp.mesh_grip import PartShape, fingers_clear, hand_in_part, pads, palm_room, part_shape
 
-__all__ = ["GraspSampling", "grasp_set", "sample_grasp_set", "sample_part_grasps"]
+__all__ = ["GraspSampling", "grasp_set", "sample_grasp_set", "sample_part_grasps", "valid_grasps"]
 
 _EPS = 1e-5  # rays start this far outside their own contact [m]
 _MIN_WIDTH_M = 0.001  # thinner than this is no grasp [m]
@@ -184,10 +184,10 @@ def sample_grasp_set(model, cfg: AntipodalConfig | None = None, seed: int = 0) -
     n_poses = 2 * len(T)
     # the pads on a grid twice as coarse first (its rays are a subset of the fine grid's: what it drops for
     # another surface, the width or a part where a finger opens, the fine grid drops too), then the fine grid
-    coarse = pads(shape, T, cfg.margin_m, 2 * cfg.pad_step_m, cfg.contact_tol_m)
+    coarse = pads(shape, T, cfg.margin_m, 2 * cfg.pad_step_m, cfg.contact_tol_m, cfg.pad_inset_m)
     ok = _geometry_ok(coarse, w, cfg, dropped)
     T, w = T[ok], w[ok]
-    pd = pads(shape, T, cfg.margin_m, cfg.pad_step_m, cfg.contact_tol_m)
+    pd = pads(shape, T, cfg.margin_m, cfg.pad_step_m, cfg.contact_tol_m, cfg.pad_inset_m)
     ok = _geometry_ok(pd, w, cfg, dropped)
     reach = np.maximum(pd.reach, 0.5 * w[:, None])
     width = reach.sum(axis=1)
@@ -228,9 +228,24 @@ def sample_part_grasps(model, cfg: AntipodalConfig | None = None, seed: int = 0)
     return sample_grasp_set(model, cfg, seed).grasps
 
 
+def valid_grasps(model, grasps, cfg: AntipodalConfig) -> list[PartGrasp]:
+    """The ``grasps`` (model frame) whose pads, measured as the sampler measures them now, both touch with a
+    patch of at least ``min_patch_m2`` within the friction cone, centred within ``max_offcentre_m``: a
+    stored set written by an older sampler (whose patches counted the margin round the finger, so a sliver
+    beyond the fingertip passed) loses the grasps that slip."""
+    if not grasps:
+        return []
+    T = np.stack([np.asarray(g.T_object_tcp, dtype=float) for g in grasps])
+    pd = pads(part_shape(model), T, cfg.margin_m, cfg.pad_step_m, cfg.contact_tol_m, cfg.pad_inset_m)
+    ok = (np.isfinite(pd.reach).all(axis=1) & (pd.area >= cfg.min_patch_m2).all(axis=1)
+          & (pd.angle <= math.atan(cfg.friction)).all(axis=1)
+          & (np.abs(pd.reach[:, 0] - pd.reach[:, 1]) / 2 <= cfg.max_offcentre_m))
+    return [g for g, k in zip(grasps, ok.tolist(), strict=True) if k]
+
+
 @lru_cache(maxsize=32)
 def grasp_set(model, cfg: AntipodalConfig) -> tuple[PartGrasp, ...]:
-    """The part's own grasp set (``model.grasps``), or one sampled (seed 0) at first use when it has none;
-    cached per model object and config."""
+    """The part's own grasp set (``model.grasps``, those still valid: ``valid_grasps``), or one sampled
+    (seed 0) at first use when it has none; cached per model object and config."""
     own = tuple(getattr(model, "grasps", ()) or ())
-    return own if own else tuple(sample_part_grasps(model, cfg, 0))
+    return tuple(valid_grasps(model, own, cfg)) if own else tuple(sample_part_grasps(model, cfg, 0))

@@ -89,7 +89,7 @@ def _mesh_grip(model: ObjectModel, T_base_object: np.ndarray, T_base_tcp: np.nda
     todo = np.flatnonzero(np.isnan(width))
     shape = part_shape(model)
     T = inv(np.asarray(T_base_object, dtype=float)) @ T_base_tcp[todo]  # the poses in the model frame
-    pd = pads(shape, T, mesh.margin_m, mesh.pad_step_m, mesh.contact_tol_m)
+    pd = pads(shape, T, mesh.margin_m, mesh.pad_step_m, mesh.contact_tol_m, mesh.pad_inset_m)
     touch = np.isfinite(pd.reach).all(axis=1)
     width[todo] = np.where(touch, pd.width(), 0.0)
     opening = _openings(width, cfg)
@@ -108,6 +108,10 @@ def _mesh_grip(model: ObjectModel, T_base_object: np.ndarray, T_base_tcp: np.nda
             k = int(pd.area[m].argmin())
             refused[i], detail[i] = NO_GRIP, (f"{names[k]} touches {pd.area[m, k] * 1e6:.0f} mm^2 of the part (under "
                                               f"{mesh.min_patch_m2 * 1e6:.0f})")
+        elif (off := abs(pd.reach[m, 0] - pd.reach[m, 1]) / 2) > mesh.max_offcentre_m:
+            refused[i], detail[i] = NO_GRIP, (f"the contacts are centred {off * 1e3:.0f} mm off the TCP (over "
+                                              f"{mesh.max_offcentre_m * 1e3:.0f}): one finger pushes the part "
+                                              "before the other touches")
         elif (pd.angle[m] > cone).any():
             k = int(pd.angle[m].argmax())
             refused[i], detail[i] = NO_GRIP, (f"{names[k]} meets a surface inclined "

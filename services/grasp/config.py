@@ -159,6 +159,13 @@ class AntipodalConfig(BaseModel):
     contact_tol_m: float = Field(0.0005, gt=0, description="pad rays hitting within this of the contact "
                                  "form the contact patch; the sampled pair must be the contact within it [m]")
     pad_step_m: float = Field(0.005, gt=0, description="ray grid over each finger's inner face [m]")
+    pad_inset_m: float = Field(0.002, ge=0, description="the contact patch counts only what touches the "
+                               "finger's own inner face shrunk by this at each edge [m]: a contact within a pose "
+                               "error of the fingertip or a side edge is lost (the bracket's 6 mm plate under "
+                               "fingertips backed off to clear the table: nothing between the fingers)")
+    max_offcentre_m: float = Field(0.004, ge=0, description="a grasp whose contacts are centred more than "
+                                   "this off the TCP (a re-measured, backed-off one) is no grip: one finger "
+                                   "pushes the part that far before the other touches [m]")
     distinct_m: float = Field(0.01, ge=0, description="a grasp within this of a better one's TCP [m] ...")
     distinct_rad: float = Field(40 * _DEG, ge=0, description="... and turned less than this from it [rad] "
                                 "is a duplicate")

@@ -169,25 +169,29 @@ class Pads(NamedTuple):
         return 2 * self.reach.max(axis=1)
 
 
-def pads(shape: PartShape, T: np.ndarray, margin_m: float, step_m: float, tol_m: float,
+def pads(shape: PartShape, T: np.ndarray, margin_m: float, step_m: float, tol_m: float, inset_m: float = 0.0,
          block: int = 1024) -> Pads:
     """The finger pads at TCP poses ``T`` (N, 4, 4), model frame (see the module doc), ``block`` poses'
-    rays at a time."""
+    rays at a time; the contact patch counts only the rays on the finger's own inner face shrunk by
+    ``inset_m`` at each edge [m]."""
     T = np.asarray(T, dtype=float).reshape(-1, 4, 4)
-    parts = [_pads(shape, T[a:a + block], margin_m, step_m, tol_m) for a in range(0, len(T), block)]
+    parts = [_pads(shape, T[a:a + block], margin_m, step_m, tol_m, inset_m) for a in range(0, len(T), block)]
     if not parts:
         return Pads(*(np.zeros((0, 2)) for _ in Pads._fields))
     return Pads(*(np.concatenate(f) for f in zip(*parts, strict=True)))
 
 
-def _pads(shape: PartShape, T: np.ndarray, margin_m: float, step_m: float, tol_m: float) -> Pads:
+def _pads(shape: PartShape, T: np.ndarray, margin_m: float, step_m: float, tol_m: float, inset_m: float) -> Pads:
     g = GRIPPER
     n = len(T)
     hx = g.finger_width / 2 + margin_m
-    xs = _grid(-hx, hx, step_m)
-    zs = _grid(g.palm_depth - TCP_OFFSET_M - margin_m, g.palm_depth + g.finger_length - TCP_OFFSET_M + margin_m,
-               step_m)
+    z0, z1 = g.palm_depth - TCP_OFFSET_M, g.palm_depth + g.finger_length - TCP_OFFSET_M  # the pad's ends on Z_E
+    px, pz = g.finger_width / 2 - inset_m, (z0 + inset_m, z1 - inset_m)  # the face the patch may lie on
+    xs = np.union1d(_grid(-hx, hx, step_m), [-px, px])
+    zs = np.union1d(_grid(z0 - margin_m, z1 + margin_m, step_m), pz)
     X, Z = (a.ravel() for a in np.meshgrid(xs, zs, indexing="ij"))
+    on_pad = np.tile((np.abs(X) <= px + 1e-9) & (Z >= pz[0] - 1e-9) & (Z <= pz[1] + 1e-9), 2)
+    cell = np.tile(np.outer(_cells(xs, -px, px), _cells(zs, *pz)).ravel(), 2)  # each ray's share of the face
     C = len(X)
     y0 = g.max_opening / 2 + g.finger_thickness + margin_m
     # per side (left +Y_E, right -Y_E): origins beyond the fully open finger's outer face, over its inner
@@ -207,7 +211,10 @@ def _pads(shape: PartShape, T: np.ndarray, margin_m: float, step_m: float, tol_m
     r = np.where(entry, y0 - dist, -np.inf).reshape(n, 2, C)  # reach of each ray's hit along its side
     reach = r.max(axis=2)
     limit = np.where(np.isfinite(limit_d), y0 - limit_d, np.inf).reshape(n, 2, C).min(axis=2)
-    patch = np.flatnonzero(entry & (r >= reach[:, :, None] - tol_m).ravel())
+    # the patch: where the finger's own face (not the margin grown round it, which only keeps the finger out
+    # of the part) meets the part at the contact; a sliver of the part beyond the fingertip or a side edge
+    # (the bracket's 6 mm plate under fingertips backed off to clear the table) is no grip
+    patch = np.flatnonzero(entry & (r >= reach[:, :, None] - tol_m).ravel() & np.tile(on_pad, n))
     group = patch // C  # (pose, side) of each patch ray
     count = np.bincount(group, minlength=2 * n).reshape(n, 2)
     nrm = shape.normals[pid[patch]]
@@ -216,8 +223,14 @@ def _pads(shape: PartShape, T: np.ndarray, margin_m: float, step_m: float, tol_m
     length = np.linalg.norm(mean, axis=2)
     toward = np.einsum("nsj,nj->ns", mean, T[:, :3, 1]) * np.array([1.0, -1.0]) / np.maximum(length, 1e-12)
     angle = np.where(count > 0, np.arccos(np.clip(toward, -1.0, 1.0)), np.pi)
-    cell = step_m * step_m  # the grid's cell (the end rows' a little smaller)
-    return Pads(reach, limit, angle, count * cell, np.where(count > 0, length, 0.0))
+    area = np.bincount(group, cell[patch % (2 * C)], minlength=2 * n).reshape(n, 2)
+    return Pads(reach, limit, angle, area, np.where(count > 0, length, 0.0))
+
+
+def _cells(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Each grid value's share [m] of [lo, hi] (half the way to each neighbour, clipped to it; 0 outside)."""
+    mid = np.concatenate([[-np.inf], (v[1:] + v[:-1]) / 2, [np.inf]])
+    return np.clip(np.minimum(mid[1:], hi) - np.maximum(mid[:-1], lo), 0.0, None)
 
 
 @lru_cache(maxsize=8)
