@@ -9,9 +9,10 @@ from common.bus_memory import MemoryBus
 from common.messages.base import Pose, Reply, Request
 from common.messages.path import PathReply, PathSegment
 from common.messages.recognition import Detection
+from common.messages.sim import ExecuteRequest, GripperEvent
 from services.cell.calls import ResilientCaller, ServiceLost
 from services.cell.choose import order_targets
-from services.cell.trajectory import split_pick_place, with_target
+from services.cell.trajectory import from_here, split_pick_place, with_target
 
 
 def _det(x, y, z):
@@ -57,6 +58,22 @@ def test_split_pick_place_releases_only_after_the_transfer():
     assert release.times_s == (0, 1, 2) and [(e.command, e.time_s) for e in release.gripper] == [("open", 0.0)]
     np.testing.assert_allclose(release.q_rad[0], q[5])
     assert with_target(transfer, "cyl_top").target == "cyl_top"
+
+
+def test_a_back_off_starts_where_a_stopped_pick_left_the_arm():
+    """A contact left the arm 0.073 rad short of the pick's end: the back-off leads in from there, smoothly
+    and within the UR5e's limits (the hardware's schema checks them), then follows the plan unchanged."""
+    q = np.tile(np.linspace(0, 1, 4)[:, None], (1, 6)).astype(np.float32)
+    req = ExecuteRequest(times_s=(0.0, 1.0, 2.0, 3.0), q_rad=q, gripper=(GripperEvent(time_s=2.5, command="open"),))
+    here = q[0].astype(float) + np.array([0.073, -0.05, 0.0, 0.02, 0.0, 0.0])
+    out = from_here(req, here)
+    np.testing.assert_allclose(out.q_rad[0], here, atol=1e-6)
+    np.testing.assert_allclose(out.q_rad[-4:], q)
+    lead = out.times_s[-4]
+    assert 0.2 <= lead < 1.0 and np.allclose(np.array(out.times_s[-4:]) - lead, req.times_s)
+    assert out.gripper[0].time_s == 2.5 + lead
+    ExecuteRequest.model_validate(out.model_dump())  # within the joint speed and acceleration limits
+    assert from_here(req, q[0].astype(float)) is req and from_here(req, None) is req
 
 
 class Ping(Request):

@@ -163,8 +163,34 @@ def test_auto_lift_goes_straight_up_when_the_axis_drags_the_object_into_a_wall(c
     lift = next(s for s in r.segments if s.name == "lift")
     T0, T1 = tcp_poses(np.array(lift.q_start_rad)), tcp_poses(np.array(lift.q_end_rad))
     d = T1[:3, 3] - T0[:3, 3]
-    assert np.isclose(np.linalg.norm(d), 0.06, atol=1e-3) and d[2] > 0.059  # straight up
+    # straight up: the 0.06 m of the vertical lift, then on up until the cylinder (lowest point 0 m) clears
+    # the 0.10 m rim by rim_clearance_m
+    assert np.linalg.norm(d[:2]) < 1e-3 and np.isclose(d[2], 0.10 + PathConfig().rim_clearance_m, atol=2e-3)
     assert not any(j.stage == "lift" for j in r.rejections)  # the fallback is within the lift
+
+
+def test_the_lift_clears_a_deep_bins_rim_before_any_lateral_move(cat):
+    """A cylinder on the floor of a 0.22 m deep box, taken from above: the 0.12 m lift goes on straight up
+    until the held part's lowest point is rim_clearance_m over the rim; without a bin it stops at 0.12 m."""
+    from common.kinematics import tcp_poses
+
+    obj = PathObject(object_id="cyl", model_id=CYLINDER,
+                     T_base_object=Pose.from_matrix(make_T(rot_y(math.pi / 2), np.array([0.54, 0.0, 0.03]))))
+    box = BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.36, 0.56), wall_height_m=0.22,
+                  wall_thickness_m=0.02)
+    rises = []
+    for b in (box, None):
+        r = plan_path(scenario_request([obj], "cyl", cat, grasps=[top_grasp(obj)], bin=b, allow_fallback=False),
+                      PathConfig(), cat)
+        assert r.ok, r.reason
+        lift = next(s for s in r.segments if s.name == "lift")
+        T0, T1 = tcp_poses(np.array(lift.q_start_rad)), tcp_poses(np.array(lift.q_end_rad))
+        assert np.linalg.norm(T1[:2, 3] - T0[:2, 3]) < 1e-3  # straight up
+        rises.append(T1[2, 3] - T0[2, 3])
+        place = next(s for s in r.segments if s.name == "to_place")
+        np.testing.assert_allclose(place.q_start_rad, lift.q_end_rad, atol=1e-6)  # the transfer starts there
+    assert np.isclose(rises[0], 0.22 + PathConfig().rim_clearance_m, atol=2e-3)
+    assert np.isclose(rises[1], PathConfig().lift_distance_m, atol=1e-3)
 
 
 @pytest.mark.parametrize("case", ["place", "sub_target_limits", "nan_cloud", "target", "model"])

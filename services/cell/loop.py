@@ -30,7 +30,7 @@ from services.cell.config import CellConfig
 from services.cell.records import record
 from services.cell.recover import nudge_target
 from services.cell.session import Measured, Session, named_objects
-from services.cell.trajectory import part_phases, split_pick_place, with_target
+from services.cell.trajectory import from_here, part_phases, split_pick_place, with_target
 
 __all__ = ["eligible", "run_session", "target_key"]
 
@@ -224,7 +224,8 @@ def _pick_and_place(s: Session, plan: PathReply, det: Detection, times: PhaseTim
     if not (pick.ok and pick.held is not None):
         if pick.stopped:
             s.clear_stop("backing off through the rest of the plan after a stopped pick")
-        for part, ph in ((parts.transfer, ph_transfer), (parts.release, ph_release)):
+        q_at = np.asarray(pick.q_final_rad, dtype=float) if pick.q_final_rad is not None else None
+        for part, ph in ((from_here(parts.transfer, q_at), ph_transfer), (parts.release, ph_release)):
             back, _ = s.execute("place", with_target(part, mine), ph, settle)
             replies.append(back)
             if not back.ok:

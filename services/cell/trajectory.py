@@ -14,7 +14,7 @@ from common.messages.base import Pose
 from common.messages.path import PathReply
 from common.messages.sim import ExecuteRequest, GripperEvent
 
-__all__ = ["PickPlace", "part_phases", "split_pick_place", "with_target"]
+__all__ = ["PickPlace", "from_here", "part_phases", "split_pick_place", "with_target"]
 
 
 def _part(times: np.ndarray, q: np.ndarray, events: list[GripperEvent], t0: float, t1: float,
@@ -57,6 +57,26 @@ def split_pick_place(plan: PathReply, target_pose: Pose | None = None) -> PickPl
     return PickPlace(_part(times, q, events, 0.0, t_close, None, target_pose),
                      _part(times, q, events, t_close, t_place, None, events_at_end=False),
                      _part(times, q, events, t_place, float(times[-1]), None))
+
+
+def from_here(req: ExecuteRequest, q_now: np.ndarray | None, accel_rad_s2: float = 0.5) -> ExecuteRequest:
+    """The request starting where the arm is: a pick that a contact stopped short of its end (seed 11 in the
+    Euro box: a finger jammed on a neighbour, 0.073 rad off) is backed off through the rest of its plan
+    after a smooth rest-to-rest move (a cosine, ``accel_rad_s2`` at most) from ``q_now`` to the plan's
+    first waypoint; the hardware would refuse a start over its tolerance and leave the hand in the pile."""
+    q = np.asarray(req.q_rad, dtype=float)
+    if q_now is None or not len(q):
+        return req
+    off = float(np.abs(q[0] - q_now).max())
+    if off < 1e-3:
+        return req
+    dur = max(0.2, float(np.pi * np.sqrt(off / (2 * accel_rad_s2))))  # peak acceleration off pi^2 / 2T^2
+    s = np.linspace(0.0, 1.0, 11)[:-1]
+    lead = q_now + np.outer((1 - np.cos(np.pi * s)) / 2, q[0] - q_now)
+    times = tuple(float(t) for t in s * dur) + tuple(float(t) + dur for t in req.times_s)
+    gripper = tuple(e.model_copy(update={"time_s": e.time_s + dur}) for e in req.gripper)
+    return req.model_copy(update={"times_s": times, "q_rad": np.vstack([lead, q]).astype(np.float32),
+                                  "gripper": gripper})
 
 
 def with_target(req: ExecuteRequest, target: str | None) -> ExecuteRequest:

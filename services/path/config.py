@@ -93,6 +93,10 @@ class PathConfig(BaseModel):
         "then away (the first free: out from under a neighbour that rests on the target's end); "
         "'auto' the first free of axis, vertical, retreat_vertical, tilted (a tilted lift in a pile can drag "
         "the object into a neighbour or a wall that a vertical one clears, and the other way round)")
+    rim_clearance_m: float = Field(0.03, ge=0.0, le=0.3, description="after the lift, the held part goes on "
+                                   "straight up until its lowest point is this far over the bin's rim, before any "
+                                   "lateral move (a 0.22 m Euro box: a fixed 0.12 m lift left the part below the "
+                                   "rim, and the transfer swept it into the wall) [m]")
     lift_tilt_rad: float = Field(0.785, ge=0.0, le=1.2, description="'tilted': the lift's angle from "
                                  "vertical [rad]")
     lift_retreat_m: float = Field(0.02, ge=0.0, le=0.2, description="'retreat_vertical': the first, axial "

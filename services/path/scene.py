@@ -51,7 +51,7 @@ class World(NamedTuple):
     the walls), the target's ``model``, pose and ``target_id``,
     ``n_target_points`` left out of the cloud; ``hand_points`` (the shared policy's points for the hand),
     ``hand_cloud`` / ``held_cloud`` their octree items (named "hand_cloud", or None) for the approach and
-    (without the target's ``target_margin_m``) the lift."""
+    (without the target's ``target_margin_m``) the lift; ``rim_z_m`` the bin's wall top."""
 
     cloud: EnvItem | None
     target: list[EnvItem]
@@ -65,6 +65,7 @@ class World(NamedTuple):
     hand_cloud: EnvItem | None
     held_cloud: EnvItem | None
     target_id: str
+    rim_z_m: float | None = None  # the top of the bin's walls [m] (None: no bin): the lift clears it
 
 
 def box_obstacles(box: BoxSpec | None, prefix: str) -> list[Obstacle]:
@@ -109,8 +110,9 @@ def build_world(cloud: np.ndarray, objects: list[PathObject], target_id: str, ca
     static = [e for e in others if e.name.startswith("dropoff_")]  # the same walls every request, apart
     grid = NearGrid(([item] if item is not None else []) + extra + tgt
                     + [e for e in others if not e.name.startswith("dropoff_")], floor_z_m=TABLE_Z_M, static=static)
+    box = bin_box or cfg.bin
     return World(item, tgt, others, model, T_target, int(mine.sum()), len(rest), grid, hand_pts, hand_item,
-                 held_item, target_id)
+                 held_item, target_id, None if box is None else TABLE_Z_M + box.wall_height_m)
 
 
 def _named_cloud(points: np.ndarray, resolution_m: float) -> EnvItem | None:

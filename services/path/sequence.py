@@ -12,6 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from common.kinematics import tcp_pose
 from common.messages.path import PathGrasp, PathRejection
 from services.path.config import PathConfig
 from services.path.escape import escape_check, initial_contacts
@@ -28,7 +29,7 @@ from services.path.scene import (
     transit_checker,
 )
 
-__all__ = ["PickPlan", "grasp_frames", "plan_pick"]
+__all__ = ["PickPlan", "grasp_frames", "lowest_z", "over_rim", "plan_pick"]
 
 
 class PickPlan(NamedTuple):
@@ -141,6 +142,32 @@ def lift_segment(q_grasp: np.ndarray, T_grasp: np.ndarray, a: np.ndarray, held, 
                          n_checked=sum(p.n_checked for p in parts))
 
 
+def lowest_z(model, T_base_object: np.ndarray) -> float:
+    """The lowest point [m] of the model's box (``half_extents_m`` about its origin) at ``T_base_object``."""
+    h = np.asarray(model.half_extents_m, dtype=float)
+    return float(T_base_object[2, 3] - np.abs(T_base_object[2, :3]) @ h)
+
+
+def over_rim(lift: PlannedSegment, world: World, held, cfg: PathConfig, branch: int,
+             q_wait: np.ndarray) -> PlannedSegment:
+    """The lift carried on straight up until the held part's lowest point clears the bin's rim by
+    ``cfg.rim_clearance_m`` (``World.rim_z_m``), one more straight part; the lift as it is when it clears
+    already, there is no bin, or the way up is blocked (the routes take it from there)."""
+    if world.rim_z_m is None:
+        return lift
+    q_end = lift.polylines[-1][-1]
+    T_end = tcp_pose(q_end)
+    risen = float(T_end[2, 3] - tcp_pose(lift.polylines[0][0])[2, 3])
+    need = world.rim_z_m + cfg.rim_clearance_m - (lowest_z(world.model, world.T_base_target) + risen)
+    if need <= 1e-3:
+        return lift
+    up = line_segment("lift", q_end, T_end, np.array([0.0, 0.0, 1.0]), need, held, cfg, branch, q_wait)
+    if isinstance(up, Refusal):
+        return lift
+    return lift._replace(polylines=[*lift.polylines, up.polylines[0]], cost_rad=lift.cost_rad + up.cost_rad,
+                         n_checked=lift.n_checked + up.n_checked)
+
+
 def plan_pick(gi: int, grasp: PathGrasp, world: World, res: Resolved, cfg: PathConfig, budget: Budget,
               rejections: list[PathRejection]) -> PickPlan | None:
     """The first branch (phi_s order) with a free plan end to end, or None (reasons in ``rejections``)."""
@@ -178,12 +205,13 @@ def plan_pick(gi: int, grasp: PathGrasp, world: World, res: Resolved, cfg: PathC
         if isinstance(lift, Refusal):
             reject(b, "lift", lift.reason)
             continue
+        lift = over_rim(lift, world, held, cfg, b, res.q_wait)
         to_pre = plan_route_segment("to_pregrasp", res.q_current, q_pre, transit, res.vias, cfg, budget, b,
                                     res.q_wait, static=(True, False))
         if isinstance(to_pre, Refusal):
             reject(b, "to_pregrasp", to_pre.reason)
             continue
-        tail = _place_tail(lift.polylines[0][-1], held, world, res, cfg, budget, gi, b, rejections)
+        tail = _place_tail(lift.polylines[-1][-1], held, world, res, cfg, budget, gi, b, rejections)
         if tail is None:
             continue
         close = PlannedSegment("close", "gripper", (), [], b, approach.phi_s_rad, 0.0, 0, cfg.gripper_close_s)
