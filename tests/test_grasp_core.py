@@ -200,3 +200,21 @@ def test_shallow_copies_answer_only_when_no_full_depth_grasp_exists():
     assert full.search_pass == "both" and full.grasps[0].T_base_hand == rep.grasps[0].T_base_hand
     free = _plan(request("t", [TARGET]))
     assert free.search_pass == "full" and all(g.backoff_m < CFG.hand.shallow_backoff_m for g in free.grasps)
+
+
+def test_a_fit_inside_a_bin_wall_is_refused_as_no_part():
+    """The Euro box's 20 mm near wall (inner face at x = 0.36 m, top at 0.22 m): a pillar fitted along its
+    top, half in the wall, is no part (refused at once, the wall named); one resting against the wall's
+    inner face, its fit 1 mm into it, is planned as usual."""
+    from common.se3 import make_T, rot_x
+
+    box = BoxSpec(center_xy_m=(0.54, 0.0), inner_size_xy_m=(0.36, 0.56), wall_height_m=0.22,
+                  wall_thickness_m=0.02)
+    along_y = rot_x(np.pi / 2)
+    phantom = ("t", "square_pillar", make_T(along_y, np.array([0.340, 0.15, 0.20])))
+    t0 = time.perf_counter()
+    rep = plan_grasps(request("t", [phantom], bin=box), CFG)
+    assert not rep.ok and "inside the bin's near wall" in rep.reason and time.perf_counter() - t0 < 0.5
+    against = ("t", "square_pillar", make_T(along_y, np.array([0.36 + 0.02 - 0.001, 0.0, 0.02])))
+    rep = plan_grasps(request("t", [against], bin=box), CFG)
+    assert "wall, not a part" not in rep.reason and rep.n_candidates > 0

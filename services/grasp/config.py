@@ -190,6 +190,10 @@ class GraspConfig(BaseModel):
     table_z_m: float = Field(0.0, description="table top [m] unless the request gives one")
     catalogue: str | None = Field(None, description="catalogue JSON (None: common/parts/catalogue.json)")
     max_points: int = Field(500_000, gt=0, description="larger clouds are refused")
+    max_in_wall_share: float = Field(0.2, ge=0.0, le=1.0, description="a target whose fitted volume lies "
+                                     "more than this share inside the bin's walls (shrunk 3 mm) is refused "
+                                     "before any candidate: a fit to a wall, not a part (the Euro box's 20 mm "
+                                     "walls: square pillars fitted along their tops, tried first every cycle)")
     max_rejection_records: int = Field(5000, ge=0, description="cap on per-candidate records in a reply")
     patterns: PatternConfig = PatternConfig()
     hand: HandConfig = HandConfig()

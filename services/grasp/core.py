@@ -25,6 +25,7 @@ from common.messages.grasp import (
     Rejections,
 )
 from common.parts import Catalogue, load_catalogue
+from services.grasp.checks import in_walls
 from services.grasp.config import GraspConfig
 from services.grasp.search import search
 from services.grasp.types import SearchResult, Target
@@ -127,6 +128,10 @@ def plan_grasps(req: GraspRequest, cfg: GraspConfig) -> GraspReply:
         tg = _target(req, cfg)
     except BinpickError as exc:
         return _fail(req, str(exc), t0)
+    share, wall = in_walls(tg.model, tg.T_base_object, tg.bin, tg.table_z_m)
+    if share > cfg.max_in_wall_share:
+        return _fail(req, f"no grasp on '{req.target_id}': {share:.0%} of its fitted volume lies inside the bin's "
+                     f"{wall} (over {cfg.max_in_wall_share:.0%}): a fit to the wall, not a part", t0)
     o = req.options
     pre_m = cfg.hand.pre_grasp_distance_m if o.pre_grasp_distance_m is None else o.pre_grasp_distance_m
 
