@@ -123,14 +123,14 @@ def test_a_symmetric_mesh_with_a_declared_axis_rolls_instead_of_snapping_to_face
 
 def test_a_sliver_beyond_the_fingertip_is_no_patch(tmp_path):
     """A 6 mm plate whose top lies 1 mm above the fingertips (a grasp backed off to clear the table): the
-    grown finger sees it, the finger's own face (inset 2 mm) does not: no patch, no grip."""
+    grown finger sees it, the finger's own face short of its tip by 1.5 mm does not: no patch, no grip."""
     plate = _box(tmp_path, 0.04, 0.03, 0.006)
     T = ACROSS_X.copy()
     T[2, 3] = 0.003 - 0.001 + 0.02  # the fingertips (20 mm below the TCP along Z_E = -z) 1 mm under the top
     grown = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m)
-    own = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.002)
+    own = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.0015)
     assert np.allclose(grown.reach, 0.02, atol=1e-6)  # the finger still closes to the plate's faces
     assert (own.area == 0).all()
-    T[2, 3] -= 0.004  # 5 mm of the finger over the plate: 3 mm of the inset face, a patch
-    deep = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.002)
-    assert ((deep.area > 0) & (deep.area < 0.016 * 0.006)).all()  # the 5 mm grid: within a row of 16 x 3 mm
+    T[2, 3] -= 0.004  # 5 mm of the finger over the plate: 3.5 mm of the face short of the tip, a patch
+    deep = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.0015)
+    assert ((deep.area > 0) & (deep.area < 0.020 * 0.006)).all()  # the 5 mm grid: within a row of 20 x 3.5 mm

@@ -172,8 +172,8 @@ class Pads(NamedTuple):
 def pads(shape: PartShape, T: np.ndarray, margin_m: float, step_m: float, tol_m: float, inset_m: float = 0.0,
          block: int = 1024) -> Pads:
     """The finger pads at TCP poses ``T`` (N, 4, 4), model frame (see the module doc), ``block`` poses'
-    rays at a time; the contact patch counts only the rays on the finger's own inner face shrunk by
-    ``inset_m`` at each edge [m]."""
+    rays at a time; the contact patch counts only the rays on the finger's own inner face, short of the
+    fingertip by ``inset_m`` [m]."""
     T = np.asarray(T, dtype=float).reshape(-1, 4, 4)
     parts = [_pads(shape, T[a:a + block], margin_m, step_m, tol_m, inset_m) for a in range(0, len(T), block)]
     if not parts:
@@ -186,7 +186,7 @@ def _pads(shape: PartShape, T: np.ndarray, margin_m: float, step_m: float, tol_m
     n = len(T)
     hx = g.finger_width / 2 + margin_m
     z0, z1 = g.palm_depth - TCP_OFFSET_M, g.palm_depth + g.finger_length - TCP_OFFSET_M  # the pad's ends on Z_E
-    px, pz = g.finger_width / 2 - inset_m, (z0 + inset_m, z1 - inset_m)  # the face the patch may lie on
+    px, pz = g.finger_width / 2, (z0, z1 - inset_m)  # the face the patch may lie on: short of the fingertip
     xs = np.union1d(_grid(-hx, hx, step_m), [-px, px])
     zs = np.union1d(_grid(z0 - margin_m, z1 + margin_m, step_m), pz)
     X, Z = (a.ravel() for a in np.meshgrid(xs, zs, indexing="ij"))
