@@ -134,3 +134,18 @@ def test_a_sliver_beyond_the_fingertip_is_no_patch(tmp_path):
     T[2, 3] -= 0.004  # 5 mm of the finger over the plate: 3.5 mm of the face short of the tip, a patch
     deep = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.0015)
     assert ((deep.area > 0) & (deep.area < 0.020 * 0.006)).all()  # the 5 mm grid: within a row of 20 x 3.5 mm
+
+
+def test_a_grasp_whose_contacts_are_off_the_tcp_is_refused(tmp_path):
+    """Measured where it ends up (a backed-off grasp), a TCP 10 mm off the middle of a 40 mm box: one finger
+    would push the part 10 mm before the other touches: no grip, the offset named; centred: a grip."""
+    from services.grasp.candidates import grip_geometry
+    from services.grasp.config import HandConfig
+
+    box = _box(tmp_path, 0.04, 0.03, 0.10)
+    T_obj = np.eye(4)
+    off = ACROSS_X.copy()
+    off[0, 3] = 0.010
+    g = grip_geometry(box, T_obj, np.stack([ACROSS_X, off]), HandConfig(), CFG, np.full(2, np.nan))
+    assert g.detail[0] == "" and np.isclose(g.width[0], 0.04, atol=1e-5)
+    assert "centred 10 mm off the TCP" in g.detail[1]
