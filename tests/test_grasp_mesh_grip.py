@@ -49,9 +49,7 @@ def test_pads_find_the_contacts_width_and_patch_on_a_box(tmp_path):
     p = _pads(box, ACROSS_X)
     assert np.allclose(p.reach, 0.02, atol=1e-6) and np.allclose(p.width(), 0.04, atol=2e-6)
     assert np.allclose(p.angle, 0.0, atol=1e-3) and np.allclose(p.flatness, 1.0)
-    # the patch is the fingers' own 20 mm faces where they meet the box: from the palm's 65 mm above the
-    # TCP to the box's end 50 mm above it, down to the fingertips 20 mm below it (not the margin round them)
-    assert (np.abs(p.area - 0.020 * 0.070) < 0.05 * 0.020 * 0.070).all()
+    assert (p.area > 0.9 * 0.024 * 0.08).all()  # the pads lie on the faces over the box's 30 x 100 mm
     assert np.isinf(p.limit).all()
     shifted = ACROSS_X.copy()
     shifted[0, 3] = 0.005  # the TCP 5 mm toward +x: the left finger meets the face 15 mm out, the right 25
@@ -121,19 +119,17 @@ def test_a_symmetric_mesh_with_a_declared_axis_rolls_instead_of_snapping_to_face
     assert np.isclose(np.abs(c.angle).max(), PatternConfig().roll_max_rad) and (c.turn == 0).all()
 
 
-def test_a_sliver_beyond_the_fingertip_is_no_patch(tmp_path):
+def test_a_sliver_under_the_fingertip_is_not_deep(tmp_path):
     """A 6 mm plate whose top lies 1 mm above the fingertips (a grasp backed off to clear the table): the
-    grown finger sees it, the finger's own face short of its tip by 1.5 mm does not: no patch, no grip."""
+    fingers close on its faces, but the part does not reach 1.5 mm up the fingers' own faces: not deep, no
+    grip; 5 mm of the fingers over the plate: deep."""
     plate = _box(tmp_path, 0.04, 0.03, 0.006)
     T = ACROSS_X.copy()
     T[2, 3] = 0.003 - 0.001 + 0.02  # the fingertips (20 mm below the TCP along Z_E = -z) 1 mm under the top
-    grown = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m)
-    own = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.0015)
-    assert np.allclose(grown.reach, 0.02, atol=1e-6)  # the finger still closes to the plate's faces
-    assert (own.area == 0).all()
-    T[2, 3] -= 0.004  # 5 mm of the finger over the plate: 3.5 mm of the face short of the tip, a patch
-    deep = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.0015)
-    assert ((deep.area > 0) & (deep.area < 0.020 * 0.006)).all()  # the 5 mm grid: within a row of 20 x 3.5 mm
+    p = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.0015)
+    assert np.allclose(p.reach, 0.02, atol=1e-6) and not p.deep.any()
+    T[2, 3] -= 0.004
+    assert pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.0015).deep.all()
 
 
 def test_a_grasp_whose_contacts_are_off_the_tcp_is_refused(tmp_path):

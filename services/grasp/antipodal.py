@@ -193,6 +193,7 @@ def sample_grasp_set(model, cfg: AntipodalConfig | None = None, seed: int = 0) -
     width = reach.sum(axis=1)
     ok &= _drop(dropped, "contact patch too small", ok & (pd.area < cfg.min_patch_m2).any(axis=1), 2)
     ok &= _drop(dropped, "contact outside the friction cone", ok & (pd.angle > cone).any(axis=1), 2)
+    ok &= _drop(dropped, "the part only under the fingertip", ok & ~pd.deep.all(axis=1), 2)
     T, width, pd = T[ok], width[ok], pd._replace(**{f: getattr(pd, f)[ok] for f in pd._fields})
     T[:, :3, 3] += (0.5 * (reach[ok, 0] - reach[ok, 1]))[:, None] * T[:, :3, 1]  # centred between contacts
     both = np.concatenate([T, T @ _FLIP])  # each way round: the LRF on either side
@@ -230,15 +231,15 @@ def sample_part_grasps(model, cfg: AntipodalConfig | None = None, seed: int = 0)
 
 def valid_grasps(model, grasps, cfg: AntipodalConfig) -> list[PartGrasp]:
     """The ``grasps`` (model frame) whose pads, measured as the sampler measures them now, both touch with a
-    patch of at least ``min_patch_m2`` within the friction cone, centred within ``max_offcentre_m``: a
-    stored set written by an older sampler (whose patches counted the margin round the finger, so a sliver
-    beyond the fingertip passed) loses the grasps that slip."""
+    patch of at least ``min_patch_m2`` within the friction cone, the part reaching ``pad_inset_m`` up each
+    finger, centred within ``max_offcentre_m``: a stored set written by an older sampler loses the grasps
+    that would slip."""
     if not grasps:
         return []
     T = np.stack([np.asarray(g.T_object_tcp, dtype=float) for g in grasps])
     pd = pads(part_shape(model), T, cfg.margin_m, cfg.pad_step_m, cfg.contact_tol_m, cfg.pad_inset_m)
     ok = (np.isfinite(pd.reach).all(axis=1) & (pd.area >= cfg.min_patch_m2).all(axis=1)
-          & (pd.angle <= math.atan(cfg.friction)).all(axis=1)
+          & (pd.angle <= math.atan(cfg.friction)).all(axis=1) & pd.deep.all(axis=1)
           & (np.abs(pd.reach[:, 0] - pd.reach[:, 1]) / 2 <= cfg.max_offcentre_m))
     return [g for g, k in zip(grasps, ok.tolist(), strict=True) if k]
 

@@ -108,6 +108,10 @@ def _mesh_grip(model: ObjectModel, T_base_object: np.ndarray, T_base_tcp: np.nda
             k = int(pd.area[m].argmin())
             refused[i], detail[i] = NO_GRIP, (f"{names[k]} touches {pd.area[m, k] * 1e6:.0f} mm^2 of the part (under "
                                               f"{mesh.min_patch_m2 * 1e6:.0f})")
+        elif not pd.deep[m].all():
+            k = int(np.argmin(pd.deep[m]))
+            refused[i], detail[i] = NO_GRIP, (f"{names[k]} meets the part only under its tip (it reaches under "
+                                              f"{mesh.pad_inset_m * 1e3:.1f} mm up the finger)")
         elif (off := abs(pd.reach[m, 0] - pd.reach[m, 1]) / 2) > mesh.max_offcentre_m:
             refused[i], detail[i] = NO_GRIP, (f"the contacts are centred {off * 1e3:.0f} mm off the TCP (over "
                                               f"{mesh.max_offcentre_m * 1e3:.0f}): one finger pushes the part "

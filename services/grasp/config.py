@@ -154,17 +154,16 @@ class AntipodalConfig(BaseModel):
                             "service's object margin)")
     min_clearance_m: float = Field(0.003, ge=0, description="the width plus this each side must fit the "
                                    "stroke [m] (the service's too-wide limit)")
-    min_patch_m2: float = Field(2.5e-5, ge=0, description="a finger pad's contact patch smaller than this "
-                                "(one cell of the 5 mm ray grid, on the finger's own face: 2 cells when the margin "
-                                "round it counted) is no grip [m^2]")
+    min_patch_m2: float = Field(5e-5, ge=0, description="a finger pad's contact patch smaller than this "
+                                "(2 cells of the 5 mm ray grid) is no grip [m^2]")
     contact_tol_m: float = Field(0.0005, gt=0, description="pad rays hitting within this of the contact "
                                  "form the contact patch; the sampled pair must be the contact within it [m]")
     pad_step_m: float = Field(0.005, gt=0, description="ray grid over each finger's inner face [m]")
-    pad_inset_m: float = Field(0.0015, ge=0, description="the contact patch counts only what touches the "
-                               "finger's own inner face (not the margin grown round it), short of the fingertip "
-                               "by this [m]: a contact within a pose error of the tip is lost (the bracket's 6 mm "
-                               "plate 1 mm under fingertips backed off to clear the table: nothing between the "
-                               "fingers)")
+    pad_inset_m: float = Field(0.0015, ge=0, description="the part must reach at least this far up the "
+                               "finger's own inner face from its tip, near the contact [m]: a sliver under the "
+                               "fingertip (or under the margin round it) is lost to a pose error that size (the "
+                               "bracket's 6 mm plate 1 mm above fingertips backed off to clear the table: "
+                               "nothing between the fingers)")
     max_offcentre_m: float = Field(0.004, ge=0, description="a grasp whose contacts are centred more than "
                                    "this off the TCP (a re-measured, backed-off one) is no grip: one finger "
                                    "pushes the part that far before the other touches [m]")

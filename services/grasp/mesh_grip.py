@@ -35,6 +35,7 @@ __all__ = ["Pads", "PartShape", "fingers_clear", "hand_in_part", "pads", "palm_r
 
 _UNIT_AREA = 1e-12  # triangles smaller than this [m^2] carry no normal
 _CHUNK = 2048  # (pose, box) pairs per separating-axis block
+_DEEP_M = 0.003  # a ray up the finger meeting the part this near the contact's reach: the part is there [m]
 _SURFACE_POINTS = 40_000  # points on the surface for ``fingers_clear`` (~0.6 mm apart on the example parts)
 
 
@@ -156,13 +157,15 @@ class Pads(NamedTuple):
     """Per pose (N,) and side (2: left +Y_E, right -Y_E): ``reach`` [m] of the contact from the TCP along
     the side (-inf: no contact), ``limit`` [m] from which the part fills the finger's place (inf: nowhere),
     ``angle`` [rad] of the contact patch's mean normal to the side's direction, its ``area`` [m^2] and
-    ``flatness`` in [0, 1]."""
+    ``flatness`` in [0, 1], and ``deep`` whether the part reaches up the finger's own face past the
+    fingertip's ``inset_m`` near the contact (within ``_DEEP_M`` of its reach)."""
 
     reach: np.ndarray
     limit: np.ndarray
     angle: np.ndarray
     area: np.ndarray
     flatness: np.ndarray
+    deep: np.ndarray
 
     def width(self) -> np.ndarray:
         """(N,) [m]: the gap the fingers need, centred on the TCP (twice the larger reach)."""
@@ -172,8 +175,8 @@ class Pads(NamedTuple):
 def pads(shape: PartShape, T: np.ndarray, margin_m: float, step_m: float, tol_m: float, inset_m: float = 0.0,
          block: int = 1024) -> Pads:
     """The finger pads at TCP poses ``T`` (N, 4, 4), model frame (see the module doc), ``block`` poses'
-    rays at a time; the contact patch counts only the rays on the finger's own inner face, short of the
-    fingertip by ``inset_m`` [m]."""
+    rays at a time; ``inset_m`` [m]: how far up the finger's own face from its tip the part must reach
+    (``Pads.deep``)."""
     T = np.asarray(T, dtype=float).reshape(-1, 4, 4)
     parts = [_pads(shape, T[a:a + block], margin_m, step_m, tol_m, inset_m) for a in range(0, len(T), block)]
     if not parts:
@@ -185,13 +188,13 @@ def _pads(shape: PartShape, T: np.ndarray, margin_m: float, step_m: float, tol_m
     g = GRIPPER
     n = len(T)
     hx = g.finger_width / 2 + margin_m
-    z0, z1 = g.palm_depth - TCP_OFFSET_M, g.palm_depth + g.finger_length - TCP_OFFSET_M  # the pad's ends on Z_E
-    px, pz = g.finger_width / 2, (z0, z1 - inset_m)  # the face the patch may lie on: short of the fingertip
-    xs = np.union1d(_grid(-hx, hx, step_m), [-px, px])
-    zs = np.union1d(_grid(z0 - margin_m, z1 + margin_m, step_m), pz)
+    tip = g.palm_depth + g.finger_length - TCP_OFFSET_M  # the fingertip on Z_E
+    xs = _grid(-hx, hx, step_m)
+    zs = np.union1d(_grid(g.palm_depth - TCP_OFFSET_M - margin_m, tip + margin_m, step_m), [tip - inset_m])
     X, Z = (a.ravel() for a in np.meshgrid(xs, zs, indexing="ij"))
-    on_pad = np.tile((np.abs(X) <= px + 1e-9) & (Z >= pz[0] - 1e-9) & (Z <= pz[1] + 1e-9), 2)
-    cell = np.tile(np.outer(_cells(xs, -px, px), _cells(zs, *pz)).ravel(), 2)  # each ray's share of the face
+    # the finger's own face from ``inset_m`` short of its tip up: the part must reach there (a sliver under
+    # the fingertip, or under the margin round it, is lost to a pose error that size)
+    up_face = np.tile((np.abs(X) <= g.finger_width / 2 + 1e-9) & (Z <= tip - inset_m + 1e-9), 2)
     C = len(X)
     y0 = g.max_opening / 2 + g.finger_thickness + margin_m
     # per side (left +Y_E, right -Y_E): origins beyond the fully open finger's outer face, over its inner
@@ -211,10 +214,7 @@ def _pads(shape: PartShape, T: np.ndarray, margin_m: float, step_m: float, tol_m
     r = np.where(entry, y0 - dist, -np.inf).reshape(n, 2, C)  # reach of each ray's hit along its side
     reach = r.max(axis=2)
     limit = np.where(np.isfinite(limit_d), y0 - limit_d, np.inf).reshape(n, 2, C).min(axis=2)
-    # the patch: where the finger's own face (not the margin grown round it, which only keeps the finger out
-    # of the part) meets the part at the contact; a sliver of the part beyond the fingertip or a side edge
-    # (the bracket's 6 mm plate under fingertips backed off to clear the table) is no grip
-    patch = np.flatnonzero(entry & (r >= reach[:, :, None] - tol_m).ravel() & np.tile(on_pad, n))
+    patch = np.flatnonzero(entry & (r >= reach[:, :, None] - tol_m).ravel())
     group = patch // C  # (pose, side) of each patch ray
     count = np.bincount(group, minlength=2 * n).reshape(n, 2)
     nrm = shape.normals[pid[patch]]
@@ -223,14 +223,9 @@ def _pads(shape: PartShape, T: np.ndarray, margin_m: float, step_m: float, tol_m
     length = np.linalg.norm(mean, axis=2)
     toward = np.einsum("nsj,nj->ns", mean, T[:, :3, 1]) * np.array([1.0, -1.0]) / np.maximum(length, 1e-12)
     angle = np.where(count > 0, np.arccos(np.clip(toward, -1.0, 1.0)), np.pi)
-    area = np.bincount(group, cell[patch % (2 * C)], minlength=2 * n).reshape(n, 2)
-    return Pads(reach, limit, angle, area, np.where(count > 0, length, 0.0))
-
-
-def _cells(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """Each grid value's share [m] of [lo, hi] (half the way to each neighbour, clipped to it; 0 outside)."""
-    mid = np.concatenate([[-np.inf], (v[1:] + v[:-1]) / 2, [np.inf]])
-    return np.clip(np.minimum(mid[1:], hi) - np.maximum(mid[:-1], lo), 0.0, None)
+    cell = step_m * step_m  # the grid's cell (the end rows' a little smaller)
+    deep = (entry & (r >= reach[:, :, None] - _DEEP_M).ravel() & np.tile(up_face, n)).reshape(n, 2, C).any(axis=2)
+    return Pads(reach, limit, angle, count * cell, np.where(count > 0, length, 0.0), deep)
 
 
 @lru_cache(maxsize=8)
