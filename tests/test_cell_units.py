@@ -74,6 +74,7 @@ def test_a_back_off_starts_where_a_stopped_pick_left_the_arm():
     assert out.gripper[0].time_s == 2.5 + lead
     ExecuteRequest.model_validate(out.model_dump())  # within the joint speed and acceleration limits
     assert from_here(req, q[0].astype(float)) is req and from_here(req, None) is req
+    assert from_here(req, np.zeros(0)) is req  # a refused pick reports no joints
 
 
 class Ping(Request):

@@ -224,7 +224,7 @@ def _pick_and_place(s: Session, plan: PathReply, det: Detection, times: PhaseTim
     if not (pick.ok and pick.held is not None):
         if pick.stopped:
             s.clear_stop("backing off through the rest of the plan after a stopped pick")
-        q_at = np.asarray(pick.q_final_rad, dtype=float) if pick.q_final_rad is not None else None
+        q_at = np.asarray(pick.q_final_rad, dtype=float) if pick.duration_s > 0 else None  # a refused pick: none
         for part, ph in ((from_here(parts.transfer, q_at), ph_transfer), (parts.release, ph_release)):
             back, _ = s.execute("place", with_target(part, mine), ph, settle)
             replies.append(back)

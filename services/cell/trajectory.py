@@ -65,7 +65,7 @@ def from_here(req: ExecuteRequest, q_now: np.ndarray | None, accel_rad_s2: float
     after a smooth rest-to-rest move (a cosine, ``accel_rad_s2`` at most) from ``q_now`` to the plan's
     first waypoint; the hardware would refuse a start over its tolerance and leave the hand in the pile."""
     q = np.asarray(req.q_rad, dtype=float)
-    if q_now is None or not len(q):
+    if q_now is None or not len(q) or np.shape(q_now) != q.shape[1:]:
         return req
     off = float(np.abs(q[0] - q_now).max())
     if off < 1e-3:
