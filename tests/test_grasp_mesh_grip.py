@@ -117,3 +117,31 @@ def test_a_symmetric_mesh_with_a_declared_axis_rolls_instead_of_snapping_to_face
     assert frame.n_turns == 1  # a pillar would take its four face turns
     c = generate(frame, PatternConfig(), ("roll",))
     assert np.isclose(np.abs(c.angle).max(), PatternConfig().roll_max_rad) and (c.turn == 0).all()
+
+
+def test_a_sliver_under_the_fingertip_is_not_deep(tmp_path):
+    """A 6 mm plate whose top lies 1 mm above the fingertips (a grasp backed off to clear the table): the
+    fingers close on its faces, but the part does not reach 1.5 mm up the fingers' own faces: not deep, no
+    grip; 5 mm of the fingers over the plate: deep."""
+    plate = _box(tmp_path, 0.04, 0.03, 0.006)
+    T = ACROSS_X.copy()
+    T[2, 3] = 0.003 - 0.001 + 0.02  # the fingertips (20 mm below the TCP along Z_E = -z) 1 mm under the top
+    p = pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.0015)
+    assert np.allclose(p.reach, 0.02, atol=1e-6) and not p.deep.any()
+    T[2, 3] -= 0.004
+    assert pads(part_shape(plate), T[None], CFG.margin_m, CFG.pad_step_m, CFG.contact_tol_m, 0.0015).deep.all()
+
+
+def test_a_grasp_whose_contacts_are_off_the_tcp_is_refused(tmp_path):
+    """Measured where it ends up (a backed-off grasp), a TCP 10 mm off the middle of a 40 mm box: one finger
+    would push the part 10 mm before the other touches: no grip, the offset named; centred: a grip."""
+    from services.grasp.candidates import grip_geometry
+    from services.grasp.config import HandConfig
+
+    box = _box(tmp_path, 0.04, 0.03, 0.10)
+    T_obj = np.eye(4)
+    off = ACROSS_X.copy()
+    off[0, 3] = 0.010
+    g = grip_geometry(box, T_obj, np.stack([ACROSS_X, off]), HandConfig(), CFG, np.full(2, np.nan))
+    assert g.detail[0] == "" and np.isclose(g.width[0], 0.04, atol=1e-5)
+    assert "centred 10 mm off the TCP" in g.detail[1]

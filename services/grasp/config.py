@@ -159,6 +159,14 @@ class AntipodalConfig(BaseModel):
     contact_tol_m: float = Field(0.0005, gt=0, description="pad rays hitting within this of the contact "
                                  "form the contact patch; the sampled pair must be the contact within it [m]")
     pad_step_m: float = Field(0.005, gt=0, description="ray grid over each finger's inner face [m]")
+    pad_inset_m: float = Field(0.0015, ge=0, description="the part must reach at least this far up the "
+                               "finger's own inner face from its tip, near the contact [m]: a sliver under the "
+                               "fingertip (or under the margin round it) is lost to a pose error that size (the "
+                               "bracket's 6 mm plate 1 mm above fingertips backed off to clear the table: "
+                               "nothing between the fingers)")
+    max_offcentre_m: float = Field(0.004, ge=0, description="a grasp whose contacts are centred more than "
+                                   "this off the TCP (a re-measured, backed-off one) is no grip: one finger "
+                                   "pushes the part that far before the other touches [m]")
     distinct_m: float = Field(0.01, ge=0, description="a grasp within this of a better one's TCP [m] ...")
     distinct_rad: float = Field(40 * _DEG, ge=0, description="... and turned less than this from it [rad] "
                                 "is a duplicate")
@@ -183,6 +191,10 @@ class GraspConfig(BaseModel):
     table_z_m: float = Field(0.0, description="table top [m] unless the request gives one")
     catalogue: str | None = Field(None, description="catalogue JSON (None: common/parts/catalogue.json)")
     max_points: int = Field(500_000, gt=0, description="larger clouds are refused")
+    max_in_wall_share: float = Field(0.2, ge=0.0, le=1.0, description="a target whose fitted volume lies "
+                                     "more than this share inside the bin's walls (shrunk 3 mm) is refused "
+                                     "before any candidate: a fit to a wall, not a part (the Euro box's 20 mm "
+                                     "walls: square pillars fitted along their tops, tried first every cycle)")
     max_rejection_records: int = Field(5000, ge=0, description="cap on per-candidate records in a reply")
     patterns: PatternConfig = PatternConfig()
     hand: HandConfig = HandConfig()
