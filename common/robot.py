@@ -77,8 +77,13 @@ DH_ALPHA = np.array([math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0])
 Q_LOWER = np.array([-2 * math.pi, -2 * math.pi, -math.pi, -2 * math.pi, -2 * math.pi, -2 * math.pi])
 Q_UPPER = -Q_LOWER
 VEL_LIMITS = np.full(6, math.pi)  # [rad/s]: published 180 deg/s for every UR5e joint
-# [rad/s^2]: UR publishes no joint acceleration limit; 1.4 is the URScript movej default, a safe plan limit.
-ACC_LIMITS = np.full(6, 1.4)
+# [rad/s^2]: UR publishes no joint acceleration limit (the joints are limited by torque). Universal Robots'
+# own MoveIt configuration times trajectories at 5.0 rad/s^2 for every UR joint
+# (UniversalRobots/Universal_Robots_ROS2_Driver, ur_moveit_config/config/joint_limits.yaml: "chosen
+# conservatively to work in most use cases"); ur_description's config/ur5e/joint_limits.yaml declares 180
+# deg/s^2 (pi) as a placeholder for MoveIt's TOTG, and 1.4 is the URScript movej default. The sim's servos
+# track 5.0 within 0.02 rad (docs/THROUGHPUT.md) under the effort limits below.
+ACC_LIMITS = np.full(6, 5.0)
 EFFORT_LIMITS = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])  # [N m]: size 3 / size 1 joints
 LINK_MASSES = np.array([3.761, 8.058, 2.846, 1.37, 1.3, 0.365])  # [kg] (ur_description)
 BASE_MASS = 4.0  # [kg]

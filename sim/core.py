@@ -119,6 +119,14 @@ def _settle(world: World, max_s: float, lin_tol: float, ang_tol: float, calm_s: 
     return False, d.time - t0
 
 
+def _line_run(q_lines: np.ndarray, lines: tuple[int, int] | None) -> np.ndarray:
+    """Lines first..last (inclusive; backwards if last < first) of a view's solved lines (None: all)."""
+    if lines is None:
+        return q_lines
+    a, b = lines
+    return q_lines[a:b + 1] if a <= b else q_lines[b:a + 1][::-1]
+
+
 class SimCore:
     def __init__(self, cfg: SimConfig | None = None, catalogue: Catalogue | None = None,
                  on_joint_state: Callable[[JointState], None] | None = None,
@@ -201,8 +209,12 @@ class SimCore:
                              f"{', '.join(self.scanner.viewpoints)}")
         with self.lock:
             w, lrf = self.world, self.world.scene.lrf
-            views: list[tuple[str, np.ndarray]] = [
-                (v, self.scanner.sweep(w, v, lrf.lines_per_view).q_rad) for v in req.viewpoints]
+            solved = [self.scanner.sweep(w, v, lrf.lines_per_view).q_rad for v in req.viewpoints]
+            if req.lines is not None and max(req.lines) >= lrf.lines_per_view:
+                return ScanReply(ok=False, reason=f"lines {req.lines}: a view has {lrf.lines_per_view} lines "
+                                 f"(0..{lrf.lines_per_view - 1})")
+            views: list[tuple[str, np.ndarray]] = [(v, _line_run(q, req.lines))
+                                                   for v, q in zip(req.viewpoints, solved, strict=True)]
             views += [(js.name, self.scanner.joint_sweep(js, lrf.lines_per_view)) for js in req.sweeps]
             t0 = time.perf_counter()
             mode = req.mode or self.cfg.scan_mode
@@ -220,7 +232,10 @@ class SimCore:
                              T_base_sensor=tuple(_pose(T) for T in s.T_base_sensor),
                              line_counts=tuple(len(x.T_base_sensor) for x in scans), compute_s=compute,
                              duration_s=robot_s, q_final_rad=tuple(float(x) for x in w.robot.q),
-                             q_first_rad=tuple(float(x) for x in views[0][1][0]) if views else None)
+                             q_first_rad=tuple(float(x) for x in views[0][1][0]) if views else None,
+                             solved_q_rad=np.vstack(solved).astype(np.float32) if solved else np.zeros((0, 6),
+                                                                                                      np.float32),
+                             solved_counts=tuple(len(q) for q in solved))
 
     def _tick(self, t: float) -> None:
         if self.on_joint_state is not None:

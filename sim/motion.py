@@ -19,7 +19,8 @@ from common.robot import ACC_LIMITS, VEL_LIMITS
 
 __all__ = ["SCAN_ACC_RAD_S2", "SCAN_VEL_RAD_S", "move_times", "rest_to_rest", "sweep_trajectory"]
 
-SCAN_VEL_RAD_S = VEL_LIMITS * 0.6  # as the path service's motions: the servos' lag stays under the stop
+SCAN_VEL_RAD_S = VEL_LIMITS * 0.97  # as the path service's motions: the servos track the speed fed forward
+# (within 0.01 rad at pi rad/s and 5 rad/s^2, docs/THROUGHPUT.md); the margin as for the acceleration
 SCAN_ACC_RAD_S2 = ACC_LIMITS * 0.97  # a margin for the float32 rounding the schema tolerates
 
 

@@ -54,7 +54,9 @@ def test_a_leg_is_timed_within_the_limits_rest_to_rest_and_no_slower_than_the_tr
     np.testing.assert_allclose(timed.q[0], Q[0], atol=1e-9)
     np.testing.assert_allclose(timed.q[-1], Q[-1], atol=1e-9)
     assert joint_motion_problem(timed.times, timed.q) is None
-    assert timed.times[-1] <= time_polyline(Q, V, A)[-1] * 1.02
+    # TOPP-RA runs at 0.97 of the limits (its collocation holds them at grid points only): a move at the
+    # speed limit is up to 1 / 0.97 slower than the trapezoid at the limits
+    assert timed.times[-1] <= time_polyline(Q, V, A)[-1] / 0.97 * 1.005
 
 
 def test_a_blended_corner_is_one_motion_that_cuts_the_vertex_and_saves_time():
@@ -66,7 +68,8 @@ def test_a_blended_corner_is_one_motion_that_cuts_the_vertex_and_saves_time():
     assert 0.02 < dist < 0.2  # passes by the vertex, not through it
     blended = time_path(Q, V, A, 0.01, stretches[0].caps, stretches[0].marks)
     stop = time_path(a, V, A).times[-1] + time_path(b, V, A).times[-1]
-    assert blended.times[-1] < stop - 0.08  # a right angle in joint space: the joints change over anyway
+    # a right angle in joint space: the joints change over anyway (the stop costs less at 5 rad/s^2 than at 1.4)
+    assert blended.times[-1] < 0.97 * stop
     assert limit_use(blended.times, blended.q, V, A).acceleration <= 1.0 + 1e-6
     # the marks: where the first piece ends (the blend's middle) and where the second does, in order
     assert len(blended.mark_times) == 2 and np.all(np.diff(blended.mark_times) > 0)

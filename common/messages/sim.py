@@ -217,6 +217,15 @@ class ScanRequest(Request):
                                                       "and the clock counts them; None: the sim's configured mode")
     return_to_start: bool = Field(True, description="physics: drive back to where the arm started (False: it "
                                   "stays at the last sweep's end, ``q_final_rad``)")
+    lines: tuple[int, int] | None = Field(None, description="sweep only lines first..last (inclusive, 0-based, "
+                                          "of the view's solved lines; last < first sweeps them backwards) of each "
+                                          "named view: a re-scan of where the pile changed; None: every line")
+
+    @model_validator(mode="after")
+    def _lines(self) -> ScanRequest:
+        if self.lines is not None and min(self.lines) < 0:
+            raise ValueError(f"lines {self.lines}: line indices start at 0")
+        return self
 
 
 class ScanReply(Reply):
@@ -234,6 +243,10 @@ class ScanReply(Reply):
     q_final_rad: Q6 | None = Field(None, description="the arm's joints after the scan [rad]")
     q_first_rad: Q6 | None = Field(None, description="the first view's first line's joints, where its sweep starts "
                                    "[rad] (a caller can end its motions there)")
+    solved_q_rad: Float32Array(6) = Field(default_factory=lambda: np.zeros((0, 6), np.float32),
+                                          description="the solved lines' joints of each named view, whole views in "
+                                          "view order (a caller picks ``lines`` of a view from them) [rad]")
+    solved_counts: tuple[int, ...] = Field((), description="solved lines per named view")
 
 
 class GripperEvent(Part):

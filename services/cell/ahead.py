@@ -59,7 +59,8 @@ def plan_target(s: Session, oid: str, objs, cloud: np.ndarray, bin_spec, times: 
     if not grasps.ok or not grasps.grasps:
         return Planned(grasps, None, times)
     try:
-        plan, t_p = s.path(oid, objs, cloud, grasps, bin_spec, q_current)
+        ends = s.rescan_ends(dict(objs)[oid])  # the plan returns to where the re-scan after it starts
+        plan, t_p = s.path(oid, objs, cloud, grasps, bin_spec, q_current, ends[0] if ends else None)
     except RemoteError as exc:
         plan, t_p = PathReply(ok=False, reason=f"path service error: {exc}"), 0.0
     return Planned(grasps, plan, times.model_copy(update={"path_s": t_p}))
@@ -75,7 +76,8 @@ def plan_ahead(s: Session, dets: list[Detection], cloud: np.ndarray, bin_spec, b
     picked) and not ``skip``-ped (failed before) with a free plan from the re-scan's end, or None (up to
     ``ahead_tries`` targets planned; their refusals are not attempts: the loop plans them again in turn)."""
     cfg = s.cfg
-    if s.rescan_ends is None:  # where the re-scan ends is known after the first one
+    ends = s.rescan_ends(busy)  # the plan starts where the re-scan after ``busy``'s pick ends
+    if ends is None:
         return None
     objs = named_objects(dets)
     order = order_targets(dets, cfg.target_policy, cfg.upper_tolerance_m)
@@ -83,7 +85,7 @@ def plan_ahead(s: Session, dets: list[Detection], cloud: np.ndarray, bin_spec, b
            and not skip(dets[i])]
     for i in far[:cfg.ahead_tries]:
         oid, det = objs[i]
-        planned = plan_target(s, oid, objs, cloud, bin_spec, times, s.rescan_ends[1])
+        planned = plan_target(s, oid, objs, cloud, bin_spec, times, ends[1])
         if planned.plan is not None and planned.plan.ok:
             return Ahead(oid, det, objs, planned)
     return None

@@ -58,6 +58,11 @@ class CellConfig(BaseModel):
                                 "not move, confirmed by their Eq. 2 error, and fits only the others")
     rescan_view: str = Field("up", description="the view swept again after a pick (one of ``viewpoints``): "
                              "its new points replace its old ones, so a surface it did not see before is a change")
+    rescan_region: bool = Field(True, description="the re-scan sweeps only the lines of its view that pass over "
+                                "the picked part's footprint (``rescan_region_margin_m`` around it); the view's "
+                                "other points are kept")
+    rescan_region_margin_m: float = Field(0.03, ge=0.0, le=0.5, description="the re-scanned region reaches this "
+                                          "far beyond the picked part's box [m]")
     rescan_radius_m: float = Field(0.10, gt=0.0, le=1.0, description="new parts are searched for within this of "
                                    "where the picked part lay (what it covered), and where the pile changed [m]")
     rescan_tol_m: float = Field(0.012, gt=0.0, le=0.1, description="changed: where the new sweep sees a surface "

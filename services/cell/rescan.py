@@ -16,9 +16,11 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
+from common.kinematics import lrf_poses
 from common.messages.recognition import Scan
 
-__all__ = ["Changed", "cell_boxes", "changed_cells", "merge_views", "part_points"]
+__all__ = ["Changed", "cell_boxes", "changed_cells", "lines_through", "merge_views", "part_points", "region_box",
+           "swept_cells"]
 
 
 class Changed(NamedTuple):
@@ -88,22 +90,41 @@ def _in_cells(points: np.ndarray, cells: np.ndarray, cell_m: float) -> np.ndarra
     return out
 
 
+def swept_cells(points: np.ndarray, cell_m: float = 0.02) -> np.ndarray:
+    """The grid cells (K, 2) wholly inside what a sweep's ``points`` (N, 3) cover: the cells they fall in,
+    less the outermost ring (a cell on the strip's edge is only partly seen: its old points stay)."""
+    if not len(points):
+        return np.zeros((0, 2), np.int64)
+    c = np.unique(_cells(np.asarray(points)[:, :2], cell_m), axis=0)
+    lo = c.min(axis=0)
+    grid = np.zeros(c.max(axis=0) - lo + 1, bool)
+    grid[tuple((c - lo).T)] = True
+    inner = ndimage.binary_erosion(grid, structure=np.ones((3, 3)))
+    return np.argwhere(inner) + lo
+
+
 def merge_views(views: dict[str, Scan], name: str, new: Scan, cells: np.ndarray, cell_m: float = 0.02,
                 drop=None) -> dict[str, Scan]:
-    """The kept views with view ``name`` scanned again: its new points replace its old ones everywhere (the
-    same viewpoint: what it sees now), and every other view loses its points in the changed ``cells`` and
-    those ``drop(points)`` marks (the picked part's own)."""
+    """The kept views with view ``name`` scanned again (wholly or the lines over a region): its new points
+    replace its old ones where the new sweep covers (``swept_cells``; the same viewpoint: what it sees now)
+    and its old ones elsewhere stay; every view's kept points are lost in the changed ``cells`` and where
+    ``drop(points)`` marks (the picked part's own)."""
+    covered = swept_cells(np.asarray(new.points), cell_m)
     out = {}
     for k, v in views.items():
-        if k == name:
-            continue
         pts = np.asarray(v.points)
         keep = ~_in_cells(pts, cells, cell_m)
+        if k == name:
+            keep &= ~_in_cells(pts, covered, cell_m)
         if drop is not None:
             keep &= ~drop(pts)
-        if keep.any():
+        if k == name:
+            out[k] = Scan(points=np.vstack([pts[keep], np.asarray(new.points)]),
+                          origins=np.vstack([np.asarray(v.origins)[keep], np.asarray(new.origins)]))
+        elif keep.any():
             out[k] = Scan(points=pts[keep], origins=np.asarray(v.origins)[keep])
-    out[name] = new
+    if name not in out:
+        out[name] = new
     return out
 
 
@@ -124,3 +145,31 @@ def cell_boxes(cells: np.ndarray, z_min_m: float, z_max_m: float, cell_m: float 
         out.append(((float(i0 * cell_m), float(j0 * cell_m), float(z_min_m)),
                     (float(i1 * cell_m), float(j1 * cell_m), float(z_max_m))))
     return out
+
+
+def region_box(parts: list[tuple[object, np.ndarray]], margin_m: float, z_min_m: float
+               ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """The box ((min xyz), (max xyz)) [m] around the picked parts ((model, T_base_object) each: its oriented
+    box, ``half_extents_m``, grown by ``margin_m``) from ``z_min_m`` (the table) up: what a re-scan sweeps
+    again (what lay under a part is within its footprint; a neighbour it disturbed shows as a change there)."""
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for model, T in parts:
+        T = np.asarray(T, dtype=float)
+        half = np.abs(T[:3, :3]) @ np.asarray(model.half_extents_m, dtype=float) + margin_m
+        lo, hi = np.minimum(lo, T[:3, 3] - half), np.maximum(hi, T[:3, 3] + half)
+    lo[2] = min(lo[2], z_min_m)
+    return tuple(float(x) for x in lo), tuple(float(x) for x in hi)
+
+
+def lines_through(q_lines: np.ndarray, lo, hi, margin_lines: int = 1) -> tuple[int, int] | None:
+    """The first and last of a view's solved lines (joints (L, 6) [rad]) whose scan plane (the LRF's y-z
+    plane) passes through the box ``lo``..``hi`` [m], grown by ``margin_lines`` each side; None if none does.
+    A nod turns the plane monotonically, so the lines that cut the box are one run."""
+    T = lrf_poses(np.asarray(q_lines, dtype=float))
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    # each corner's signed distance to each line's plane: its normal is the LRF x axis, through its origin
+    d = np.einsum("lk,lck->lc", T[:, :3, 0], corners[None] - T[:, None, :3, 3])
+    cuts = np.flatnonzero((d.min(axis=1) <= 0.0) & (d.max(axis=1) >= 0.0))
+    if not len(cuts):
+        return None
+    return max(int(cuts[0]) - margin_lines, 0), min(int(cuts[-1]) + margin_lines, len(T) - 1)

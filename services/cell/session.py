@@ -20,7 +20,7 @@ from common.messages.sim import ClearStopReply, ClearStopRequest, ExecuteReply, 
 from services.cell.calls import ResilientCaller
 from services.cell.config import CellConfig
 from services.cell.cycle import CycleClock
-from services.cell.rescan import cell_boxes, changed_cells, merge_views, part_points
+from services.cell.rescan import cell_boxes, changed_cells, lines_through, merge_views, part_points, region_box
 
 __all__ = ["Measured", "Session", "named_objects", "place_pose", "scans_of", "workspace"]
 
@@ -94,9 +94,9 @@ class Session:
         self.ahead = None  # a plan made ahead for the next cycle (``services.cell.ahead.Ahead``)
         self.changed_at: list[Detection] = []  # what the last cycle picked (where the pile changed)
         self.views: dict[str, Scan] | None = None  # the kept cloud, a Scan a view by name (updated by re-scans)
-        # where the re-scan starts and ends [rad] (known after the first re-scan); plans return to its start
-        self.rescan_ends: tuple | None = None
-        self.q_return = None  # None: the path service's waiting posture
+        # each view's solved lines' joints [rad] (from a full scan): a re-scan sweeps a run of them, and a
+        # pick's plan returns to where its re-scan starts (the next plan starts where it ends)
+        self.solved: dict[str, np.ndarray] = {}
         self.nudges: dict[str, int] = {}  # model, wall and place along it -> nudges done
         self.remaining = 0  # detections at the last scan
         self.measured = False  # a scan was recognised at least once
@@ -137,9 +137,10 @@ class Session:
         ``changed_at``, picked, and wherever the sweep disagrees with the kept cloud). The sweeps
         are arm motions; their robot time goes to the cycle's clock."""
         cfg, t = self.cfg, self.cfg.timeouts
-        rescan = cfg.rescan and self.views is not None and cfg.rescan_view in self.views and len(changed_at) > 0
+        lines = self.rescan_lines(changed_at) if self.views is not None and cfg.rescan_view in self.views else None
+        rescan = lines is not None
         if rescan:  # the arm stays at the sweep's end: the next plan starts there
-            req = ScanRequest(viewpoints=(cfg.rescan_view,), mode=cfg.scan_mode, return_to_start=False)
+            req = ScanRequest(viewpoints=(cfg.rescan_view,), mode=cfg.scan_mode, return_to_start=False, lines=lines)
         else:
             req = ScanRequest(viewpoints=cfg.viewpoints, mode=cfg.scan_mode)
         out, dt = self.timed("scan", lambda: self.calls.call("sim/scan", req, ScanReply, t.scan_s))
@@ -159,16 +160,38 @@ class Session:
                 [part_points(p, m, T, cfg.rescan_part_margin_m) for m, T in parts], axis=0))
             n_cells, cells = len(changed.cells), changed.search
             boxes = cell_boxes(changed.search, cfg.table_z_m, cfg.workspace_max_m[2])
-            if out.q_first_rad is not None and out.q_final_rad is not None:
-                # plans return to where this sweep starts, and the next one starts where it ends
-                self.rescan_ends = (tuple(out.q_first_rad), tuple(out.q_final_rad))
-                self.q_return = self.rescan_ends[0]
         else:
             self.views = dict(zip(out.view_names, scans_of(out), strict=True))
+            ends = np.cumsum((0, *out.solved_counts))
+            self.solved = {v: np.asarray(out.solved_q_rad[a:b], dtype=float)
+                           for v, a, b in zip(out.view_names, ends[:-1], ends[1:], strict=False)}
             n_cells, boxes, cells = -1, [], None
         views = list(self.views.values())
         pts = np.vstack([np.asarray(v.points) for v in views]) if views else np.zeros((0, 3), np.float32)
         return Measured(True, "", views, pts, n_cells, boxes, cells), dt
+
+    def rescan_lines(self, changed_at: list[Detection]) -> tuple[int, int] | None:
+        """The first and last line of the re-scan after picking ``changed_at``: those of ``rescan_view`` over
+        the parts' footprints (``rescan_region``; every line without it, or if none passes over them); None:
+        no re-scan (off, nothing picked, or no full scan yet)."""
+        cfg = self.cfg
+        q = self.solved.get(cfg.rescan_view)
+        if not cfg.rescan or q is None or not len(q) or not changed_at:
+            return None
+        every = (0, len(q) - 1)
+        if not cfg.rescan_region:
+            return every
+        lo, hi = region_box([(self.catalogue.get(d.model_id), d.T_base_object.to_matrix()) for d in changed_at],
+                            cfg.rescan_region_margin_m, cfg.table_z_m)
+        return lines_through(q, lo, hi) or every
+
+    def rescan_ends(self, det: Detection) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
+        """Where the re-scan after picking ``det`` starts and ends [rad] (None: no re-scan)."""
+        lines = self.rescan_lines([det])
+        if lines is None:
+            return None
+        q = self.solved[self.cfg.rescan_view]
+        return tuple(float(x) for x in q[lines[0]]), tuple(float(x) for x in q[lines[1]])
 
     def recognize(self, scan: Measured, bin_spec) -> tuple[RecognizeReply, float]:
         lo, hi = workspace(self.cfg, bin_spec)
@@ -188,8 +211,10 @@ class Session:
                                                            self.cfg.timeouts.grasp_s))
 
     def path(self, target: str, objs, cloud: np.ndarray, grasps: GraspReply, bin_spec,
-             q_current: tuple[float, ...] | None = None) -> tuple[PathReply, float]:
-        """Plan the pick from ``q_current`` (None: where the arm is)."""
+             q_current: tuple[float, ...] | None = None, q_return: tuple[float, ...] | None = None
+             ) -> tuple[PathReply, float]:
+        """Plan the pick from ``q_current`` (None: where the arm is), returning to ``q_return`` (None: the
+        path service's waiting posture)."""
         pg = [PathGrasp(T_base_tcp=g.T_base_hand, approach_dir=g.approach_dir,
                         pregrasp_distance_m=g.pre_grasp_distance_m, opening_m=g.opening_m,
                         object_width_m=g.object_width_m, pattern=g.pattern, q_rad=g.q_rad, branch=g.ik_branch,
@@ -198,7 +223,7 @@ class Session:
         drop = self.req.scene.dropoff if self.req.scene is not None else None
         req = PathRequest(grasps=pg, q_current_rad=q_current or self.q_now, cloud=cloud, target_id=target, bin=bin_spec,
                           dropoff=drop, T_base_place=place_pose(drop, self.cfg.place_clearance_m),
-                          q_wait_rad=self.q_return,
+                          q_wait_rad=q_return,
                           objects=[PathObject(object_id=i, model_id=d.model_id, T_base_object=d.T_base_object)
                                    for i, d in objs])
         return self.timed("path", lambda: self.calls.call("path/plan", req, PathReply, self.cfg.timeouts.path_s))

@@ -107,9 +107,9 @@ class PathConfig(BaseModel):
                                    "the fallback is bounded at 1 s per plan, not per leg")
     fallback_seed: int = Field(1, ge=0)
     # -- timing (services.path.motion: TOPP-RA through blended corners) ---------------------------------
-    velocity_scale: float = Field(0.6, gt=0.0, le=1.0, description="share of the UR5e joint speed limits (the "
-                                  "sim's position servos lag 0.06-0.075 s x the speed: at 0.6 pi rad/s that is "
-                                  "0.14 rad, under its 0.15 rad protective stop)")
+    velocity_scale: float = Field(1.0, gt=0.0, le=1.0, description="share of the UR5e joint speed limits (the "
+                                  "sim's servos get the speed fed forward: they track pi rad/s at 5 rad/s^2 "
+                                  "within 0.01 rad, its protective stop is 0.15 rad)")
     acceleration_scale: float = Field(1.0, gt=0.0, le=1.0, description="share of the acceleration limits")
     blend_radius_rad: float = Field(0.2, ge=0.0, le=1.0, description="corners between legs (via points, the "
                                     "pre-grasp, the ends of the lift and the retreat) are cut this far (joint-space "
