@@ -210,11 +210,12 @@ class SimCore:
         with self.lock:
             w, lrf = self.world, self.world.scene.lrf
             solved = [self.scanner.sweep(w, v, lrf.lines_per_view).q_rad for v in req.viewpoints]
-            if req.lines is not None and max(req.lines) >= lrf.lines_per_view:
+            runs = req.lines or (None,) * len(solved)
+            if req.lines is not None and max(max(run) for run in req.lines) >= lrf.lines_per_view:
                 return ScanReply(ok=False, reason=f"lines {req.lines}: a view has {lrf.lines_per_view} lines "
                                  f"(0..{lrf.lines_per_view - 1})")
-            views: list[tuple[str, np.ndarray]] = [(v, _line_run(q, req.lines))
-                                                   for v, q in zip(req.viewpoints, solved, strict=True)]
+            views: list[tuple[str, np.ndarray]] = [(v, _line_run(q, run))
+                                                   for v, q, run in zip(req.viewpoints, solved, runs, strict=True)]
             views += [(js.name, self.scanner.joint_sweep(js, lrf.lines_per_view)) for js in req.sweeps]
             t0 = time.perf_counter()
             mode = req.mode or self.cfg.scan_mode

@@ -47,7 +47,7 @@ def test_the_swept_view_is_replaced_and_the_others_lose_only_the_changed_cells()
     model = CylinderModel(radius_m=0.04, length_m=0.08)  # b as a part at its place (stands on its end)
     T_b = np.eye(4)
     T_b[:3, 3] = (0.60, -0.05, 0.09)
-    merged = merge_views(views, "up", new, cells, drop=lambda p: part_points(p, model, T_b, 0.01))
+    merged = merge_views(views, {"up": new}, cells, drop=lambda p: part_points(p, model, T_b, 0.01))
     assert set(merged) == {"up", "front"}
     up = np.asarray(merged["up"].points)
     assert (np.asarray(merged["up"].origins)[:, 0] == 1.0).sum() == len(new.points)  # every new point
@@ -64,7 +64,7 @@ def test_a_partial_sweep_replaces_its_view_only_where_it_swept():
     views = {"up": Scan(points=old, origins=np.zeros((len(old), 3)))}
     new_b = _patch(0.60, -0.10, 0.0, n=1600, half=0.06, seed=4)  # only around b, which was picked
     new = Scan(points=new_b, origins=np.ones((len(new_b), 3)))
-    merged = merge_views(views, "up", new, np.zeros((0, 2), int))
+    merged = merge_views(views, {"up": new}, np.zeros((0, 2), int))
     up, origin = np.asarray(merged["up"].points), np.asarray(merged["up"].origins)[:, 0]
     assert ((origin == 0.0) & (up[:, 1] > 0.05)).sum() == len(a)  # a lies outside the sweep: its points stay
     inner = (np.abs(up[:, 0] - 0.60) < 0.035) & (np.abs(up[:, 1] + 0.10) < 0.035)

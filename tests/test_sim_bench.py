@@ -53,14 +53,16 @@ def test_a_scan_of_a_run_of_lines_sweeps_only_those_and_names_the_solved_lines()
     full = core.scan(ScanRequest(viewpoints=("up",), return_to_start=False))
     solved = core.scanner.sweep(core.world, "up", n).q_rad
     assert full.solved_counts == (n,) and np.allclose(full.solved_q_rad, solved, atol=1e-6)
-    part = core.scan(ScanRequest(viewpoints=("up",), lines=(50, 30), return_to_start=False))  # backwards
+    part = core.scan(ScanRequest(viewpoints=("up",), lines=((50, 30),), return_to_start=False))  # backwards
     assert part.ok and part.solved_counts == (n,)
     assert np.abs(np.asarray(part.q_first_rad) - solved[50]).max() < 1e-6
     assert np.abs(np.asarray(part.q_final_rad) - solved[30]).max() < 0.02  # it stays at the run's end
     assert 21 <= part.line_counts[0] < 0.5 * full.line_counts[0]  # a line a period, the ramps add a few
     assert len(part.points) < 0.5 * len(full.points)
     assert part.duration_s < 0.6 * full.duration_s  # 21 lines a period, not the view's 80
-    bad = core.scan(ScanRequest(viewpoints=("up",), lines=(0, n)))
+    bad = core.scan(ScanRequest(viewpoints=("up",), lines=((0, n),)))
     assert not bad.ok and f"{n} lines" in bad.reason
     with pytest.raises(ValueError, match="start at 0"):
-        ScanRequest(lines=(-1, 3))
+        ScanRequest(viewpoints=("up",), lines=((-1, 3),))
+    with pytest.raises(ValueError, match="one a view"):
+        ScanRequest(viewpoints=("up", "front"), lines=((0, 3),))

@@ -217,13 +217,18 @@ class ScanRequest(Request):
                                                       "and the clock counts them; None: the sim's configured mode")
     return_to_start: bool = Field(True, description="physics: drive back to where the arm started (False: it "
                                   "stays at the last sweep's end, ``q_final_rad``)")
-    lines: tuple[int, int] | None = Field(None, description="sweep only lines first..last (inclusive, 0-based, "
-                                          "of the view's solved lines; last < first sweeps them backwards) of each "
-                                          "named view: a re-scan of where the pile changed; None: every line")
+    lines: tuple[tuple[int, int], ...] | None = Field(None, max_length=64, description="per named view, in "
+                                                      "order: sweep only its lines first..last (inclusive, 0-based, "
+                                                      "of its solved lines; last < first sweeps them backwards): a "
+                                                      "re-scan of where the pile changed; None: every line")
 
     @model_validator(mode="after")
     def _lines(self) -> ScanRequest:
-        if self.lines is not None and min(self.lines) < 0:
+        if self.lines is None:
+            return self
+        if len(self.lines) != len(self.viewpoints):
+            raise ValueError(f"lines: {len(self.lines)} runs for {len(self.viewpoints)} viewpoints (one a view)")
+        if any(min(run) < 0 for run in self.lines):
             raise ValueError(f"lines {self.lines}: line indices start at 0")
         return self
 

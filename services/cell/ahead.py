@@ -11,6 +11,7 @@ that ran while the arm moved is hidden, up to the robot time of the motion it ov
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Callable
@@ -27,6 +28,8 @@ from services.cell.choose import order_targets
 from services.cell.session import Session, named_objects
 
 __all__ = ["Ahead", "Background", "Planned", "near_change", "plan_ahead", "plan_target"]
+
+log = logging.getLogger(__name__)
 
 
 class Planned(NamedTuple):
@@ -88,6 +91,8 @@ def plan_ahead(s: Session, dets: list[Detection], cloud: np.ndarray, bin_spec, b
         planned = plan_target(s, oid, objs, cloud, bin_spec, times, ends[1])
         if planned.plan is not None and planned.plan.ok:
             return Ahead(oid, det, objs, planned)
+    log.info("no plan ahead: %d of %d targets at least %.2f m from the one being picked, %d planned", len(far),
+             len(order), cfg.ahead_clearance_m, min(len(far), cfg.ahead_tries))
     return None
 
 

@@ -101,8 +101,14 @@ def _loop(s: Session, max_cycles: int, bin_spec) -> str:
         if not scan.ok:
             raise _Stop(f"scan failed: {scan.reason}")
         ahead, s.ahead = s.ahead, None
-        if ahead is not None and scan.cells is not None and not near_change(ahead.det, scan.cells,
-                                                                            cfg.ahead_radius_m):
+        # a plan made ahead starts where the re-scan over its predecessor ends: not after more views
+        usable = ahead is not None and scan.cells is not None and not scan.more_views and not near_change(
+            ahead.det, scan.cells, cfg.ahead_radius_m)
+        if ahead is not None and not usable:
+            why = (f"a neighbour moved: {scan.more_views} views swept again" if scan.more_views else
+                   f"the pile changed within {cfg.ahead_radius_m * 1e3:.0f} mm of it")
+            s.emit("target", ok=False, message=f"the plan made ahead for {ahead.oid} is dropped: {why}")
+        if usable:
             picked = _run_ahead(s, ahead, scan, t_scan, failures, bin_spec)
             failed_cycles = 0 if picked else failed_cycles + 1
             stop = _end_cycle(s, picked, failed_cycles)

@@ -19,8 +19,8 @@ from scipy.spatial import cKDTree
 from common.kinematics import lrf_poses
 from common.messages.recognition import Scan
 
-__all__ = ["Changed", "cell_boxes", "changed_cells", "lines_through", "merge_views", "part_points", "region_box",
-           "swept_cells"]
+__all__ = ["Changed", "cell_boxes", "cells_box", "changed_cells", "lines_through", "merge_views", "outside",
+           "part_points", "region_box", "swept_cells"]
 
 
 class Changed(NamedTuple):
@@ -36,12 +36,43 @@ def _cells(xy: np.ndarray, cell_m: float) -> np.ndarray:
     return np.floor(np.asarray(xy, dtype=float) / cell_m).astype(np.int64)
 
 
+def _vacated(old_up: np.ndarray, new: np.ndarray, tol_m: float, cell_m: float, min_points: int,
+             min_gone: int = 10) -> np.ndarray:
+    """The cells wholly inside a sweep from above (``new``, at least ``min_points`` of its points there) where
+    at least ``min_gone`` kept points lie higher than anything it sees there now by more than ``tol_m``: what
+    was there left (a sweep from above would see it)."""
+    inner = swept_cells(new, cell_m)
+    if not len(inner) or not len(old_up):
+        return np.zeros((0, 2), np.int64)
+    lo = inner.min(axis=0)
+    span = inner.max(axis=0) - lo + 1
+    c = _cells(new[:, :2], cell_m) - lo
+    ok = np.all((c >= 0) & (c < span), axis=1)
+    top, n_new = np.full(span, -np.inf), np.zeros(span, int)
+    np.maximum.at(top, tuple(c[ok].T), new[ok, 2])
+    np.add.at(n_new, tuple(c[ok].T), 1)
+    z_new = np.where(n_new > 0, top, np.inf)  # no new point in a cell: nothing to compare with
+    # the kept points over what the sweep sees now, per cell: a side view's range noise is horizontal and
+    # smears a wall's or part's edge a few mm into the next cell, so one such point is no departure
+    c = _cells(old_up[:, :2], cell_m) - lo
+    ok = np.all((c >= 0) & (c < span), axis=1)
+    above = old_up[ok, 2] > z_new[tuple(c[ok].T)] + tol_m
+    n_above = np.zeros(span, int)
+    np.add.at(n_above, tuple(c[ok][above].T), 1)
+    ii = tuple((inner - lo).T)
+    gone = (n_new[ii] >= min_points) & (n_above[ii] >= min_gone)
+    return inner[gone]
+
+
 def changed_cells(old: np.ndarray, new: np.ndarray, picked_xy: list[np.ndarray], radius_m: float, tol_m: float,
-                  cell_m: float = 0.02, min_points: int = 3, z_min_m: float = 0.012) -> Changed:
+                  cell_m: float = 0.02, min_points: int = 3, z_min_m: float = 0.012,
+                  from_above: bool = False) -> Changed:
     """Where the pile changed between the kept points ``old`` (N, 3) (every view's) and the new sweep's ``new``
-    (M, 3): the cells where at least ``min_points`` new points lie farther than ``tol_m`` from any kept one,
-    grown by a cell (points at or below ``z_min_m``, the table, are left out); to search: those and the cells
-    within ``radius_m`` of each of ``picked_xy`` (what lay under the picked part)."""
+    (M, 3): the cells where at least ``min_points`` new points lie farther than ``tol_m`` from any kept one
+    (points at or below ``z_min_m``, the table, are left out), and, for a sweep ``from_above``, those it
+    sees lower than the kept points by more than ``tol_m`` (a part left: ``_vacated``), grown by a cell; to
+    search: those and the cells within ``radius_m`` of each of ``picked_xy`` (what lay under the picked
+    part)."""
     new_up = new[new[:, 2] > z_min_m]
     old_up = old[old[:, 2] > z_min_m]
     if len(old_up) and len(new_up):
@@ -53,6 +84,8 @@ def changed_cells(old: np.ndarray, new: np.ndarray, picked_xy: list[np.ndarray],
     cells, counts = np.unique(_cells(far[:, :2], cell_m), axis=0, return_counts=True) if len(far) else (
         none, np.zeros(0, int))
     hit = cells[counts >= min_points]
+    if from_above:
+        hit = np.unique(np.vstack([hit, _vacated(old_up, new, tol_m, cell_m, min_points)]), axis=0)
     grown = (hit[:, None, :] + np.array([[i, j] for i in (-1, 0, 1) for j in (-1, 0, 1)])[None]).reshape(-1, 2)
     grown = np.unique(grown, axis=0) if len(grown) else none
     r = int(np.ceil(radius_m / cell_m))
@@ -103,29 +136,46 @@ def swept_cells(points: np.ndarray, cell_m: float = 0.02) -> np.ndarray:
     return np.argwhere(inner) + lo
 
 
-def merge_views(views: dict[str, Scan], name: str, new: Scan, cells: np.ndarray, cell_m: float = 0.02,
+def merge_views(views: dict[str, Scan], new: dict[str, Scan], cells: np.ndarray, cell_m: float = 0.02,
                 drop=None) -> dict[str, Scan]:
-    """The kept views with view ``name`` scanned again (wholly or the lines over a region): its new points
-    replace its old ones where the new sweep covers (``swept_cells``; the same viewpoint: what it sees now)
-    and its old ones elsewhere stay; every view's kept points are lost in the changed ``cells`` and where
-    ``drop(points)`` marks (the picked part's own)."""
-    covered = swept_cells(np.asarray(new.points), cell_m)
+    """The kept views with the views of ``new`` scanned again (wholly or the lines over a region): a view's
+    new points replace its old ones where its new sweep covers (``swept_cells``; the same viewpoint: what it
+    sees now) and its old ones elsewhere stay; every view's kept points are lost in the changed ``cells`` and
+    where ``drop(points)`` marks (the picked part's own)."""
+    covered = {k: swept_cells(np.asarray(v.points), cell_m) for k, v in new.items()}
     out = {}
     for k, v in views.items():
         pts = np.asarray(v.points)
         keep = ~_in_cells(pts, cells, cell_m)
-        if k == name:
-            keep &= ~_in_cells(pts, covered, cell_m)
+        if k in new:
+            keep &= ~_in_cells(pts, covered[k], cell_m)
         if drop is not None:
             keep &= ~drop(pts)
-        if k == name:
-            out[k] = Scan(points=np.vstack([pts[keep], np.asarray(new.points)]),
-                          origins=np.vstack([np.asarray(v.origins)[keep], np.asarray(new.origins)]))
+        if k in new:
+            out[k] = Scan(points=np.vstack([pts[keep], np.asarray(new[k].points)]),
+                          origins=np.vstack([np.asarray(v.origins)[keep], np.asarray(new[k].origins)]))
         elif keep.any():
             out[k] = Scan(points=pts[keep], origins=np.asarray(v.origins)[keep])
-    if name not in out:
-        out[name] = new
+    for k, v in new.items():
+        out.setdefault(k, v)
     return out
+
+
+def outside(cells: np.ndarray, lo, hi, cell_m: float = 0.02) -> np.ndarray:
+    """The grid ``cells`` (K, 2) whose centre lies outside the xy box ``lo``..``hi`` [m]: where the pile changed
+    beyond the picked part's footprint (a neighbour moved)."""
+    if not len(cells):
+        return cells
+    c = (np.asarray(cells, dtype=float) + 0.5) * cell_m
+    inside = np.all((c >= np.asarray(lo)[:2]) & (c <= np.asarray(hi)[:2]), axis=1)
+    return cells[~inside]
+
+
+def cells_box(cells: np.ndarray, margin_m: float, z_min_m: float, z_max_m: float, cell_m: float = 0.02
+              ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """The box ((min xyz), (max xyz)) [m] over grid ``cells`` (K >= 1, 2), grown by ``margin_m`` in xy."""
+    lo, hi = cells.min(axis=0) * cell_m - margin_m, (cells.max(axis=0) + 1) * cell_m + margin_m
+    return (float(lo[0]), float(lo[1]), float(z_min_m)), (float(hi[0]), float(hi[1]), float(z_max_m))
 
 
 def cell_boxes(cells: np.ndarray, z_min_m: float, z_max_m: float, cell_m: float = 0.02

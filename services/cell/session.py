@@ -20,7 +20,17 @@ from common.messages.sim import ClearStopReply, ClearStopRequest, ExecuteReply, 
 from services.cell.calls import ResilientCaller
 from services.cell.config import CellConfig
 from services.cell.cycle import CycleClock
-from services.cell.rescan import cell_boxes, changed_cells, lines_through, merge_views, part_points, region_box
+from services.cell.rescan import (
+    Changed,
+    cell_boxes,
+    cells_box,
+    changed_cells,
+    lines_through,
+    merge_views,
+    outside,
+    part_points,
+    region_box,
+)
 
 __all__ = ["Measured", "Session", "named_objects", "place_pose", "scans_of", "workspace"]
 
@@ -36,6 +46,7 @@ class Measured(NamedTuple):
     changed_cells: int
     boxes: list = []  # where the pile changed ((min xyz), (max xyz)) [m]; empty: everywhere
     cells: np.ndarray | None = None  # the changed grid cells (K, 2) of a re-scan (``services.cell.rescan``)
+    more_views: int = 0  # views a re-scan swept again where a neighbour moved (the arm is elsewhere after it)
 
 # the hand pointing down as at the waiting posture (Z_E = -z, X_E = -y, Y_E = -x of base)
 _R_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -75,6 +86,17 @@ def workspace(cfg: CellConfig, bin_spec) -> tuple[tuple[float, ...], tuple[float
 def named_objects(dets: list[Detection]) -> list[tuple[str, Detection]]:
     """(object id, detection) pairs: the ids the planners and the records use."""
     return [(f"obj{i}", d) for i, d in enumerate(dets)]
+
+
+def _cropped(views: list[Scan], lo, hi) -> list[Scan]:
+    """The views' points inside the box ``lo``..``hi`` [m] (what recognition crops to anyway): the rest of the
+    table, ~2/3 of a scan, is not sent (68k points a request on a 14-part pile, 1.6 MB)."""
+    out = []
+    for v in views:
+        pts = np.asarray(v.points)
+        inside = np.all((pts >= np.asarray(lo)) & (pts <= np.asarray(hi)), axis=1)
+        out.append(Scan(points=pts[inside], origins=np.asarray(v.origins)[inside]))
+    return out
 
 
 class Session:
@@ -133,42 +155,76 @@ class Session:
     # -- the phases ------------------------------------------------------------------------------------
     def scan(self, changed_at: list[Detection] = ()) -> tuple[Measured, float]:
         """Measure: every configured view (the first time, and whenever ``changed_at`` is empty), else the
-        re-scan view swept again, merged into the kept views where the pile changed (the parts of
-        ``changed_at``, picked, and wherever the sweep disagrees with the kept cloud). The sweeps
-        are arm motions; their robot time goes to the cycle's clock."""
-        cfg, t = self.cfg, self.cfg.timeouts
+        re-scan: ``rescan_view``'s lines over the picked parts of ``changed_at`` swept again and merged into
+        the kept views where the pile changed (the picked parts, and wherever the sweep disagrees with the
+        kept cloud); where it changed beyond the picked parts' footprint (a neighbour moved), every view's
+        lines over there are swept again too, so the planners see the neighbour's sides as well as its top.
+        The sweeps are arm motions; their robot time goes to the cycle's clock."""
+        cfg = self.cfg
         lines = self.rescan_lines(changed_at) if self.views is not None and cfg.rescan_view in self.views else None
-        rescan = lines is not None
-        if rescan:  # the arm stays at the sweep's end: the next plan starts there
-            req = ScanRequest(viewpoints=(cfg.rescan_view,), mode=cfg.scan_mode, return_to_start=False, lines=lines)
-        else:
-            req = ScanRequest(viewpoints=cfg.viewpoints, mode=cfg.scan_mode)
-        out, dt = self.timed("scan", lambda: self.calls.call("sim/scan", req, ScanReply, t.scan_s))
-        self.clock.add(out.duration_s, [("scan", 0.0)])
-        if out.ok and out.q_final_rad is not None:
-            self.q_now = tuple(out.q_final_rad)
-        if not out.ok:
-            return Measured(False, out.reason, [], np.zeros((0, 3), np.float32), 0), dt
-        if rescan:
-            new = Scan(points=out.points, origins=out.origins)
-            kept = np.vstack([np.asarray(v.points) for v in self.views.values()])
-            changed = changed_cells(kept, np.asarray(out.points),
-                                    [np.asarray(d.T_base_object.position_m)[:2] for d in changed_at],
-                                    cfg.rescan_radius_m, cfg.rescan_tol_m, z_min_m=cfg.table_z_m + cfg.table_band_m)
-            parts = [(self.catalogue.get(d.model_id), d.T_base_object.to_matrix()) for d in changed_at]
-            self.views = merge_views(self.views, cfg.rescan_view, new, changed.cells, drop=lambda p: np.any(
-                [part_points(p, m, T, cfg.rescan_part_margin_m) for m, T in parts], axis=0))
-            n_cells, cells = len(changed.cells), changed.search
-            boxes = cell_boxes(changed.search, cfg.table_z_m, cfg.workspace_max_m[2])
-        else:
+        if lines is None:
+            out, dt = self._sweep(ScanRequest(viewpoints=cfg.viewpoints, mode=cfg.scan_mode))
+            if not out.ok:
+                return Measured(False, out.reason, [], np.zeros((0, 3), np.float32), 0), dt
             self.views = dict(zip(out.view_names, scans_of(out), strict=True))
             ends = np.cumsum((0, *out.solved_counts))
             self.solved = {v: np.asarray(out.solved_q_rad[a:b], dtype=float)
                            for v, a, b in zip(out.view_names, ends[:-1], ends[1:], strict=False)}
-            n_cells, boxes, cells = -1, [], None
+            return self._measured(-1, [], None), dt
+        # the arm stays at the sweep's end: the next plan starts there
+        out, dt = self._sweep(ScanRequest(viewpoints=(cfg.rescan_view,), mode=cfg.scan_mode, return_to_start=False,
+                                          lines=(lines,)))
+        if not out.ok:
+            return Measured(False, out.reason, [], np.zeros((0, 3), np.float32), 0), dt
+        parts = [(self.catalogue.get(d.model_id), d.T_base_object.to_matrix()) for d in changed_at]
+        changed = self._merge({cfg.rescan_view: Scan(points=out.points, origins=out.origins)},
+                              [np.asarray(d.T_base_object.position_m)[:2] for d in changed_at], parts)
+        cells, search, more = changed.cells, changed.search, 0
+        lo, hi = region_box(parts, cfg.rescan_region_margin_m, cfg.table_z_m)
+        moved = outside(changed.cells, np.subtract(lo, 0.02), np.add(hi, 0.02))  # the cells are grown by one
+        if cfg.rescan_neighbours and len(moved) >= cfg.rescan_neighbour_cells:
+            box = cells_box(moved, cfg.rescan_neighbour_margin_m, cfg.table_z_m, hi[2] + cfg.rescan_neighbour_margin_m)
+            runs = {v: lines_through(self.solved[v], *box) for v in cfg.viewpoints if v in self.solved}
+            runs = {v: r for v, r in runs.items() if r is not None}
+            if runs:
+                out2, dt2 = self._sweep(ScanRequest(viewpoints=tuple(runs), mode=cfg.scan_mode, return_to_start=False,
+                                                    lines=tuple(runs.values())))
+                dt += dt2
+                if not out2.ok:
+                    return Measured(False, out2.reason, [], np.zeros((0, 3), np.float32), 0), dt
+                again = self._merge(dict(zip(out2.view_names, scans_of(out2), strict=True)), [], [])
+                cells, search = np.unique(np.vstack([cells, again.cells]), axis=0), np.unique(
+                    np.vstack([search, again.search, moved]), axis=0)
+                more = len(runs)
+        return self._measured(len(cells), cell_boxes(search, cfg.table_z_m, cfg.workspace_max_m[2]), search,
+                              more), dt
+
+    def _sweep(self, req: ScanRequest) -> tuple[ScanReply, float]:
+        out, dt = self.timed("scan", lambda: self.calls.call("sim/scan", req, ScanReply, self.cfg.timeouts.scan_s))
+        self.clock.add(out.duration_s, [("scan", 0.0)])
+        if out.ok and out.q_final_rad is not None:
+            self.q_now = tuple(out.q_final_rad)
+        return out, dt
+
+    def _merge(self, new: dict[str, Scan], picked_xy: list[np.ndarray], parts) -> Changed:
+        """Merge re-scanned views into the kept ones (``services.cell.rescan``); where it changed (the up view
+        looks down: where it sees lower than before, something left)."""
+        cfg = self.cfg
+        drop = (lambda p: np.any([part_points(p, m, T, cfg.rescan_part_margin_m) for m, T in parts], axis=0)) \
+            if parts else None
+        kept = np.vstack([np.asarray(v.points) for v in self.views.values()])
+        if drop is not None:  # the picked parts left: known, not a change to find
+            kept = kept[~drop(kept)]
+        pts = np.vstack([np.asarray(v.points) for v in new.values()])
+        changed = changed_cells(kept, pts, picked_xy, cfg.rescan_radius_m, cfg.rescan_tol_m,
+                                z_min_m=cfg.table_z_m + cfg.table_band_m, from_above=tuple(new) == (cfg.rescan_view,))
+        self.views = merge_views(self.views, new, changed.cells, drop=drop)
+        return changed
+
+    def _measured(self, n_cells: int, boxes: list, cells: np.ndarray | None, more: int = 0) -> Measured:
         views = list(self.views.values())
         pts = np.vstack([np.asarray(v.points) for v in views]) if views else np.zeros((0, 3), np.float32)
-        return Measured(True, "", views, pts, n_cells, boxes, cells), dt
+        return Measured(True, "", views, pts, n_cells, boxes, cells, more)
 
     def rescan_lines(self, changed_at: list[Detection]) -> tuple[int, int] | None:
         """The first and last line of the re-scan after picking ``changed_at``: those of ``rescan_view`` over
@@ -196,7 +252,8 @@ class Session:
     def recognize(self, scan: Measured, bin_spec) -> tuple[RecognizeReply, float]:
         lo, hi = workspace(self.cfg, bin_spec)
         # the paper re-recognises after every pick; what was seen last time (less what was picked) seeds it
-        req = RecognizeRequest(scans=scan.views, model_ids=list(self.model_ids), crop_min_m=lo, crop_max_m=hi,
+        req = RecognizeRequest(scans=_cropped(scan.views, lo, hi), model_ids=list(self.model_ids), crop_min_m=lo,
+                               crop_max_m=hi,
                                prior=self.prior, confirm_prior=self.cfg.confirm_prior, search_boxes_m=scan.boxes)
         rec, dt = self.timed("recognize", lambda: self.calls.call(
             "recognition/recognize", req, RecognizeReply, self.cfg.timeouts.recognize_s))
