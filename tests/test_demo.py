@@ -187,7 +187,7 @@ def test_demo_mcap_holds_valid_foxglove_channels_and_the_urdf(demo):
             rec.setdefault(m.topic, []).append(m.json())
     # scans per view and the merged cloud: the same float32 points
     scans = rec["binpick/tap/sim/scan/reply"]
-    for view in ("front", "up", "left", "right"):  # counted per view: a re-scan (opt-in) sweeps one again
+    for view in ("front", "up", "left", "right"):  # counted per view: a re-scan sweeps the up view again
         assert len(fox[f"/scan/{view}"]) == sum(view in sc["view_names"] for sc in scans) > 0
     s0 = ScanReply.model_validate(scans[0])
     k = s0.view_names.index("up")

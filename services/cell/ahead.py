@@ -84,15 +84,18 @@ def plan_ahead(s: Session, dets: list[Detection], cloud: np.ndarray, bin_spec, b
         return None
     objs = named_objects(dets)
     order = order_targets(dets, cfg.target_policy, cfg.upper_tolerance_m)
-    far = [i for i in order if np.linalg.norm(_xy(dets[i]) - _xy(busy)) >= cfg.ahead_clearance_m
-           and not skip(dets[i])]
+    # far enough that the pick cannot disturb it, or under the lines the re-scan sweeps again (a disturbance
+    # would be seen there and void the plan)
+    far = [i for i in order if not skip(dets[i]) and (
+        (d := float(np.linalg.norm(_xy(dets[i]) - _xy(busy)))) >= cfg.ahead_clearance_m
+        or (d >= cfg.ahead_min_m and s.under_rescan(dets[i], busy)))]
     for i in far[:cfg.ahead_tries]:
         oid, det = objs[i]
         planned = plan_target(s, oid, objs, cloud, bin_spec, times, ends[1])
         if planned.plan is not None and planned.plan.ok:
             return Ahead(oid, det, objs, planned)
-    log.info("no plan ahead: %d of %d targets at least %.2f m from the one being picked, %d planned", len(far),
-             len(order), cfg.ahead_clearance_m, min(len(far), cfg.ahead_tries))
+    log.info("no plan ahead: %d of %d targets at least %.2f m from the one being picked or under its re-scan, %d "
+             "planned", len(far), len(order), cfg.ahead_clearance_m, min(len(far), cfg.ahead_tries))
     return None
 
 

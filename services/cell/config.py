@@ -49,11 +49,10 @@ class CellConfig(BaseModel):
     scan_mode: Literal["physics", "placed"] = Field("physics", description="physics: the sweeps are arm motions "
                                                    "in robot time (as on a real cell); placed: the arm is set at "
                                                    "each line and no robot time passes (the paper's experiment)")
-    rescan: bool = Field(False, description="after a pick, sweep one view again (``rescan_view``) and update the "
-                         "cloud only where it changed (``services.cell.rescan``); every view first, and after "
-                         "anything but a clean pick. Off by default: on 14-part piles it halves the cycle but its "
-                         "cloud let a finger graze a neighbour in 2 of 3 piles (docs/THROUGHPUT.md), where every "
-                         "view every cycle gave 0 contacts in 3 of 3")
+    rescan: bool = Field(True, description="after a pick, sweep again only the lines of ``rescan_view`` over the "
+                         "picked part (``rescan_region``) and update the cloud only where it changed, every view "
+                         "again where a neighbour moved (``services.cell.rescan``); every view first, and after "
+                         "anything but a clean pick. False: every view every cycle (4 sweeps, ~13 s)")
     confirm_prior: bool = Field(True, description="recognition keeps the poses of last cycle's parts that did "
                                 "not move, confirmed by their Eq. 2 error, and fits only the others")
     rescan_view: str = Field("up", description="the view swept again after a pick (one of ``viewpoints``): "
@@ -82,6 +81,9 @@ class CellConfig(BaseModel):
                         "(``services.cell.ahead``)")
     ahead_clearance_m: float = Field(0.20, ge=0.0, le=1.0, description="a target planned ahead lies at least "
                                      "this far from the one being picked (its removal cannot disturb it) [m]")
+    ahead_min_m: float = Field(0.06, ge=0.0, le=1.0, description="a target closer than ``ahead_clearance_m`` "
+                               "is planned ahead if it lies under the lines the re-scan sweeps again (a change "
+                               "around it is seen) and at least this far from the one being picked [m]")
     ahead_radius_m: float = Field(0.10, ge=0.0, le=1.0, description="a plan made ahead is used only if the "
                                   "re-scan found no change within this of its target [m]")
     ahead_tries: int = Field(2, ge=1, le=10, description="targets planned ahead at most, in the cell's order")

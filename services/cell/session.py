@@ -45,7 +45,9 @@ class Measured(NamedTuple):
     points: np.ndarray
     changed_cells: int
     boxes: list = []  # where the pile changed ((min xyz), (max xyz)) [m]; empty: everywhere
-    cells: np.ndarray | None = None  # the changed grid cells (K, 2) of a re-scan (``services.cell.rescan``)
+    # a re-scan's grid cells (K, 2) where the pile changed beyond the picked parts' footprint (what was under
+    # them is no change to a plan made ahead around it: that plan kept clear of the picked part)
+    cells: np.ndarray | None = None
     more_views: int = 0  # views a re-scan swept again where a neighbour moved (the arm is elsewhere after it)
 
 # the hand pointing down as at the waiting posture (Z_E = -z, X_E = -y, Y_E = -x of base)
@@ -195,8 +197,9 @@ class Session:
                 again = self._merge(dict(zip(out2.view_names, scans_of(out2), strict=True)), [], [])
                 cells, search = np.unique(np.vstack([cells, again.cells]), axis=0), np.unique(
                     np.vstack([search, again.search, moved]), axis=0)
+                moved = np.unique(np.vstack([moved, again.cells]), axis=0)
                 more = len(runs)
-        return self._measured(len(cells), cell_boxes(search, cfg.table_z_m, cfg.workspace_max_m[2]), search,
+        return self._measured(len(cells), cell_boxes(search, cfg.table_z_m, cfg.workspace_max_m[2]), moved,
                               more), dt
 
     def _sweep(self, req: ScanRequest) -> tuple[ScanReply, float]:
@@ -240,6 +243,17 @@ class Session:
         lo, hi = region_box([(self.catalogue.get(d.model_id), d.T_base_object.to_matrix()) for d in changed_at],
                             cfg.rescan_region_margin_m, cfg.table_z_m)
         return lines_through(q, lo, hi) or every
+
+    def under_rescan(self, det: Detection, picked: Detection) -> bool:
+        """Does the re-scan after picking ``picked`` sweep every line over ``det``'s footprint (a change around
+        it would be seen)?"""
+        run, q = self.rescan_lines([picked]), self.solved.get(self.cfg.rescan_view)
+        if run is None or q is None or not self.cfg.rescan_region:
+            return run is not None
+        lo, hi = region_box([(self.catalogue.get(det.model_id), det.T_base_object.to_matrix())],
+                            self.cfg.rescan_region_margin_m, self.cfg.table_z_m)
+        mine = lines_through(q, lo, hi)
+        return mine is not None and min(run) <= min(mine) and max(mine) <= max(run)
 
     def rescan_ends(self, det: Detection) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
         """Where the re-scan after picking ``det`` starts and ends [rad] (None: no re-scan)."""
