@@ -64,7 +64,7 @@ def setup():
         ObjectSpec(name="cyl_b", model_id="cylinder_r30_l150", T_base_object=_lying(*b, yaw)))})
     core = SimCore(SimConfig(scan_mode="physics"))
     core.reset(ResetRequest(scene=scene))
-    s = Session(None, CellConfig(rescan=True), RunRequest(), lambda e: None)
+    s = Session(None, CellConfig(rescan=True), RunRequest(scene=scene), lambda e: None)
     s.calls = _SimCalls(core)
     first, _ = s.scan()
     assert first.ok and first.changed_cells == -1 and set(s.solved) == {"front", "up", "left", "right"}

@@ -22,7 +22,7 @@ from common.progress import note, progress
 from common.supervisor import SERVICES, StackSpec, Supervisor
 from services.cell.cycle import cycle_figures
 
-__all__ = ["add_arguments", "peak_rss_mb", "render", "run"]
+__all__ = ["add_arguments", "peak_rss_mb", "render", "run", "tracking_figures"]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -69,6 +69,22 @@ def _cell_config(text: str | None) -> dict:
             exc, ValidationError) else str(exc)
         raise ConfigError(f"--cell-config {text!r} is not a valid cell config: {msg}") from None
     return over
+
+
+def tracking_figures(rec_dir: Path) -> dict:
+    """The sim's servo tracking over every executed motion the recordings in ``rec_dir`` hold: the largest
+    tracking error and the median of each motion's largest [rad] (its protective stop is 0.15 rad)."""
+    import json
+
+    from common.replay import recorded_calls
+
+    worst = []
+    for path in sorted(Path(rec_dir).glob("*.mcap")):
+        for c in recorded_calls(path, "sim", ("execute",)):
+            if c.reply is not None and not c.error:
+                worst.append(float(json.loads(c.reply.data).get("tracking_error_max_rad", 0.0)))
+    return {"tracking_error_max_rad": max(worst) if worst else float("nan"),
+            "tracking_error_median_rad": float(np.median(worst)) if worst else float("nan"), "motions": len(worst)}
 
 
 def _pct(a: list[float], q: float) -> float:
@@ -141,6 +157,7 @@ def run(args: argparse.Namespace) -> dict:
         **cycle_figures([r.cycle_times for r in replies]),
         "pile_wall_s": {"median": _pct(wall, 50), "max": max(wall) if wall else 0.0},
         "peak_rss_mb": memory,
+        "servo_tracking": tracking_figures(rec_dir),
         "stop_reasons": [r.stop_reason for r in replies],
         "recordings": str(rec_dir),
     }
@@ -169,4 +186,7 @@ def render(f: dict) -> str:
         "  wall time medians [s]     " + ", ".join(f"{k} {v:.3f}" for k, v in ph.items()),
         f"  pile wall time            median {f['pile_wall_s']['median']:.0f} s, max {f['pile_wall_s']['max']:.0f} s",
         "  peak memory [MiB]         " + ", ".join(f"{k} {v:.0f}" for k, v in f["peak_rss_mb"].items()),
+        f"  servo tracking            max {f['servo_tracking']['tracking_error_max_rad']:.4f} rad, median of the "
+        f"motions' max {f['servo_tracking']['tracking_error_median_rad']:.4f} rad over "
+        f"{f['servo_tracking']['motions']} motions (protective stop 0.15 rad)",
     ])

@@ -66,10 +66,12 @@ class CellConfig(BaseModel):
                                     "part's footprint (a neighbour moved), every view's lines over there are swept "
                                     "again: only the up view's points of a moved part lack its sides, and a finger "
                                     "grazed such a neighbour (docs/THROUGHPUT.md)")
-    rescan_neighbour_cells: int = Field(2, ge=1, le=100, description="changed grid cells (20 mm) beyond the "
-                                        "footprint that count as a neighbour moved")
-    rescan_neighbour_margin_m: float = Field(0.05, ge=0.0, le=0.3, description="the region swept again reaches "
+    rescan_neighbour_cells: int = Field(4, ge=1, le=100, description="changed grid cells (20 mm) beyond the "
+                                        "footprint that count as a neighbour moved (a part's top is ~20)")
+    rescan_neighbour_margin_m: float = Field(0.03, ge=0.0, le=0.3, description="the region swept again reaches "
                                              "this far beyond the changed cells (the rest of a moved part) [m]")
+    rescan_wall_margin_m: float = Field(0.03, ge=0.0, le=0.2, description="changed cells this close to the "
+                                        "bin's walls are not taken for a neighbour that moved [m]")
     rescan_radius_m: float = Field(0.10, gt=0.0, le=1.0, description="new parts are searched for within this of "
                                    "where the picked part lay (what it covered), and where the pile changed [m]")
     rescan_tol_m: float = Field(0.012, gt=0.0, le=0.1, description="changed: where the new sweep sees a surface "

@@ -184,9 +184,12 @@ class Session:
         cells, search, more = changed.cells, changed.search, 0
         lo, hi = region_box(parts, cfg.rescan_region_margin_m, cfg.table_z_m)
         moved = outside(changed.cells, np.subtract(lo, 0.02), np.add(hi, 0.02))  # the cells are grown by one
+        moved = self._off_walls(moved)
         if cfg.rescan_neighbours and len(moved) >= cfg.rescan_neighbour_cells:
             box = cells_box(moved, cfg.rescan_neighbour_margin_m, cfg.table_z_m, hi[2] + cfg.rescan_neighbour_margin_m)
-            runs = {v: lines_through(self.solved[v], *box) for v in cfg.viewpoints if v in self.solved}
+            # the other views: the up view has just seen the neighbour's top
+            runs = {v: lines_through(self.solved[v], *box) for v in cfg.viewpoints
+                    if v in self.solved and v != cfg.rescan_view}
             runs = {v: r for v, r in runs.items() if r is not None}
             if runs:
                 out2, dt2 = self._sweep(ScanRequest(viewpoints=tuple(runs), mode=cfg.scan_mode, return_to_start=False,
@@ -201,6 +204,16 @@ class Session:
                 more = len(runs)
         return self._measured(len(cells), cell_boxes(search, cfg.table_z_m, cfg.workspace_max_m[2]), moved,
                               more), dt
+
+    def _off_walls(self, cells: np.ndarray, cell_m: float = 0.02) -> np.ndarray:
+        """The grid cells whose centre lies inside the scene's bin at least ``rescan_wall_margin_m`` from its
+        walls (a wall's edge is seen differently from every line: no neighbour moved there); all without a bin."""
+        b = self.req.scene.bin if self.req.scene is not None else None
+        if b is None or not len(cells):
+            return cells
+        half = np.asarray(b.inner_size_xy_m) / 2 - self.cfg.rescan_wall_margin_m
+        c = (np.asarray(cells, dtype=float) + 0.5) * cell_m - np.asarray(b.center_xy_m)
+        return cells[np.all(np.abs(c) <= half, axis=1)]
 
     def _sweep(self, req: ScanRequest) -> tuple[ScanReply, float]:
         out, dt = self.timed("scan", lambda: self.calls.call("sim/scan", req, ScanReply, self.cfg.timeouts.scan_s))
