@@ -110,3 +110,10 @@ def test_the_lines_over_a_picked_part_are_a_run_of_the_view_and_the_region_its_b
             assert len({np.sign(d(i, c)) for c in corners}) == 1
     assert abs(n @ (hit - o)) < 1e-9
     assert lines_through(q, (5.0, 5.0, 0.0), (5.1, 5.1, 0.1)) is None  # far off: no line passes over it
+
+
+def test_a_lone_disagreeing_cell_is_grown_for_the_merge_but_counted_alone():
+    old = _patch(0.45, 0.10, 0.06)
+    new = np.vstack([old, _patch(0.61, -0.09, 0.05, n=5, half=0.004, seed=5)])  # 5 points 4 cm off anything
+    ch = changed_cells(old, new, [], 0.06, 0.012)
+    assert len(ch.hit) == 1 and len(ch.cells) == 9  # a 20 mm cell: not a part that moved (a top is ~20 cells)

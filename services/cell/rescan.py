@@ -24,12 +24,14 @@ __all__ = ["Changed", "cell_boxes", "cells_box", "changed_cells", "lines_through
 
 
 class Changed(NamedTuple):
-    """The cells (integer (i, j) of the grid, (K, 2)) where the new sweep disagrees with the kept cloud, those
-    to search for new parts in (the former and around what was picked) and how many new points disagreed."""
+    """The cells (integer (i, j) of the grid, (K, 2)) where the new sweep disagrees with the kept cloud (grown
+    by a cell), those to search for new parts in (the former and around what was picked), how many new points
+    disagreed, and the disagreeing cells themselves (not grown)."""
 
     cells: np.ndarray
     search: np.ndarray
     n_disagreeing: int
+    hit: np.ndarray = np.zeros((0, 2), np.int64)
 
 
 def _cells(xy: np.ndarray, cell_m: float) -> np.ndarray:
@@ -93,7 +95,7 @@ def changed_cells(old: np.ndarray, new: np.ndarray, picked_xy: list[np.ndarray],
                      if (i * i + j * j) * cell_m**2 <= (radius_m + cell_m) ** 2])
     around = [_cells(np.asarray(p, dtype=float)[None, :2], cell_m) + disc for p in picked_xy]
     search = np.unique(np.vstack([grown, *around]), axis=0) if around else grown
-    return Changed(grown, search, len(far))
+    return Changed(grown, search, len(far), hit)
 
 
 def part_points(points: np.ndarray, model, T_base_object: np.ndarray, margin_m: float) -> np.ndarray:

@@ -183,8 +183,8 @@ class Session:
                               [np.asarray(d.T_base_object.position_m)[:2] for d in changed_at], parts)
         cells, search, more = changed.cells, changed.search, 0
         lo, hi = region_box(parts, cfg.rescan_region_margin_m, cfg.table_z_m)
-        moved = outside(changed.cells, np.subtract(lo, 0.02), np.add(hi, 0.02))  # the cells are grown by one
-        moved = self._off_walls(moved)
+        # a neighbour moved: enough disagreeing cells (not grown: a lone noisy cell grows to 9) off the walls
+        moved = self._off_walls(outside(changed.hit, lo, hi))
         if cfg.rescan_neighbours and len(moved) >= cfg.rescan_neighbour_cells:
             box = cells_box(moved, cfg.rescan_neighbour_margin_m, cfg.table_z_m, hi[2] + cfg.rescan_neighbour_margin_m)
             # the other views: the up view has just seen the neighbour's top
