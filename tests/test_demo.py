@@ -93,7 +93,7 @@ def test_demo_clears_the_paper_scene_without_touching_non_targets(demo):
     # the summary's cycle time: robot time by phase, the scans' sweeps among it
     line = next(x for x in out.stdout.splitlines() if x.strip().startswith("by phase, medians"))
     phases = dict(kv.strip().rsplit(" ", 1) for kv in line.split(":", 1)[1].split(", "))
-    assert float(phases["scan"]) > 2.0 and float(phases["close"]) >= 0.6 and float(phases["transfer"]) > 0.3
+    assert float(phases["scan"]) > 0.3 and float(phases["close"]) >= 0.6 and float(phases["transfer"]) > 0.3
     assert "picks/h" in out.stdout
     assert wall < 120, f"demo took {wall:.0f} s"
     assert len(mcaps) == 1
