@@ -113,7 +113,8 @@ def _session(args, scene, methods: tuple[str, ...], picking: str):
     from services.cell.paper_eval import Cycle
     from services.cell.session import workspace
 
-    cell = {"model_ids": [CYLINDER]}
+    # the paper measures every view before every pick, and each scan is recognised again whole below
+    cell = {"model_ids": [CYLINDER], "rescan": False}
     configs = {"cell": cell, "recognition": {"seed": args.seed, "mode": "paper" if picking == "paper" else "robust"}}
     crop = workspace(CellConfig(**cell), None)
     sup = Supervisor(args.run_dir)
