@@ -93,7 +93,7 @@ def test_demo_clears_the_paper_scene_without_touching_non_targets(demo):
     # the summary's cycle time: robot time by phase, the scans' sweeps among it
     line = next(x for x in out.stdout.splitlines() if x.strip().startswith("by phase, medians"))
     phases = dict(kv.strip().rsplit(" ", 1) for kv in line.split(":", 1)[1].split(", "))
-    assert float(phases["scan"]) > 2.0 and float(phases["close"]) >= 0.6 and float(phases["transfer"]) > 0.3
+    assert float(phases["scan"]) > 0.3 and float(phases["close"]) >= 0.6 and float(phases["transfer"]) > 0.3
     assert "picks/h" in out.stdout
     assert wall < 120, f"demo took {wall:.0f} s"
     assert len(mcaps) == 1
@@ -187,7 +187,7 @@ def test_demo_mcap_holds_valid_foxglove_channels_and_the_urdf(demo):
             rec.setdefault(m.topic, []).append(m.json())
     # scans per view and the merged cloud: the same float32 points
     scans = rec["binpick/tap/sim/scan/reply"]
-    for view in ("front", "up", "left", "right"):  # counted per view: a re-scan (opt-in) sweeps one again
+    for view in ("front", "up", "left", "right"):  # counted per view: a re-scan sweeps the up view again
         assert len(fox[f"/scan/{view}"]) == sum(view in sc["view_names"] for sc in scans) > 0
     s0 = ScanReply.model_validate(scans[0])
     k = s0.view_names.index("up")

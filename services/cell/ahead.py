@@ -11,6 +11,7 @@ that ran while the arm moved is hidden, up to the robot time of the motion it ov
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Callable
@@ -27,6 +28,8 @@ from services.cell.choose import order_targets
 from services.cell.session import Session, named_objects
 
 __all__ = ["Ahead", "Background", "Planned", "near_change", "plan_ahead", "plan_target"]
+
+log = logging.getLogger(__name__)
 
 
 class Planned(NamedTuple):
@@ -59,7 +62,8 @@ def plan_target(s: Session, oid: str, objs, cloud: np.ndarray, bin_spec, times: 
     if not grasps.ok or not grasps.grasps:
         return Planned(grasps, None, times)
     try:
-        plan, t_p = s.path(oid, objs, cloud, grasps, bin_spec, q_current)
+        ends = s.rescan_ends(dict(objs)[oid])  # the plan returns to where the re-scan after it starts
+        plan, t_p = s.path(oid, objs, cloud, grasps, bin_spec, q_current, ends[0] if ends else None)
     except RemoteError as exc:
         plan, t_p = PathReply(ok=False, reason=f"path service error: {exc}"), 0.0
     return Planned(grasps, plan, times.model_copy(update={"path_s": t_p}))
@@ -75,17 +79,23 @@ def plan_ahead(s: Session, dets: list[Detection], cloud: np.ndarray, bin_spec, b
     picked) and not ``skip``-ped (failed before) with a free plan from the re-scan's end, or None (up to
     ``ahead_tries`` targets planned; their refusals are not attempts: the loop plans them again in turn)."""
     cfg = s.cfg
-    if s.rescan_ends is None:  # where the re-scan ends is known after the first one
+    ends = s.rescan_ends(busy)  # the plan starts where the re-scan after ``busy``'s pick ends
+    if ends is None:
         return None
     objs = named_objects(dets)
     order = order_targets(dets, cfg.target_policy, cfg.upper_tolerance_m)
-    far = [i for i in order if np.linalg.norm(_xy(dets[i]) - _xy(busy)) >= cfg.ahead_clearance_m
-           and not skip(dets[i])]
+    # far enough that the pick cannot disturb it, or under the lines the re-scan sweeps again (a disturbance
+    # would be seen there and void the plan)
+    far = [i for i in order if not skip(dets[i]) and (
+        (d := float(np.linalg.norm(_xy(dets[i]) - _xy(busy)))) >= cfg.ahead_clearance_m
+        or (d >= cfg.ahead_min_m and s.under_rescan(dets[i], busy)))]
     for i in far[:cfg.ahead_tries]:
         oid, det = objs[i]
-        planned = plan_target(s, oid, objs, cloud, bin_spec, times, s.rescan_ends[1])
+        planned = plan_target(s, oid, objs, cloud, bin_spec, times, ends[1])
         if planned.plan is not None and planned.plan.ok:
             return Ahead(oid, det, objs, planned)
+    log.info("no plan ahead: %d of %d targets at least %.2f m from the one being picked or under its re-scan, %d "
+             "planned", len(far), len(order), cfg.ahead_clearance_m, min(len(far), cfg.ahead_tries))
     return None
 
 
