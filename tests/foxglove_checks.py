@@ -82,6 +82,7 @@ def frame_in_base(tfs, child: str) -> np.ndarray:
 
 
 def entities(update) -> dict:
-    """A foxglove.SceneUpdate's entities by id (after checking each is in base_link)."""
-    assert all(e.frame_id == "base_link" for e in update.entities)
+    """A foxglove.SceneUpdate's entities by id (after checking each is in base_link, or a true part in its own
+    frame, truth/<name>, which /truth/tf moves)."""
+    assert all(e.frame_id in ("base_link", f"truth/{e.id}") for e in update.entities)
     return {e.id: e for e in update.entities}

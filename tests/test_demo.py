@@ -218,6 +218,10 @@ def test_demo_mcap_holds_valid_foxglove_channels_and_the_urdf(demo):
     paths = [entities(u)["tcp"] for u in fox["/scene/path"]]
     assert len(paths) == len(rec["binpick/tap/path/plan/reply"]) and all(len(p.lines) >= 3 for p in paths)
     assert {e for u in fox["/scene/truth"] for e in entities(u)} == {"cyl_left", "cyl_right", "cyl_top"}
+    # the true parts' shapes sent when the set changed, their frames moved by every truth message
+    assert len(fox["/scene/truth"]) < len(fox["/truth/tf"]) == len(rec["binpick/sim/truth"])
+    assert {t.child_frame_id for t in fox["/truth/tf"][0].transforms} == {
+        "truth/cyl_left", "truth/cyl_right", "truth/cyl_top"}
     # logs: every service's log records and the cell's events, with valid levels
     logs = fox["/log"]
     assert {x.name for x in logs} >= {"sim", "recognition", "grasp", "path", "cell", "recorder"}

@@ -49,10 +49,12 @@ class CellConfig(BaseModel):
     scan_mode: Literal["physics", "placed"] = Field("physics", description="physics: the sweeps are arm motions "
                                                    "in robot time (as on a real cell); placed: the arm is set at "
                                                    "each line and no robot time passes (the paper's experiment)")
-    rescan: bool = Field(True, description="after a pick, sweep again only the lines of ``rescan_view`` over the "
+    rescan: bool = Field(False, description="after a pick, sweep again only the lines of ``rescan_view`` over the "
                          "picked part (``rescan_region``) and update the cloud only where it changed, every view "
                          "again where a neighbour moved (``services.cell.rescan``); every view first, and after "
-                         "anything but a clean pick. False: every view every cycle (4 sweeps, ~13 s)")
+                         "anything but a clean pick. False (the default until it touches no neighbour: 1-2 "
+                         "contacts on some 14-part piles, docs/THROUGHPUT.md): every view every cycle (4 sweeps, "
+                         "~13 s)")
     confirm_prior: bool = Field(True, description="recognition keeps the poses of last cycle's parts that did "
                                 "not move, confirmed by their Eq. 2 error, and fits only the others")
     rescan_view: str = Field("up", description="the view swept again after a pick (one of ``viewpoints``): "
