@@ -13,7 +13,7 @@ from typing import Any, TypeVar
 from common.errors import BusError, CallTimeout
 from common.messages import wire_name
 from common.messages.base import Message, Reply, Request
-from common.rpc import decode_reply, full_key, handle_request, split_service_key, tap_keys
+from common.rpc import RawSample, decode_reply, full_key, handle_request, split_service_key, tap_keys
 
 __all__ = ["MemoryBus", "key_matches"]
 
@@ -27,13 +27,6 @@ def key_matches(expr: str, key: str) -> bool:
         parts.append("(?:[^/]+(?:/[^/]+)*)?" if chunk == "**" else "[^/]+" if chunk == "*" else re.escape(chunk))
     pattern = "/".join(parts).replace("/(?:[^/]+(?:/[^/]+)*)?", "(?:/[^/]+)*")
     return re.fullmatch(pattern, key) is not None
-
-
-class _RawSample:
-    __slots__ = ("key", "payload", "schema", "stamp_ns")
-
-    def __init__(self, key: str, schema: str, payload: bytes):
-        self.key, self.schema, self.payload, self.stamp_ns = key, schema, payload, time.time_ns()
 
 
 class MemoryBus:
@@ -68,13 +61,13 @@ class MemoryBus:
     def _deliver(self, key: str, schema: str, payload: bytes) -> None:
         for expr, cb in list(self._hub["subs"]):
             if key_matches(expr, key):
-                cb(_RawSample(key, schema, payload))
+                cb(RawSample(key, schema, payload, time.time_ns()))
 
     def publish(self, key: str, msg: Message) -> None:
         self._deliver(full_key(key), wire_name(type(msg)), msg.model_dump_json().encode())
 
     def subscribe(self, key: str, cls: type[M], callback: Callable[[M], None]) -> None:
-        def on(sample: _RawSample) -> None:
+        def on(sample: RawSample) -> None:
             try:
                 msg = cls.model_validate_json(sample.payload)
             except Exception:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+import queue
 import traceback
 from collections.abc import Callable
 from typing import NamedTuple
@@ -20,11 +21,22 @@ from common.errors import RemoteError
 from common.messages.base import Message, Reply, Request
 from common.messages.infra import ErrorReply
 
-__all__ = ["PREFIX", "Outcome", "decode_reply", "full_key", "handle_request", "split_service_key", "tap_keys"]
+__all__ = ["PREFIX", "Outcome", "RawSample", "decode_reply", "full_key", "handle_request", "request_id_of",
+           "split_service_key", "tap_keys", "wake_worker"]
 
 log = logging.getLogger(__name__)
 
 PREFIX = "binpick/"
+
+
+class RawSample:
+    """A sample as the recorder needs it (either bus's ``subscribe_raw``): key (namespace stripped), schema
+    name, payload bytes, time received [ns]."""
+
+    __slots__ = ("key", "payload", "schema", "stamp_ns")
+
+    def __init__(self, key: str, schema: str, payload: bytes, stamp_ns: int):
+        self.key, self.schema, self.payload, self.stamp_ns = key, schema, payload, stamp_ns
 
 
 def full_key(key: str) -> str:
@@ -64,10 +76,12 @@ def _error(key: str, kind: str, text: str, request_id: str = "") -> Outcome:
     return Outcome(False, err.model_dump_json().encode(), None, None, err)
 
 
-def _request_id_of(payload: bytes) -> str:
+def request_id_of(payload: bytes | None) -> str:
+    """The ``request_id`` a request's payload carries, to echo in an error reply ("" if none, or not a string
+    of at most 128 characters: a request's own limit)."""
     try:
-        rid = json.loads(payload).get("request_id", "")
-        return rid if isinstance(rid, str) else ""
+        rid = json.loads(payload).get("request_id", "") if payload is not None else ""
+        return rid if isinstance(rid, str) and len(rid) <= 128 else ""
     except (ValueError, AttributeError):
         return ""
 
@@ -97,7 +111,7 @@ def handle_request(
         fields = "; ".join(f"{'.'.join(str(p) for p in e['loc']) or '<root>'}: {e['msg']}"
                            for e in exc.errors()[:8])
         return _error(key, "invalid", f"payload is not a valid {request_type.__name__}: {fields}",
-                      _request_id_of(payload))
+                      request_id_of(payload))
     if on_valid is not None:
         on_valid(request)
     try:
@@ -122,3 +136,16 @@ def decode_reply(key: str, ok: bool, payload: bytes, reply_type: type[Message]) 
         except ValidationError:
             raise RemoteError(key, "unknown", payload.decode(errors="replace")[:500]) from None
     return reply_type.model_validate_json(payload)
+
+
+def wake_worker(q: queue.Queue) -> None:
+    """Tell a worker to stop: its queue may be full, so make room for the ``None`` it waits for."""
+    while True:
+        try:
+            q.put_nowait(None)
+            return
+        except queue.Full:
+            try:
+                q.get_nowait()
+            except queue.Empty:
+                pass

@@ -1,4 +1,4 @@
-"""Rules a reviewer checks first: zenoh only in the common/bus/ package; every Zenoh config loopback-only, no
+"""Rules a reviewer checks first: zenoh only in common/bus.py; every Zenoh config loopback-only, no
 multicast."""
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ def _python_files():
         yield from (REPO / d).rglob("*.py")
 
 
-def test_only_the_bus_package_imports_zenoh():
+def test_only_the_bus_module_imports_zenoh():
     offenders = []
     for path in _python_files():
         tree = ast.parse(path.read_text(), str(path))
@@ -33,7 +33,7 @@ def test_only_the_bus_package_imports_zenoh():
                 names = [node.module]
             if any(n == "zenoh" or n.startswith("zenoh.") for n in names):
                 offenders.append(str(path.relative_to(REPO)))
-    assert {p.rsplit("/", 1)[0] for p in offenders} == {"common/bus"}, offenders
+    assert offenders == ["common/bus.py"], offenders
 
 
 def _zenoh_configs():
