@@ -7,15 +7,11 @@ import json
 
 import numpy as np
 import pytest
+from mesh_parts import make_catalogue
 
 from common.messages.base import Pose
 from common.messages.recognition import RecognizeRequest, Scan
 from common.messages.sim import BoxSpec, ObjectSpec, ResetRequest, ScanRequest, SceneSpec
-from common.parts import load_catalogue
-from common.parts.decompose import decompose
-from common.parts.examples import write_example_stl
-from common.parts.importer import import_mesh
-from common.parts.store import write_part
 from common.se3 import make_T, rot_x, rot_y, rot_z
 from services.recognition.config import RecognitionConfig
 from services.recognition.core import recognize
@@ -27,12 +23,7 @@ PARTS = ("l_angle", "bracket", "hex_bolt")
 
 @pytest.fixture(scope="module")
 def catalogue(tmp_path_factory):
-    root = tmp_path_factory.mktemp("parts")
-    for name in PARTS:
-        m = import_mesh(write_example_stl(name, root / "src" / f"{name}.stl"), "mm")
-        write_part(root / "cat", name, m.vertices, m.faces, m.symmetry, decompose(m.vertices, m.faces), [],
-                   {"extents_mm": (m.extents_m * 1e3).tolist()})
-    return load_catalogue(root / "cat")
+    return make_catalogue(tmp_path_factory.mktemp("parts"), PARTS)
 
 
 def _lying(model, x: float, y: float, yaw: float, which: int) -> np.ndarray:
