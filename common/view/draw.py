@@ -33,30 +33,30 @@ def _empty(kind: str):
 
 def draw_object(rec: rr.RecordingStream, entity: str, model_id: str, T: np.ndarray,
                 color: tuple[int, int, int], label: str = "", spec: dict | None = None,
-                shown: dict[str, str] | None = None) -> None:
+                shown: dict[str, tuple] | None = None) -> None:
     """A part at ``T`` (model frame: centred, long axis on z): a cylinder, a box (square pillar; an unknown
     part as a 40 mm cube) or its mesh. ``spec``: the part as a request carried it (else the default
-    catalogue's). ``shown`` (entity -> what is drawn there, kept by the caller between messages): a mesh is
-    logged once in its own frame and then only moved by its entity's transform (a pile of user parts would
-    otherwise write its triangles ten times a second), and a shape of another kind is emptied."""
+    catalogue's). ``shown`` (entity -> (shape, model id, colour) drawn there, kept by the caller between
+    messages): a mesh is logged once in its own frame and then only moved by its entity's transform (a pile
+    of user parts would otherwise write its triangles ten times a second), and a shape of another kind is
+    emptied."""
     shown = {} if shown is None else shown
     model = part_model(model_id, spec)
-    q, c = rr_quat(T[:3, :3]), T[:3, 3]
-    kind = ("cylinder" if isinstance(model, CylinderModel) else
-            f"mesh:{model_id}:{id(model)}" if isinstance(model, MeshModel) else "box")
-    before = shown.get(entity)
-    if before is not None and before != kind and before.split(":")[0] != kind.split(":")[0]:
-        rec.log(entity, _empty(before.split(":")[0]))
-        if before.startswith("mesh"):
+    shape = "cylinder" if isinstance(model, CylinderModel) else "mesh" if isinstance(model, MeshModel) else "box"
+    before, now = shown.get(entity), (shape, model_id, tuple(color))
+    shown[entity] = now
+    if before is not None and before[0] != shape:
+        rec.log(entity, _empty(before[0]))
+        if before[0] == "mesh":
             rec.log(entity, rr.Transform3D(translation=[0.0, 0.0, 0.0]))
             rec.log(f"{entity}/label", rr.Clear(recursive=False))
-    shown[entity] = kind
+    q, c = rr_quat(T[:3, :3]), T[:3, 3]
     labels = [label] if label else None
-    if isinstance(model, CylinderModel):
+    if shape == "cylinder":
         rec.log(entity, rr.Cylinders3D(lengths=[model.length_m], radii=[model.radius_m], centers=[c],
                                        quaternions=[q], colors=[color], labels=labels))
-    elif isinstance(model, MeshModel):
-        if before != kind:
+    elif shape == "mesh":
+        if before != now:
             rec.log(entity, rr.Mesh3D(vertex_positions=model.vertices.astype(np.float32),
                                       triangle_indices=model.triangles.astype(np.uint32), albedo_factor=color))
         rec.log(entity, rr.Transform3D(translation=c, quaternion=q))
@@ -68,11 +68,11 @@ def draw_object(rec: rr.RecordingStream, entity: str, model_id: str, T: np.ndarr
                                    labels=labels))
 
 
-def clear_object(rec: rr.RecordingStream, entity: str, shown: dict[str, str] | None = None) -> None:
+def clear_object(rec: rr.RecordingStream, entity: str, shown: dict[str, tuple] | None = None) -> None:
     """Hide what ``draw_object`` drew at ``entity`` (flat clears: recursive ones are deprecated)."""
     before = (shown or {}).pop(entity, None)
     rec.log(entity, rr.Clear(recursive=False))
-    if before is None or before.startswith("mesh"):
+    if before is None or before[0] == "mesh":
         rec.log(f"{entity}/label", rr.Clear(recursive=False))
 
 
