@@ -34,7 +34,7 @@ def test_endpoints_kept_from_a_file_are_checked_for_loopback(security):
     s = dict(session_settings(cfg, ["tcp/127.0.0.1:7448"]))
     assert "listen/endpoints" not in s  # the file's own
     with pytest.raises(ConfigError, match="not allowed"):
-        session_settings(cfg, ["tcp/0.0.0.0:7447"])
+        session_settings(cfg, ["tcp/192.168.1.20:7447"])
 
 
 def test_a_bare_session_is_loopback_with_the_credentials_it_is_given():
